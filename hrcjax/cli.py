@@ -1,0 +1,200 @@
+"""The ``hrcjax`` command line.
+
+    hrcjax tasks                         list the built-in tasks
+    hrcjax tasks show NAME [--preferences P] [--seed S]
+                                         the tree, its size, one sampled trajectory with labels
+    hrcjax tasks export NAME FILE        write a task as JSON or YAML (by FILE's ending)
+    hrcjax preferences                   list the built-in preference sets
+    hrcjax preferences show NAME         print one as its file layout (JSON)
+    hrcjax preferences export NAME FILE  write one as JSON or YAML
+    hrcjax reproduce NAME|all [--quick] [--out DIR] [--seed S] [--runs N] [--seeds N]
+                                         run a thesis reproduction, writing results and plots
+
+NAME arguments of ``tasks`` and ``preferences`` also accept a ``.json``/``.yaml`` file path.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+__all__ = ["main"]
+
+
+def _cmd_tasks_list(_: argparse.Namespace) -> int:
+    from hrcjax.htm import count_trajectories
+    from hrcjax.tasks import DEFAULT_PREFERENCES, TASK_NAMES, get_task
+
+    print(f"{'name':<24}{'leaves':>7}{'trajectories':>14}  default preferences")
+    for name in TASK_NAMES:
+        t = get_task(name)
+        print(f"{name:<24}{t.num_leaves:>7}{count_trajectories(t):>14}  "
+              f"{DEFAULT_PREFERENCES[name]}")
+    return 0
+
+
+def _cmd_tasks_show(args: argparse.Namespace) -> int:
+    import jax
+    import numpy as np
+
+    from hrcjax.behaviours import (
+        JointPreferenceSet,
+        compile_preferences,
+        label_matrix,
+        labels_to_names,
+    )
+    from hrcjax.htm import count_trajectories, sample_trajectories
+    from hrcjax.tasks import DEFAULT_PREFERENCES, get_preferences, get_task
+
+    task = get_task(args.name)
+    pref_name = args.preferences or DEFAULT_PREFERENCES.get(task.name)
+    print(task.pretty())
+    print()
+    print(f"leaves:       {task.num_leaves}")
+    print(f"trajectories: {count_trajectories(task)}")
+    leaves, mask = sample_trajectories(jax.random.key(args.seed), task, 1)
+    traj = [int(i) for i, m in zip(np.asarray(leaves[0]), np.asarray(mask[0]), strict=True) if m]
+    if pref_name is None:
+        print(f"\nsampled trajectory (seed {args.seed}):")
+        for step, leaf in enumerate(traj, 1):
+            print(f"  {step:>2}. {task.leaf_names[leaf]}")
+        return 0
+    prefs = get_preferences(pref_name)
+    print(f"\nsampled trajectory (seed {args.seed}) with preferences {prefs.name!r}:")
+    width = max(len(task.leaf_names[i]) for i in traj)
+    if isinstance(prefs, JointPreferenceSet):
+        for step, leaf in enumerate(traj, 1):
+            name = task.leaf_names[leaf]
+            pairs = prefs.pairs.get(name, ((prefs.no_action_robot, prefs.no_action_human),))
+            text = ", ".join(f"(robot: {r}, human: {h})" for r, h in pairs)
+            print(f"  {step:>2}. {name:<{width}}  [{text}]")
+        return 0
+    labels = np.asarray(label_matrix(compile_preferences(prefs, task), leaves, mask))[0]
+    for step, leaf in enumerate(traj, 1):
+        names = labels_to_names(prefs, labels[step])
+        print(f"  {step:>2}. {task.leaf_names[leaf]:<{width}}  [{', '.join(names)}]")
+    return 0
+
+
+def _cmd_tasks_export(args: argparse.Namespace) -> int:
+    from hrcjax.htm import save_task
+    from hrcjax.tasks import get_task
+
+    save_task(get_task(args.name), args.file)
+    print(f"wrote {args.file}")
+    return 0
+
+
+def _cmd_prefs_list(_: argparse.Namespace) -> int:
+    from hrcjax.behaviours import JointPreferenceSet
+    from hrcjax.tasks import PREFERENCE_NAMES, get_preferences
+
+    for name in PREFERENCE_NAMES:
+        p = get_preferences(name)
+        if isinstance(p, JointPreferenceSet):
+            what = f"(robot, human) pairs; {len(p.robot_actions)} robot / "
+            what += f"{len(p.human_actions)} human actions"
+        else:
+            what = f"{p.num_behaviours} behaviours, {len(p.rules)} position rule(s)"
+        print(f"{name:<8} {what}")
+    return 0
+
+
+def _cmd_prefs_show(args: argparse.Namespace) -> int:
+    from hrcjax.behaviours import preferences_to_dict
+    from hrcjax.tasks import get_preferences
+
+    print(json.dumps(preferences_to_dict(get_preferences(args.name)), indent=2))
+    return 0
+
+
+def _cmd_prefs_export(args: argparse.Namespace) -> int:
+    from hrcjax.behaviours import save_preferences
+    from hrcjax.tasks import get_preferences
+
+    save_preferences(get_preferences(args.name), args.file)
+    print(f"wrote {args.file}")
+    return 0
+
+
+def _cmd_reproduce(args: argparse.Namespace) -> int:
+    from hrcjax.experiments import REPRODUCTIONS, get_reproduction
+
+    names = sorted(REPRODUCTIONS) if args.name == "all" else [args.name]
+    if not names:
+        print("no reproductions are available yet", file=sys.stderr)
+        return 1
+    options = {k: v for k, v in (("runs", args.runs), ("seeds", args.seeds)) if v is not None}
+    for name in names:
+        out = Path(args.out) / name
+        out.mkdir(parents=True, exist_ok=True)
+        print(f"== reproduce {name} -> {out}" + (" (quick)" if args.quick else ""), flush=True)
+        start = time.perf_counter()
+        get_reproduction(name)(out, quick=args.quick, seed=args.seed, **options)
+        print(f"== {name} done in {time.perf_counter() - start:.1f} s", flush=True)
+    return 0
+
+
+def _parser() -> argparse.ArgumentParser:
+    from hrcjax import __version__
+
+    p = argparse.ArgumentParser(
+        prog="hrcjax",
+        description="Learning supportive robot behaviours for human-robot collaboration (JAX).",
+    )
+    p.add_argument("--version", action="version", version=f"hrcjax {__version__}")
+    sub = p.add_subparsers(dest="command", required=True)
+
+    tasks = sub.add_parser("tasks", help="built-in hierarchical task models")
+    tasks.set_defaults(func=_cmd_tasks_list)
+    tsub = tasks.add_subparsers(dest="tasks_command")
+    show = tsub.add_parser("show", help="print a task's tree, size and a sampled trajectory")
+    show.add_argument("name", help="a built-in task name or a task file")
+    show.add_argument("--preferences", "-p", help="preference set for the labels "
+                      "(default: the task's usual set)")
+    show.add_argument("--seed", type=int, default=0, help="seed of the sampled trajectory")
+    show.set_defaults(func=_cmd_tasks_show)
+    export = tsub.add_parser("export", help="write a task as JSON/YAML")
+    export.add_argument("name")
+    export.add_argument("file")
+    export.set_defaults(func=_cmd_tasks_export)
+
+    prefs = sub.add_parser("preferences", help="built-in supportive-behaviour preference sets")
+    prefs.set_defaults(func=_cmd_prefs_list)
+    psub = prefs.add_subparsers(dest="prefs_command")
+    pshow = psub.add_parser("show", help="print a preference set as JSON")
+    pshow.add_argument("name")
+    pshow.set_defaults(func=_cmd_prefs_show)
+    pexp = psub.add_parser("export", help="write a preference set as JSON/YAML")
+    pexp.add_argument("name")
+    pexp.add_argument("file")
+    pexp.set_defaults(func=_cmd_prefs_export)
+
+    rep = sub.add_parser("reproduce", help="run a reproduction of the thesis's experiments")
+    rep.add_argument("name", help="a reproduction name, or 'all'")
+    rep.add_argument("--quick", action="store_true", help="small sizes (CI smoke run)")
+    rep.add_argument("--out", default="results", help="output folder (default: results/)")
+    rep.add_argument("--seed", type=int, default=0)
+    rep.add_argument("--runs", type=int, default=None, help="runs per configuration")
+    rep.add_argument("--seeds", type=int, default=None, help="seeds (model-free runs)")
+    rep.set_defaults(func=_cmd_reproduce)
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``hrcjax`` console script."""
+    args = _parser().parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except (KeyError, ValueError, FileNotFoundError) as e:
+        msg = e.args[0] if isinstance(e, KeyError) and e.args else e
+        print(f"hrcjax: error: {msg}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

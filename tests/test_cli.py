@@ -1,0 +1,53 @@
+"""The ``hrcjax`` command line."""
+
+from __future__ import annotations
+
+import json
+
+from hrcjax.cli import main
+from hrcjax.htm import load_task
+from hrcjax.tasks import get_task
+
+
+def test_tasks_list(capsys):
+    assert main(["tasks"]) == 0
+    out = capsys.readouterr().out
+    for name, n in [("chair_simple ", 48), ("chair_simple_parallel", 96), ("chair ", 96)]:
+        line = next(line for line in out.splitlines() if line.startswith(name))
+        assert line.split()[2] == str(n)
+
+
+def test_tasks_show_chair(capsys):
+    assert main(["tasks", "show", "chair", "--seed", "1"]) == 0
+    out = capsys.readouterr().out
+    assert "trajectories: 96" in out and "leaves:       10" in out
+    assert out.splitlines()[1] == "`-- || parallel"
+    assert "[9] assemble back" in out
+    steps = [line for line in out.splitlines() if line.strip().split(".")[0].isdigit()]
+    assert len(steps) == 10
+    assert sum("bring screwdriver" in s for s in steps) == 1
+
+
+def test_tasks_show_joint_and_file(tmp_path, capsys):
+    assert main(["tasks", "show", "chair", "-p", "joint"]) == 0
+    assert "(robot: hold, human: no action)" in capsys.readouterr().out
+    path = tmp_path / "chair.yaml"
+    assert main(["tasks", "export", "chair", str(path)]) == 0
+    assert load_task(path) == get_task("chair")
+    assert main(["tasks", "show", str(path)]) == 0
+    assert "trajectories: 96" in capsys.readouterr().out
+
+
+def test_preferences_commands(tmp_path, capsys):
+    assert main(["preferences"]) == 0
+    assert "SB'" in capsys.readouterr().out
+    assert main(["preferences", "show", "SB"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["rules"][0]["rank"] == 3
+
+
+def test_errors_are_reported(capsys):
+    assert main(["tasks", "show", "sofa"]) == 2
+    assert "unknown task 'sofa'" in capsys.readouterr().err
+    assert main(["reproduce", "ch99"]) == 2
+    assert "unknown reproduction" in capsys.readouterr().err
