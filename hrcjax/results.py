@@ -1,0 +1,122 @@
+"""Result files of the reproductions: readable JSON and CSV, with provenance.
+
+Every reproduction writes, per figure, ``NAME.json`` (configuration, seed, package versions,
+and for every curve point the mean, standard deviation, 95% interval and every run's value) and
+``NAME.csv`` (one row per curve point, the same summary columns), plus progress lines on stderr.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import platform
+import sys
+import time
+from collections.abc import Iterable, Iterator, Mapping, Sequence
+from importlib import metadata
+from pathlib import Path
+from typing import Any, TypeVar
+
+import numpy as np
+
+__all__ = ["package_versions", "summarise", "write_results", "progress"]
+
+T = TypeVar("T")
+
+_PACKAGES = ("hrcjax", "jax", "jaxlib", "flax", "optax", "chex", "numpy", "distrax")
+
+
+def package_versions() -> dict[str, str]:
+    """Versions of Python and the packages results depend on."""
+    out = {"python": platform.python_version()}
+    for name in _PACKAGES:
+        try:
+            out[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            out[name] = "not installed"
+    return out
+
+
+def summarise(values: Sequence[float] | np.ndarray) -> dict[str, Any]:
+    """Mean, s.d. (ddof=0, as the thesis's error bars), 95% t-interval and the values."""
+    v = np.asarray(values, dtype=np.float64).reshape(-1)
+    n = v.size
+    mean = float(v.mean()) if n else math.nan
+    sd = float(v.std()) if n else math.nan
+    if n > 1:
+        from scipy import stats
+
+        half = float(stats.t.ppf(0.975, n - 1) * v.std(ddof=1) / math.sqrt(n))
+    else:
+        half = math.nan
+    return {"mean": mean, "sd": sd, "ci95_low": mean - half, "ci95_high": mean + half, "n": n,
+            "values": [float(x) for x in v]}
+
+
+def write_results(
+    out_dir: str | Path,
+    name: str,
+    rows: Iterable[Mapping[str, Any]],
+    config: Mapping[str, Any],
+    seed: int,
+) -> tuple[Path, Path]:
+    """Writes ``out_dir/name.json`` and ``out_dir/name.csv``.
+
+    Args:
+        rows: one mapping per curve point: its coordinates (e.g. ``{"labels": 5, "states":
+            128}``) plus a ``"values"`` array of every run's value; the summary is added here.
+        config: the experiment's configuration (sizes, hyperparameters).
+        seed: the master seed.
+
+    Returns:
+        The two paths.
+    """
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    points = []
+    for row in rows:
+        coords = {k: _plain(v) for k, v in row.items() if k != "values"}
+        points.append({**coords, **summarise(row["values"])})
+    doc = {
+        "name": name,
+        "seed": seed,
+        "config": {k: _plain(v) for k, v in config.items()},
+        "versions": package_versions(),
+        "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+        "points": points,
+    }
+    json_path = out_dir / f"{name}.json"
+    json_path.write_text(json.dumps(doc, indent=2) + "\n")
+    csv_path = out_dir / f"{name}.csv"
+    if points:
+        fields = [k for k in points[0] if k != "values"]
+        with csv_path.open("w", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=fields, extrasaction="ignore")
+            w.writeheader()
+            w.writerows(points)
+    else:
+        csv_path.write_text("")
+    return json_path, csv_path
+
+
+def _plain(v: Any) -> Any:
+    if isinstance(v, np.generic):
+        return v.item()
+    if isinstance(v, np.ndarray):
+        return v.tolist()
+    if isinstance(v, tuple):
+        return list(v)
+    return v
+
+
+def progress(items: Iterable[T], desc: str, total: int | None = None) -> Iterator[T]:
+    """Yields ``items``, printing ``desc [i/n] elapsed`` lines on stderr (a plain progress bar
+    that stays readable in CI logs)."""
+    seq = list(items) if total is None else items
+    n = len(seq) if total is None else total  # type: ignore[arg-type]
+    start = time.perf_counter()
+    for i, item in enumerate(seq, 1):
+        yield item
+        print(f"  {desc} [{i}/{n}] {time.perf_counter() - start:.1f} s", file=sys.stderr,
+              flush=True)
