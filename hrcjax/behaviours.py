@@ -192,8 +192,14 @@ class PreferenceArrays(struct.PyTreeNode):
     no_action: jax.Array  # (B,) float32 one-hot of the no-action behaviour (all zero if none)
 
 
-def compile_preferences(prefs: PreferenceSet, task: Task) -> PreferenceArrays:
-    """Turns ``prefs`` into arrays over ``task``'s leaves. Unknown leaf names raise."""
+def compile_preferences(
+    prefs: PreferenceSet, task: Task, num_rules: int | None = None
+) -> PreferenceArrays:
+    """Turns ``prefs`` into arrays over ``task``'s leaves. Unknown leaf names raise.
+
+    ``num_rules`` pads the rule arrays to that many rules (inert padding), so that preference
+    sets with different rule counts share one compiled sweep.
+    """
     if not isinstance(prefs, PreferenceSet):
         raise TypeError(f"expected a PreferenceSet, got {type(prefs).__name__}")
     unknown = sorted(prefs.leaves_named() - set(task.leaf_names))
@@ -208,7 +214,9 @@ def compile_preferences(prefs: PreferenceSet, task: Task) -> PreferenceArrays:
     for leaf, labs in prefs.labels.items():
         for b in labs:
             base[task.leaf_index(leaf), bi[b]] = 1.0
-    R = max(1, len(prefs.rules))
+    if num_rules is not None and num_rules < len(prefs.rules):
+        raise ValueError(f"num_rules={num_rules} is less than the set's {len(prefs.rules)} rules")
+    R = max(1, len(prefs.rules), num_rules or 0)
     add = np.zeros((R, B), np.float32)
     at = np.zeros((R, L), bool)
     group = np.zeros((R, L), bool)

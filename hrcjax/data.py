@@ -30,7 +30,7 @@ from hrcjax.observations import (
     signature_observations,
 )
 
-__all__ = ["Dataset", "ObservationKind", "make_dataset"]
+__all__ = ["Dataset", "ObservationKind", "make_dataset", "generate_dataset"]
 
 ObservationKind = Literal["signature", "objects"]
 
@@ -54,7 +54,7 @@ class Dataset(struct.PyTreeNode):
 
 
 @functools.partial(jax.jit, static_argnames=("task", "n", "kind", "num_features"))
-def _make(
+def generate_dataset(
     key: jax.Array,
     sig_key: jax.Array,
     task: Task,
@@ -62,8 +62,15 @@ def _make(
     kind: str,
     prefs: PreferenceArrays,
     objects: ObjectArrays | None,
-    num_features: int,
+    num_features: int = 5,
 ) -> Dataset:
+    """The traceable core of :func:`make_dataset`, for use inside jitted / vmapped sweeps.
+
+    It does no validation: ``prefs`` and ``objects`` come from
+    :func:`hrcjax.behaviours.compile_preferences` and :func:`hrcjax.observations.compile_objects`
+    (``objects`` may be None for signatures). ``task``, ``n``, ``kind`` and ``num_features``
+    are static.
+    """
     k_traj, k_noise = jax.random.split(key)
     leaves, leaf_mask = sample_trajectories(k_traj, task, n)
     if kind == "signature":
@@ -114,6 +121,6 @@ def make_dataset(
     objects = compile_objects(object_model(task), task) if observation == "objects" else None
     if signature_key is None:
         signature_key = jax.random.fold_in(key, 0x5167)
-    return _make(
+    return generate_dataset(
         key, signature_key, task, num_trajectories, observation, prefs, objects, num_features
     )

@@ -364,25 +364,46 @@ def _place(
     return out
 
 
+def _num_draws(node: Node) -> int:
+    """Uniform draws the sampler needs: one per child of every parallel / alternative node."""
+    if isinstance(node, Leaf):
+        return 0
+    own = len(node.children) if isinstance(node, Parallel | Alternative) else 0
+    return own + sum(_num_draws(c) for c in node.children)
+
+
 def _sample_node(
-    key: jax.Array, node: Node, index: Mapping[str, int]
+    u: jax.Array, offset: list[int], node: Node, index: Mapping[str, int]
 ) -> tuple[jax.Array, jax.Array]:
-    """Returns (leaf indices padded to the node's max length, number of valid entries)."""
+    """Returns (leaf indices padded to the node's max length, number of valid entries).
+
+    ``u`` holds all the uniform draws of one trajectory; ``offset`` is a static cursor into it.
+    One threefry call per trajectory keeps the compiled sampler small.
+    """
     if isinstance(node, Leaf):
         return jnp.array([index[node.name]], dtype=jnp.int32), jnp.int32(1)
     n = len(node.children)
-    keys = jax.random.split(key, n + 1)
-    parts = [_sample_node(keys[i], c, index) for i, c in enumerate(node.children)]
+    draws = None
+    if isinstance(node, Parallel | Alternative):
+        draws = u[offset[0] : offset[0] + n]
+        offset[0] += n
+    parts = [_sample_node(u, offset, c, index) for c in node.children]
     seqs = [p[0] for p in parts]
     lens = jnp.stack([p[1] for p in parts])
     size = _max_len(node)
     if isinstance(node, Alternative):
-        probs = jnp.asarray(node.probabilities, dtype=jnp.float32)
-        choice = jax.random.choice(keys[n], n, p=probs)
+        edges = jnp.asarray(np.cumsum(node.probabilities)[:-1], dtype=draws.dtype)
+        choice = jnp.sum(draws[0] >= edges)  # child i with probability p_i
         padded = jnp.stack([jnp.pad(s, (0, size - s.shape[0]), constant_values=-1) for s in seqs])
         return padded[choice], lens[choice]
     if isinstance(node, Parallel):
-        rank = jnp.argsort(jax.random.permutation(keys[n], n))  # rank[i]: position of child i
+        # A uniform random order: sort uniform draws (ties have probability ~0).
+        order = jnp.argsort(draws)
+        fixed = {(_min_len(c), _max_len(c)) for c in node.children}
+        if len(fixed) == 1 and next(iter(fixed))[0] == next(iter(fixed))[1]:
+            # Children of one fixed length: the trajectory is a gather of the stacked blocks.
+            return jnp.stack(seqs)[order].reshape(-1), lens.sum()
+        rank = jnp.argsort(order)  # rank[i]: position of child i
         before = rank[None, :] < rank[:, None]  # before[i, j]: child j runs before child i
         offsets = (before * lens[None, :]).sum(axis=1)
     else:
@@ -393,7 +414,8 @@ def _sample_node(
 @functools.partial(jax.jit, static_argnames=("task", "n"))
 def _sample_jit(key: jax.Array, task: Task, n: int) -> tuple[jax.Array, jax.Array]:
     index = {name: i for i, name in enumerate(task.leaf_names)}
-    seqs, lens = jax.vmap(lambda k: _sample_node(k, task.root, index))(jax.random.split(key, n))
+    u = jax.random.uniform(key, (n, max(1, _num_draws(task.root))))
+    seqs, lens = jax.vmap(lambda row: _sample_node(row, [0], task.root, index))(u)
     mask = jnp.arange(task.max_length)[None, :] < lens[:, None]
     return seqs, mask
 

@@ -3,8 +3,8 @@
 Sweeps in hrcjax are functions vmapped over a leading axis of independent runs (one PRNG key
 per run). :func:`shard_runs` runs such a function with that axis split across a list of devices
 (or a 1-D mesh): it pads the axis to a multiple of the device count by repeating the last run,
-places the inputs with a ``NamedSharding`` over a ``"runs"`` mesh axis, jits the function with
-matching output sharding, and cuts the padding off again. Each run computes exactly what it
+places the inputs with a ``NamedSharding`` over a ``"runs"`` mesh axis, calls the jitted
+function (its computation follows the inputs' sharding), and cuts the padding off again. Each run computes exactly what it
 computes on one device, so results are identical to the unsharded call for the same keys.
 
 Test it on a CPU-only machine with forced host devices::
@@ -55,10 +55,10 @@ def shard_runs(
     """Calls ``fn(batched, *static_args)`` with ``batched``'s leading axis split across devices.
 
     Args:
-        fn: a function whose first argument is a pytree of arrays sharing a leading runs axis
-            ``R`` (e.g. PRNG keys ``(R,)``) and whose outputs all have that leading axis. It is
-            typically ``jax.vmap`` of a per-run function. The remaining arguments are passed
-            through unchanged (closed over, so they may be Python values or arrays).
+        fn: a jitted function whose first argument is a pytree of arrays sharing a leading
+            runs axis ``R`` (e.g. PRNG keys ``(R,)``) and whose outputs all have that leading
+            axis, typically ``jax.jit(jax.vmap(per_run))`` kept at module level so repeated
+            calls reuse its compilation. The remaining arguments are passed through unchanged.
         batched: pytree of arrays with leading axis ``R``.
         *static_args: further arguments of ``fn``.
         devices: device list or mesh; ``None`` uses every local device. With one device this
@@ -77,5 +77,6 @@ def shard_runs(
     padded = jax.tree.map(lambda x: _pad(x, n_pad), batched)
     sharding = NamedSharding(mesh, PartitionSpec(_AXIS))
     padded = jax.device_put(padded, sharding)
-    out = jax.jit(lambda b: fn(b, *static_args), out_shardings=sharding)(padded)
+    # A jitted ``fn`` compiles once per input sharding and follows the inputs' placement.
+    out = fn(padded, *static_args)
     return jax.tree.map(lambda x: x[:r], out)

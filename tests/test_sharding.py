@@ -22,7 +22,7 @@ SCRIPT = textwrap.dedent("""
         return jnp.cumsum(x) @ jnp.sin(x), x[:3]
     keys = jax.random.split(jax.random.key(0), 7)   # 7 runs: padding to 8 is exercised
     single = jax.jit(jax.vmap(per_run))(keys)
-    sharded = shard_runs(jax.vmap(per_run), keys, devices=jax.devices())
+    sharded = shard_runs(jax.jit(jax.vmap(per_run)), keys, devices=jax.devices())
     for a, b in zip(single, sharded):
         assert a.shape == b.shape, (a.shape, b.shape)
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
@@ -42,7 +42,7 @@ def test_shard_runs_one_device_and_errors():
     def per_run(x):
         return x * 2.0
 
-    out = shard_runs(jax.vmap(per_run), np.arange(5.0), devices=jax.devices()[:1])
+    out = shard_runs(jax.jit(jax.vmap(per_run)), np.arange(5.0), devices=jax.devices()[:1])
     np.testing.assert_array_equal(out, np.arange(5.0) * 2)
     try:
         shard_runs(lambda b: b, {"a": np.zeros(3), "b": np.zeros(4)})
