@@ -13,6 +13,7 @@ from collections.abc import Callable
 
 REPRODUCTIONS: dict[str, str] = {
     "appA": "hrcjax.experiments.appa:run",
+    "ch5": "hrcjax.experiments.ch5:run",
 }
 
 
