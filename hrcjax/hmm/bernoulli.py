@@ -1,0 +1,615 @@
+"""Bernoulli hidden Markov model (thesis Sec 4.1.3): inference, sampling and Baum-Welch EM.
+
+The task model of thesis Chapter 4 is an HMM whose observation at each step is a vector of D
+independent binary features, ``p(y_t | H_t = k) = prod_d p_kd^y_td (1 - p_kd)^(1 - y_td)``.
+This module supplies the Bernoulli part (parameters, emission log-likelihoods as one matrix
+product, emission M-step, sampling, validation) on top of the emission-agnostic engine in
+:mod:`hrcjax.hmm.core`.
+
+Shapes: N sequences, T steps, D binary features, K hidden states. ``obs`` is (N, T, D) with
+values 0/1 (any numeric or bool dtype), ``mask`` is (N, T) bool with the valid steps of every row
+forming a prefix (None means all steps valid). Observations at masked steps are ignored (they
+may hold any value, NaN included). Public functions validate their inputs on concrete arrays,
+outside ``jit``, and raise ``ValueError`` with a clear message; the compiled kernels are
+module-level ``jax.jit`` functions, so each shape compiles once per process.
+
+Precision: computations run in JAX's default float type (float32, or float64 inside
+``jax.enable_x64(True)``). Emission probabilities of exactly 0 or 1 are floored at the float
+type's smallest normal number inside the logarithms, so log-likelihoods stay finite.
+"""
+
+from __future__ import annotations
+
+from functools import partial
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax import lax
+from jax.scipy.special import xlogy
+
+from hrcjax.hmm import core
+
+Array = jax.Array
+ArrayLike = Any
+
+__all__ = [
+    "BernoulliHMMParams",
+    "FitResult",
+    "emission_log_likelihoods",
+    "log_likelihood",
+    "filter",
+    "smooth",
+    "posteriors",
+    "predict",
+    "sample",
+    "random_params",
+    "fit_em",
+    "TRACE_COUNTS",
+]
+
+#: Number of times each jitted kernel has been traced (a Python side effect that only runs
+#: while tracing); tests use it to check that a new call of the same shape does not recompile.
+TRACE_COUNTS: dict[str, int] = {"fit_em": 0, "random_params": 0, "forward_backward": 0}
+
+
+def _float() -> Any:
+    return jnp.result_type(float)
+
+
+class BernoulliHMMParams(NamedTuple):
+    """Parameters of a Bernoulli HMM (a pytree).
+
+    Attributes:
+        initial: (K,) ``P(H_1 = k)``.
+        transition: (K, K) ``transition[i, j] = P(H_{t+1} = j | H_t = i)``, rows sum to 1.
+        emission: (K, D) ``emission[k, d] = P(y_td = 1 | H_t = k)``.
+
+    Construct with :meth:`create` to validate; the bare constructor does no checks (use it inside
+    traced code).
+    """
+
+    initial: Array
+    transition: Array
+    emission: Array
+
+    @property
+    def num_states(self) -> int:
+        """K."""
+        return int(self.initial.shape[-1])
+
+    @property
+    def num_features(self) -> int:
+        """D."""
+        return int(self.emission.shape[-1])
+
+    @classmethod
+    def create(
+        cls, initial: ArrayLike, transition: ArrayLike, emission: ArrayLike, atol: float = 1e-4
+    ) -> BernoulliHMMParams:
+        """Validated constructor.
+
+        Args:
+            initial: (K,) probabilities summing to 1.
+            transition: (K, K) rows summing to 1.
+            emission: (K, D) probabilities in [0, 1].
+            atol: tolerance on the row sums.
+
+        Raises:
+            ValueError: on wrong shapes, NaN/inf, negative or > 1 entries, or rows not summing
+                to 1.
+        """
+        arrs = {}
+        for name, x, ndim in (
+            ("initial", initial, 1),
+            ("transition", transition, 2),
+            ("emission", emission, 2),
+        ):
+            a = np.asarray(x, dtype=np.float64)
+            if a.ndim != ndim:
+                raise ValueError(f"{name} must have {ndim} dimension(s), got shape {a.shape}")
+            if not np.all(np.isfinite(a)):
+                raise ValueError(f"{name} contains NaN or infinite values")
+            if np.any(a < 0) or np.any(a > 1):
+                raise ValueError(f"{name} entries must be probabilities in [0, 1]")
+            arrs[name] = a
+        k = arrs["initial"].shape[0]
+        if k < 1:
+            raise ValueError("initial must have at least one state (K >= 1)")
+        if arrs["transition"].shape != (k, k):
+            raise ValueError(
+                f"transition must have shape (K, K) = ({k}, {k}), got {arrs['transition'].shape}"
+            )
+        if arrs["emission"].shape[0] != k or arrs["emission"].shape[1] < 1:
+            raise ValueError(
+                f"emission must have shape (K, D) with K = {k}, D >= 1, got "
+                f"{arrs['emission'].shape}"
+            )
+        if abs(arrs["initial"].sum() - 1.0) > atol:
+            raise ValueError(f"initial must sum to 1, sums to {arrs['initial'].sum():.6g}")
+        rows = arrs["transition"].sum(1)
+        if np.any(np.abs(rows - 1.0) > atol):
+            bad = int(np.argmax(np.abs(rows - 1.0)))
+            raise ValueError(f"transition rows must sum to 1; row {bad} sums to {rows[bad]:.6g}")
+        f = _float()
+        return cls(*(jnp.asarray(arrs[n], f) for n in ("initial", "transition", "emission")))
+
+
+class FitResult(NamedTuple):
+    """Result of :func:`fit_em` (a pytree). R = num_restarts, I = num_iters.
+
+    Attributes:
+        params: :class:`BernoulliHMMParams` of the best restart (highest final objective).
+        all_params: :class:`BernoulliHMMParams` of every restart, leading axis R.
+        objective: (R, I + 1) objective after 0, 1, ..., I updates: total log-likelihood (ML),
+            or log-likelihood plus the unnormalised log prior (MAP). Entries after a restart
+            stopped are NaN. ``objective[r, num_updates[r]]`` is the objective of
+            ``all_params[r]``.
+        num_updates: (R,) int, number of EM updates each restart applied (<= I).
+        final_objective: (R,) objective of each restart's final parameters.
+        best_restart: int scalar, index of the best restart.
+    """
+
+    params: BernoulliHMMParams
+    all_params: BernoulliHMMParams
+    objective: Array
+    num_updates: Array
+    final_objective: Array
+    best_restart: Array
+
+
+# --------------------------------------------------------------------------------------------
+# validation (outside jit, on concrete arrays)
+
+
+def _is_tracer(x: Any) -> bool:
+    return isinstance(x, jax.core.Tracer)
+
+
+def _check_mask(mask: ArrayLike | None, n: int, t: int) -> Array:
+    if mask is None:
+        return np.ones((n, t), bool)
+    if _is_tracer(mask):
+        if mask.shape != (n, t):
+            raise ValueError(f"mask must have shape (N, T) = ({n}, {t}), got {mask.shape}")
+        return mask.astype(bool)
+    m = np.asarray(mask)
+    if m.shape != (n, t):
+        raise ValueError(f"mask must have shape (N, T) = ({n}, {t}) to match obs, got {m.shape}")
+    if m.dtype != bool:
+        if not np.all(np.isin(m, (0, 1))):
+            raise ValueError("mask must be boolean (or 0/1)")
+        m = m.astype(bool)
+    if t > 1 and np.any(m[:, 1:] & ~m[:, :-1]):
+        bad = int(np.argmax(np.any(m[:, 1:] & ~m[:, :-1], axis=1)))
+        raise ValueError(
+            f"mask rows must be prefixes (True for the first L_n steps, then False); row {bad} "
+            "is not"
+        )
+    return m
+
+
+def _check_obs(obs: ArrayLike, mask: ArrayLike | None) -> tuple[Array, Array]:
+    """Validate obs (N, T, D) binary at valid steps; returns float obs (zeros at masked) + mask."""
+    if _is_tracer(obs):
+        if obs.ndim != 3:
+            raise ValueError(f"obs must have shape (N, T, D), got {obs.shape}")
+        m = _check_mask(mask, obs.shape[0], obs.shape[1])
+        return jnp.where(m[..., None], obs, 0).astype(_float()), m
+    o = np.asarray(obs)
+    if o.ndim != 3:
+        raise ValueError(f"obs must have shape (N, T, D) (3 dimensions), got shape {o.shape}")
+    n, t, d = o.shape
+    if n < 1 or t < 1 or d < 1:
+        raise ValueError(f"obs must have N, T, D >= 1, got shape {o.shape}")
+    m = _check_mask(mask, n, t)
+    m_np = np.asarray(m)
+    if not (np.issubdtype(o.dtype, np.number) or o.dtype == bool):
+        raise ValueError(f"obs must be numeric 0/1 values, got dtype {o.dtype}")
+    valid = o[m_np]
+    if np.issubdtype(o.dtype, np.floating) and np.any(np.isnan(valid)):
+        raise ValueError("obs contains NaN at valid (unmasked) steps")
+    if not np.all((valid == 0) | (valid == 1)):
+        raise ValueError("obs must be binary (0/1) at valid steps; found other values")
+    # NumPy arrays go straight into the jitted kernels (cheaper than eager jnp conversions).
+    return np.where(m_np[..., None], o, 0).astype(_float()), m
+
+
+def _check_params(params: BernoulliHMMParams, d: int | None = None) -> BernoulliHMMParams:
+    if not isinstance(params, BernoulliHMMParams):
+        raise ValueError("params must be a BernoulliHMMParams")
+    k = params.initial.shape[-1]
+    if params.transition.shape != (k, k) or params.emission.shape[0] != k:
+        raise ValueError(
+            "inconsistent parameter shapes: initial "
+            f"{params.initial.shape}, transition {params.transition.shape}, emission "
+            f"{params.emission.shape}"
+        )
+    if d is not None and params.emission.shape[1] != d:
+        raise ValueError(
+            f"obs has D = {d} features but the emission matrix has {params.emission.shape[1]}"
+        )
+    f = _float()
+    return BernoulliHMMParams(*(jnp.asarray(x, f) for x in params))
+
+
+# --------------------------------------------------------------------------------------------
+# kernels
+
+
+def emission_log_likelihoods(emission: Array, obs: Array) -> Array:
+    """Bernoulli log-likelihoods ``log p(y | H = k)`` as one matrix product.
+
+    ``obs @ log(p).T + (1 - obs) @ log(1 - p).T``, written as
+    ``obs @ (log p - log(1 - p)).T + sum_d log(1 - p)``.
+
+    Args:
+        emission: (K, D) probabilities. obs: (..., D) 0/1 floats.
+
+    Returns:
+        (..., K) log-likelihoods.
+    """
+    tiny = jnp.finfo(emission.dtype).tiny
+    log_p = jnp.log(jnp.maximum(emission, tiny))
+    log_q = jnp.log(jnp.maximum(1.0 - emission, tiny))
+    return obs @ (log_p - log_q).T + log_q.sum(-1)
+
+
+def _emission_m_step(
+    gamma_flat: Array, obs_flat: Array, prev: Array, alpha: Array, beta: Array
+) -> Array:
+    """Beta-MAP emission update: (sum gamma y + a) / (sum gamma + a + b)."""
+    num = gamma_flat.T @ obs_flat + alpha
+    den = gamma_flat.sum(0)[:, None] + alpha + beta
+    return jnp.where(den > 0, num / jnp.where(den > 0, den, 1.0), prev)
+
+
+def _log_prior(p: BernoulliHMMParams, prior: tuple[Array, Array, Array, Array]) -> Array:
+    a_init, a_trans, a_em, b_em = prior
+    return (
+        core.markov_log_prior(p.initial, p.transition, a_init, a_trans)
+        + xlogy(a_em, p.emission).sum()
+        + xlogy(b_em, 1.0 - p.emission).sum()
+    )
+
+
+@partial(jax.jit, static_argnames=("unroll",))
+def _forward_backward_jit(
+    params: BernoulliHMMParams, obs: Array, mask: Array, unroll: int = 1
+) -> core.ForwardBackwardResult:
+    TRACE_COUNTS["forward_backward"] += 1
+    log_lik = emission_log_likelihoods(params.emission, obs)
+    return core.forward_backward(log_lik, mask, params.initial, params.transition, unroll)
+
+
+@partial(jax.jit, static_argnames=("unroll",))
+def _forward_jit(
+    params: BernoulliHMMParams, obs: Array, mask: Array, unroll: int = 1
+) -> tuple[Array, Array]:
+    log_lik = emission_log_likelihoods(params.emission, obs)
+    return core.forward_filter(log_lik, mask, params.initial, params.transition, unroll)
+
+
+def log_likelihood(
+    params: BernoulliHMMParams, obs: ArrayLike, mask: ArrayLike | None = None
+) -> Array:
+    """Log-likelihood ``log p(y_1..y_{L_n})`` of each sequence.
+
+    Args:
+        params: :class:`BernoulliHMMParams` with K states, D features.
+        obs: (N, T, D) binary observations.
+        mask: (N, T) bool prefix mask or None (all valid).
+
+    Returns:
+        (N,) log-likelihoods (0 for an empty sequence).
+    """
+    o, m = _check_obs(obs, mask)
+    params = _check_params(params, o.shape[-1])
+    return _forward_jit(params, o, m)[0]
+
+
+def filter(params: BernoulliHMMParams, obs: ArrayLike, mask: ArrayLike | None = None) -> Array:
+    """Filtered posteriors ``P(H_t = k | y_1..t)``.
+
+    Args:
+        params: :class:`BernoulliHMMParams`. obs: (N, T, D) binary. mask: (N, T) or None.
+
+    Returns:
+        (N, T, K), rows summing to 1 at valid steps, zeros at masked steps.
+    """
+    o, m = _check_obs(obs, mask)
+    params = _check_params(params, o.shape[-1])
+    return _forward_jit(params, o, m)[1]
+
+
+def smooth(params: BernoulliHMMParams, obs: ArrayLike, mask: ArrayLike | None = None) -> Array:
+    """Smoothed posteriors ``P(H_t = k | y_1..L_n)`` (the "soft Viterbi" decoding of Eq 4.1).
+
+    Args:
+        params: :class:`BernoulliHMMParams`. obs: (N, T, D) binary. mask: (N, T) or None.
+
+    Returns:
+        (N, T, K), rows summing to 1 at valid steps, zeros at masked steps.
+    """
+    o, m = _check_obs(obs, mask)
+    params = _check_params(params, o.shape[-1])
+    return _forward_backward_jit(params, o, m).smoothed
+
+
+def posteriors(
+    params: BernoulliHMMParams, obs: ArrayLike, mask: ArrayLike | None = None
+) -> core.ForwardBackwardResult:
+    """Log-likelihoods, filtered and smoothed posteriors in one forward-backward pass.
+
+    Args:
+        params: :class:`BernoulliHMMParams`. obs: (N, T, D) binary. mask: (N, T) or None.
+
+    Returns:
+        :class:`hrcjax.hmm.core.ForwardBackwardResult`: ``log_likelihood`` (N,), ``filtered``
+        (N, T, K) and ``smoothed`` (N, T, K), zeros at masked steps.
+    """
+    o, m = _check_obs(obs, mask)
+    params = _check_params(params, o.shape[-1])
+    return _forward_backward_jit(params, o, m)
+
+
+def predict(filtered: ArrayLike, params: BernoulliHMMParams, dt: int | Array = 1) -> Array:
+    """Anticipated state distribution (thesis Eqs 4.2-4.3): ``P(H_{t+dt} | y_1..t)``.
+
+    ``filtered @ A^dt``, with ``A^dt`` by repeated squaring (O(log dt) products; ``dt`` may be a
+    traced integer under jit).
+
+    Args:
+        filtered: (..., K) filtered posteriors, e.g. the output of :func:`filter`.
+        params: :class:`BernoulliHMMParams` (only ``transition`` is used).
+        dt: integer anticipation >= 0.
+
+    Returns:
+        (..., K) predicted distributions.
+    """
+    if not _is_tracer(dt):
+        dt_np = np.asarray(dt)
+        if dt_np.ndim != 0 or not np.issubdtype(dt_np.dtype, np.integer) or dt_np < 0:
+            raise ValueError(f"dt must be an integer >= 0, got {dt!r}")
+    filtered = jnp.asarray(filtered)
+    if filtered.shape[-1] != params.transition.shape[-1]:
+        raise ValueError(
+            f"filtered has {filtered.shape[-1]} states, transition has {params.transition.shape}"
+        )
+    return core.predict_states(filtered, jnp.asarray(params.transition, filtered.dtype), dt)
+
+
+@partial(jax.jit, static_argnames=("num_sequences", "num_steps"))
+def _sample_jit(
+    key: Array, params: BernoulliHMMParams, num_sequences: int, num_steps: int
+) -> tuple[Array, Array]:
+    k0, k_tr, k_em = jax.random.split(key, 3)
+    log_a = jnp.log(params.transition)
+    h0 = jax.random.categorical(k0, jnp.log(params.initial), shape=(num_sequences,))
+
+    def step(h: Array, k: Array) -> tuple[Array, Array]:
+        h = jax.random.categorical(k, log_a[h])
+        return h, h
+
+    _, hs = lax.scan(step, h0, jax.random.split(k_tr, num_steps - 1))
+    states = jnp.concatenate([h0[None], hs], axis=0).T.astype(jnp.int32)
+    obs = jax.random.bernoulli(k_em, params.emission[states]).astype(jnp.int32)
+    return obs, states
+
+
+def sample(
+    key: Array, params: BernoulliHMMParams, num_sequences: int, num_steps: int
+) -> tuple[Array, Array]:
+    """Draw sequences from the HMM.
+
+    Args:
+        key: a ``jax.random`` key.
+        params: :class:`BernoulliHMMParams` with K states and D features.
+        num_sequences: N (static: sets the compiled shape).
+        num_steps: T >= 1 (static).
+
+    Returns:
+        ``(obs, states)``: obs (N, T, D) int32 in {0, 1}, states (N, T) int32 in [0, K).
+    """
+    if int(num_sequences) < 1 or int(num_steps) < 1:
+        raise ValueError("num_sequences and num_steps must be >= 1")
+    params = _check_params(params)
+    return _sample_jit(key, params, int(num_sequences), int(num_steps))
+
+
+@partial(jax.jit, static_argnames=("num_states", "num_features", "num_restarts"))
+def _random_params_jit(
+    key: Array, num_states: int, num_features: int, num_restarts: int
+) -> BernoulliHMMParams:
+    TRACE_COUNTS["random_params"] += 1
+    f = _float()
+    r, k, d = num_restarts, num_states, num_features
+    # One uniform draw for everything: Dirichlet(1, ..., 1) rows are normalised Exp(1) draws
+    # (-log U), which compiles far smaller than jax.random.dirichlet's gamma rejection loops.
+    u = jax.random.uniform(key, (r, k + k * k + k * d), f, minval=jnp.finfo(f).tiny, maxval=1.0)
+    e_init = -jnp.log(u[:, :k])
+    e_trans = -jnp.log(u[:, k : k + k * k]).reshape(r, k, k)
+    initial = e_init / e_init.sum(-1, keepdims=True)
+    transition = e_trans / e_trans.sum(-1, keepdims=True)
+    emission = 0.01 + 0.98 * u[:, k + k * k :].reshape(r, k, d)
+    return BernoulliHMMParams(initial, transition, emission)
+
+
+def random_params(
+    key: Array, num_states: int, num_features: int, num_restarts: int | None = None
+) -> BernoulliHMMParams:
+    """Random starting parameters (the initialisation :func:`fit_em` uses).
+
+    ``initial`` and every transition row ~ Dirichlet(1, ..., 1); emissions ~ Uniform(0.01, 0.99).
+
+    Args:
+        key: a ``jax.random`` key.
+        num_states: K >= 1 (static). num_features: D >= 1 (static).
+        num_restarts: R (static) for a stacked (R, ...) batch, or None for a single set.
+
+    Returns:
+        :class:`BernoulliHMMParams` with shapes (K,), (K, K), (K, D) (leading R if given).
+    """
+    if int(num_states) < 1:
+        raise ValueError(f"num_states must be >= 1, got {num_states}")
+    if int(num_features) < 1:
+        raise ValueError(f"num_features must be >= 1, got {num_features}")
+    p = _random_params_jit(key, int(num_states), int(num_features), int(num_restarts or 1))
+    if num_restarts is None:
+        return jax.tree_util.tree_map(lambda x: x[0], p)
+    return p
+
+
+@partial(jax.jit, static_argnames=("num_iters", "unroll"))
+def _fit_em_jit(
+    init: BernoulliHMMParams,
+    obs: Array,
+    mask: Array,
+    prior: tuple[Array, Array, Array, Array],
+    tol: Array,
+    num_iters: int,
+    unroll: int,
+) -> FitResult:
+    """Batched EM over restarts. init: stacked (R, ...); obs (N, T, D); mask (N, T)."""
+    TRACE_COUNTS["fit_em"] += 1
+    k = init.initial.shape[-1]
+    d = obs.shape[-1]
+    # Time-major layout once, outside the loop.
+    obs_tm = jnp.swapaxes(obs, 0, 1)  # (T, N, D)
+    mask_tm = jnp.swapaxes(mask, 0, 1)  # (T, N)
+    obs_flat = obs_tm.reshape(-1, d)
+    a_init, a_trans, a_em, b_em = prior
+
+    def e_step(p: BernoulliHMMParams) -> tuple[Array, tuple[core.PosteriorStats, Array]]:
+        log_lik = emission_log_likelihoods(p.emission, obs_tm)  # (T, N, K)
+        st = core.posterior_stats_time_major(log_lik, mask_tm, p.initial, p.transition, unroll)
+        objective = st.log_likelihood.sum() + _log_prior(p, prior)
+        return objective, st
+
+    def m_step(st: core.PosteriorStats, p: BernoulliHMMParams) -> BernoulliHMMParams:
+        initial, transition = core.markov_m_step(
+            st.initial_counts, st.transition_counts, p.initial, p.transition, a_init, a_trans
+        )
+        emission = _emission_m_step(st.smoothed.reshape(-1, k), obs_flat, p.emission, a_em, b_em)
+        return BernoulliHMMParams(initial, transition, emission)
+
+    def run(p0: BernoulliHMMParams) -> core.EMTrace:
+        return core.em_loop(e_step, m_step, p0, num_iters, tol)
+
+    trace = jax.vmap(run)(init)
+    final = jnp.take_along_axis(trace.objective, trace.num_updates[:, None], axis=1)[:, 0]
+    best = jnp.argmax(jnp.where(jnp.isnan(final), -jnp.inf, final))
+    best_params = jax.tree_util.tree_map(lambda x: x[best], trace.params)
+    return FitResult(best_params, trace.params, trace.objective, trace.num_updates, final, best)
+
+
+def _pseudo(value: ArrayLike, shape: tuple[int, ...], name: str) -> Array:
+    a = np.asarray(value, dtype=np.float64)
+    try:
+        a = np.broadcast_to(a, shape)
+    except ValueError:
+        raise ValueError(f"{name} must broadcast to shape {shape}, got {a.shape}") from None
+    if not np.all(np.isfinite(a)) or np.any(a < 0):
+        raise ValueError(f"{name} must be finite and >= 0")
+    return np.ascontiguousarray(a, _float())
+
+
+def fit_em(
+    key: Array,
+    obs: ArrayLike,
+    mask: ArrayLike | None,
+    num_states: int,
+    *,
+    num_iters: int = 100,
+    tol: float | None = 1e-6,
+    num_restarts: int = 1,
+    initial_pseudocount: ArrayLike = 0.0,
+    transition_pseudocount: ArrayLike = 0.0,
+    emission_pseudocount: ArrayLike | tuple[ArrayLike, ArrayLike] = 0.0,
+    init_params: BernoulliHMMParams | None = None,
+    unroll: int = 1,
+) -> FitResult:
+    """Baum-Welch (EM) for the Bernoulli HMM, with random restarts run together under vmap.
+
+    Maximum likelihood by default; positive pseudo-counts give the MAP estimate under Dirichlet
+    priors on ``initial`` and on each transition row (concentration = 1 + pseudo-count) and
+    Beta priors on each emission probability, which stops rows and states from collapsing. The
+    whole fit (all restarts, all iterations, the tolerance stop) is one call of a module-level
+    jitted function whose static arguments are ``num_iters`` and ``unroll`` (plus the array
+    shapes N, T, D, K, R), so a second call with new data, key, tolerance or pseudo-counts of
+    the same shapes reuses the compiled code.
+
+    Each restart runs at most ``num_iters`` updates and stops earlier when its objective grows by
+    less than ``tol`` per valid time step (see :func:`hrcjax.hmm.core.em_loop`).
+
+    Args:
+        key: ``jax.random`` key for the random initialisation (:func:`random_params`).
+        obs: (N, T, D) binary observations.
+        mask: (N, T) bool prefix mask, or None (all steps valid).
+        num_states: K >= 1 (static).
+        num_iters: maximum number of EM updates I >= 0 (static).
+        tol: tolerance on the objective increase per valid step; None disables the early stop.
+        num_restarts: R >= 1 random starts (static), run under vmap.
+        initial_pseudocount: Dirichlet pseudo-counts for ``initial``, broadcastable to (K,).
+        transition_pseudocount: pseudo-counts for the transition rows, broadcastable to (K, K)
+            (e.g. a larger diagonal for sticky states).
+        emission_pseudocount: Beta pseudo-counts ``(a, b)`` added to the expected numbers of
+            ones and zeros, each broadcastable to (K, D); a single value is used for both.
+        init_params: optional starting parameters instead of the random ones: a single
+            :class:`BernoulliHMMParams` (used for every restart) or one stacked with a leading
+            R axis. ``key`` is then unused.
+        unroll: ``lax.scan`` unroll factor of the forward/backward recursions (static).
+
+    Returns:
+        :class:`FitResult`.
+
+    Raises:
+        ValueError: on invalid obs/mask, num_states < 1, negative pseudo-counts, etc.
+    """
+    if int(num_states) != num_states or num_states < 1:
+        raise ValueError(f"num_states must be an integer >= 1, got {num_states!r}")
+    if int(num_restarts) != num_restarts or num_restarts < 1:
+        raise ValueError(f"num_restarts must be an integer >= 1, got {num_restarts!r}")
+    if int(num_iters) != num_iters or num_iters < 0:
+        raise ValueError(f"num_iters must be an integer >= 0, got {num_iters!r}")
+    if tol is not None and np.isnan(tol):
+        raise ValueError("tol must not be NaN")
+    o, m = _check_obs(obs, mask)
+    k, d, r = int(num_states), o.shape[-1], int(num_restarts)
+    if init_params is None:
+        init = _random_params_jit(key, k, d, r)
+    else:
+        if not isinstance(init_params, BernoulliHMMParams):
+            raise ValueError("init_params must be a BernoulliHMMParams")
+        if init_params.initial.ndim == 1:
+            single = BernoulliHMMParams.create(*init_params)
+            init = jax.tree_util.tree_map(lambda x: jnp.broadcast_to(x, (r, *x.shape)), single)
+        else:
+            init = BernoulliHMMParams(*(jnp.asarray(x, _float()) for x in init_params))
+        if (
+            init.initial.shape != (r, k)
+            or init.transition.shape != (r, k, k)
+            or (init.emission.shape != (r, k, d))
+        ):
+            raise ValueError(
+                f"init_params shapes must be (K,), (K, K), (K, D) = ({k},), ({k}, {k}), "
+                f"({k}, {d}) (optionally with a leading R = {r} axis); got "
+                f"{init_params.initial.shape}, {init_params.transition.shape}, "
+                f"{init_params.emission.shape}"
+            )
+    if isinstance(emission_pseudocount, tuple | list) and len(emission_pseudocount) == 2:
+        em_a, em_b = emission_pseudocount
+    else:
+        em_a = em_b = emission_pseudocount
+    prior = (
+        _pseudo(initial_pseudocount, (k,), "initial_pseudocount"),
+        _pseudo(transition_pseudocount, (k, k), "transition_pseudocount"),
+        _pseudo(em_a, (k, d), "emission_pseudocount"),
+        _pseudo(em_b, (k, d), "emission_pseudocount"),
+    )
+    num_valid = max(int(np.asarray(m).sum()), 1) if not _is_tracer(m) else 1
+    tol_total = -np.inf if tol is None else float(tol) * num_valid
+    return _fit_em_jit(
+        init, o, m, prior, np.asarray(tol_total, _float()), int(num_iters), int(unroll)
+    )

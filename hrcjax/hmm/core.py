@@ -1,0 +1,421 @@
+"""Emission-agnostic hidden-Markov-model engine: scaled forward-backward, E-step counts, EM loop.
+
+Everything here works on a per-step *log emission likelihood* array ``log_lik`` of shape
+(N, T, K) (``log p(y_t | H_t = k)`` for N sequences of T steps and K hidden states), a boolean
+mask (N, T) and the Markov parameters ``initial`` (K,) and ``transition`` (K, K). Any emission
+model (Bernoulli here, Gaussian later) only has to produce ``log_lik`` and its own M-step; the
+recursions, the expected initial/transition counts, the k-step prediction and the jitted
+``lax.while_loop`` EM driver are shared.
+
+Conventions
+-----------
+* ``transition[i, j] = P(H_{t+1} = j | H_t = i)``; rows sum to 1.
+* Mask semantics: ``mask[n, t]`` is True for a valid step. The valid steps of every row form a
+  prefix (a sequence of length L_n has ``mask[n, :L_n]`` True and the rest False); the public
+  functions of :mod:`hrcjax.hmm.bernoulli` validate this. Masked steps do not affect anything:
+  their emission likelihood is replaced by 1 (the observation is marginalised out), they add
+  nothing to the log-likelihood or to the expected counts, and their filtered / smoothed
+  posteriors are returned as zeros. A sequence of length 0 has log-likelihood 0.
+* Numerics: the recursions are the *scaled* (normalised) forward-backward of Rabiner (1989).
+  Each step's emission likelihoods are shifted by their maximum over states before
+  exponentiation and the forward variable is renormalised at every step; the log-likelihood is
+  the sum of the per-step log normalisers. Nothing underflows for long sequences (T = 10,000)
+  or many features (D = 100).
+* Speed: at every step the forward and the backward recursion are one batched matrix product
+  over all sequences, ``(N, K) @ (K, K)``; the expected transition counts of all
+  (sequence, step) pairs are a single ``(K, N(T-1)) @ (N(T-1), K)`` matrix product. The flop
+  count of one E-step is about ``6 N T K^2``.
+* Internally the arrays are time-major, (T, N, K), so that ``lax.scan`` runs over the leading
+  axis without transposes inside the loop; the ``*_time_major`` functions expose that layout to
+  callers (such as an EM loop) that can transpose their data once, outside the loop.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+from jax import lax
+from jax.scipy.special import xlogy
+
+Array = jax.Array
+
+__all__ = [
+    "ForwardBackwardResult",
+    "PosteriorStats",
+    "EMTrace",
+    "forward_filter",
+    "forward_backward",
+    "posterior_stats",
+    "forward_filter_time_major",
+    "posterior_stats_time_major",
+    "transition_power",
+    "predict_states",
+    "markov_m_step",
+    "markov_log_prior",
+    "em_loop",
+]
+
+
+class ForwardBackwardResult(NamedTuple):
+    """Output of :func:`forward_backward`.
+
+    Attributes:
+        log_likelihood: (N,) ``log p(y_1..y_{L_n})`` of each sequence.
+        filtered: (N, T, K) ``P(H_t | y_1..t)``; zeros at masked steps.
+        smoothed: (N, T, K) ``P(H_t | y_1..L_n)``; zeros at masked steps.
+    """
+
+    log_likelihood: Array
+    filtered: Array
+    smoothed: Array
+
+
+class PosteriorStats(NamedTuple):
+    """E-step output of :func:`posterior_stats` (expected sufficient statistics).
+
+    Attributes:
+        log_likelihood: (N,) log-likelihood of each sequence under the current parameters.
+        smoothed: (N, T, K) smoothed posteriors ``gamma``, zeros at masked steps (time-major
+            (T, N, K) when returned by :func:`posterior_stats_time_major`). An emission M-step
+            uses it, e.g. ``gamma.reshape(-1, K).T @ obs.reshape(-1, D)``.
+        initial_counts: (K,) expected number of sequences starting in each state.
+        transition_counts: (K, K) expected number of ``i -> j`` transitions over all valid
+            (sequence, step) pairs.
+    """
+
+    log_likelihood: Array
+    smoothed: Array
+    initial_counts: Array
+    transition_counts: Array
+
+
+def _tiny(dtype: Any) -> Array:
+    return jnp.asarray(jnp.finfo(dtype).tiny, dtype)
+
+
+def _scaled_emissions(log_lik: Array, mask: Array) -> tuple[Array, Array]:
+    """Shift log-likelihoods by their per-step maximum: returns ``b`` (T,N,K) and ``m`` (T,N).
+
+    ``log_lik[t, n] = log b[t, n] + m[t, n]``; masked steps get ``b = 1`` and ``m = 0``. A valid
+    step whose log-likelihood is -inf in every state (an impossible observation) gets ``m = 0``
+    and ``b = 0``; the forward normaliser is then floored at the smallest normal float, so the
+    log-likelihood stays finite (about -87 per such step in float32) instead of NaN.
+    """
+    m = jnp.max(log_lik, axis=-1)
+    m = jnp.where(mask & jnp.isfinite(m), m, 0.0)
+    b = jnp.where(mask[..., None], jnp.exp(log_lik - m[..., None]), 1.0)
+    return b, m
+
+
+def _forward_scaled(
+    b: Array, initial: Array, transition: Array, unroll: int
+) -> tuple[Array, Array]:
+    """Normalised forward pass on time-major scaled emissions ``b`` (T, N, K).
+
+    Returns ``alpha`` (T, N, K), rows summing to 1, and the normalisers ``c`` (T, N).
+    """
+    tiny = _tiny(b.dtype)
+    a0 = initial[None, :] * b[0]
+    c0 = jnp.maximum(a0.sum(-1), tiny)
+    alpha0 = a0 / c0[:, None]
+
+    def step(alpha: Array, b_t: Array) -> tuple[Array, tuple[Array, Array]]:
+        u = (alpha @ transition) * b_t
+        c = jnp.maximum(u.sum(-1), tiny)
+        alpha = u / c[:, None]
+        return alpha, (alpha, c)
+
+    _, (alphas, cs) = lax.scan(step, alpha0, b[1:], unroll=unroll)
+    alpha = jnp.concatenate([alpha0[None], alphas], axis=0)
+    c = jnp.concatenate([c0[None], cs], axis=0)
+    return alpha, c
+
+
+def forward_filter_time_major(
+    log_lik: Array, mask: Array, initial: Array, transition: Array, unroll: int = 1
+) -> tuple[Array, Array]:
+    """Forward (filtering) pass, time-major layout.
+
+    Args:
+        log_lik: (T, N, K) per-step log emission likelihoods.
+        mask: (T, N) bool, True at valid steps (prefix of each sequence).
+        initial: (K,) initial state distribution.
+        transition: (K, K) row-stochastic transition matrix.
+        unroll: ``lax.scan`` unroll factor (static).
+
+    Returns:
+        ``(log_likelihood (N,), filtered (T, N, K))``; filtered is zero at masked steps.
+    """
+    b, m = _scaled_emissions(log_lik, mask)
+    alpha, c = _forward_scaled(b, initial, transition, unroll)
+    loglik = jnp.where(mask, jnp.log(c) + m, 0.0).sum(0)
+    return loglik, alpha * mask[..., None]
+
+
+def _forward_backward_tm(
+    log_lik: Array, mask: Array, initial: Array, transition: Array, unroll: int
+) -> tuple[Array, Array, Array, Array, Array]:
+    """Scaled forward-backward, time-major. Returns loglik, alpha, gamma, r and the mask.
+
+    ``r[t] = b_{t+1} * beta_{t+1} / c_{t+1}`` (T-1, N, K), zeroed where step t+1 is masked, so
+    that ``xi_t(i, j) = alpha_t(i) A(i, j) r_t(j)``.
+    """
+    b, m = _scaled_emissions(log_lik, mask)
+    alpha, c = _forward_scaled(b, initial, transition, unroll)
+    loglik = jnp.where(mask, jnp.log(c) + m, 0.0).sum(0)
+    transition_t = transition.T
+
+    def step(beta: Array, xs: tuple[Array, Array, Array]) -> tuple[Array, tuple[Array, Array]]:
+        b_next, c_next, alpha_t = xs
+        r = b_next * beta / c_next[:, None]
+        beta_t = r @ transition_t
+        return beta_t, (alpha_t * beta_t, r)
+
+    beta_last = jnp.ones_like(alpha[0])
+    _, (gammas, rs) = lax.scan(
+        step, beta_last, (b[1:], c[1:], alpha[:-1]), reverse=True, unroll=unroll
+    )
+    maskf = mask[..., None].astype(alpha.dtype)
+    gamma = jnp.concatenate([gammas, alpha[-1:]], axis=0) * maskf
+    rs = rs * maskf[1:]
+    return loglik, alpha * maskf, gamma, rs, maskf
+
+
+def posterior_stats_time_major(
+    log_lik: Array, mask: Array, initial: Array, transition: Array, unroll: int = 1
+) -> PosteriorStats:
+    """E-step in the time-major layout (see :func:`posterior_stats`).
+
+    Args:
+        log_lik: (T, N, K) per-step log emission likelihoods.
+        mask: (T, N) bool, True at valid steps.
+        initial: (K,); transition: (K, K).
+        unroll: ``lax.scan`` unroll factor (static).
+
+    Returns:
+        :class:`PosteriorStats` with ``smoothed`` time-major (T, N, K).
+    """
+    loglik, alpha, gamma, rs, _ = _forward_backward_tm(log_lik, mask, initial, transition, unroll)
+    k = transition.shape[-1]
+    # One matrix product over all (sequence, step) pairs: sum_t alpha_t^T r_t, times A.
+    xi_sum = transition * (alpha[:-1].reshape(-1, k).T @ rs.reshape(-1, k))
+    return PosteriorStats(loglik, gamma, gamma[0].sum(0), xi_sum)
+
+
+def _to_time_major(log_lik: Array, mask: Array | None) -> tuple[Array, Array]:
+    log_lik = jnp.asarray(log_lik)
+    if mask is None:
+        mask = jnp.ones(log_lik.shape[:2], bool)
+    return jnp.swapaxes(log_lik, 0, 1), jnp.swapaxes(jnp.asarray(mask, bool), 0, 1)
+
+
+def forward_filter(
+    log_lik: Array, mask: Array | None, initial: Array, transition: Array, unroll: int = 1
+) -> tuple[Array, Array]:
+    """Forward pass: log-likelihoods and filtered posteriors ``P(H_t | y_1..t)``.
+
+    Args:
+        log_lik: (N, T, K) log emission likelihoods ``log p(y_t | H_t = k)``.
+        mask: (N, T) bool or None (all valid); valid steps are a prefix of each row.
+        initial: (K,) initial distribution. transition: (K, K) row-stochastic.
+        unroll: ``lax.scan`` unroll factor (static under jit).
+
+    Returns:
+        ``(log_likelihood (N,), filtered (N, T, K))``, filtered zero at masked steps.
+    """
+    ll_tm, mask_tm = _to_time_major(log_lik, mask)
+    loglik, alpha = forward_filter_time_major(ll_tm, mask_tm, initial, transition, unroll)
+    return loglik, jnp.swapaxes(alpha, 0, 1)
+
+
+def forward_backward(
+    log_lik: Array, mask: Array | None, initial: Array, transition: Array, unroll: int = 1
+) -> ForwardBackwardResult:
+    """Scaled forward-backward on a generic per-step log emission likelihood array.
+
+    Args:
+        log_lik: (N, T, K) log emission likelihoods ``log p(y_t | H_t = k)``.
+        mask: (N, T) bool or None (all valid); valid steps are a prefix of each row.
+        initial: (K,) initial distribution. transition: (K, K) row-stochastic.
+        unroll: ``lax.scan`` unroll factor (static under jit).
+
+    Returns:
+        :class:`ForwardBackwardResult`: log_likelihood (N,), filtered (N, T, K),
+        smoothed (N, T, K) (zeros at masked steps).
+    """
+    ll_tm, mask_tm = _to_time_major(log_lik, mask)
+    loglik, alpha, gamma, _, _ = _forward_backward_tm(ll_tm, mask_tm, initial, transition, unroll)
+    return ForwardBackwardResult(loglik, jnp.swapaxes(alpha, 0, 1), jnp.swapaxes(gamma, 0, 1))
+
+
+def posterior_stats(
+    log_lik: Array, mask: Array | None, initial: Array, transition: Array, unroll: int = 1
+) -> PosteriorStats:
+    """E-step: smoothed posteriors and expected initial / transition counts.
+
+    Args:
+        log_lik: (N, T, K) log emission likelihoods ``log p(y_t | H_t = k)``.
+        mask: (N, T) bool or None (all valid); valid steps are a prefix of each row.
+        initial: (K,) initial distribution. transition: (K, K) row-stochastic.
+        unroll: ``lax.scan`` unroll factor (static under jit).
+
+    Returns:
+        :class:`PosteriorStats` with ``smoothed`` (N, T, K), ``initial_counts`` (K,),
+        ``transition_counts`` (K, K) and per-sequence ``log_likelihood`` (N,).
+    """
+    ll_tm, mask_tm = _to_time_major(log_lik, mask)
+    st = posterior_stats_time_major(ll_tm, mask_tm, initial, transition, unroll)
+    return st._replace(smoothed=jnp.swapaxes(st.smoothed, 0, 1))
+
+
+def transition_power(transition: Array, dt: int | Array) -> Array:
+    """``transition ** dt`` (matrix power) by repeated squaring, jittable for traced ``dt``.
+
+    Args:
+        transition: (K, K) matrix.
+        dt: integer >= 0 (Python int or scalar integer array; may be traced).
+
+    Returns:
+        (K, K) matrix ``A^dt`` (identity for dt = 0), computed with O(log dt) products.
+    """
+    k = transition.shape[-1]
+    dt = jnp.asarray(dt, jnp.int32)
+
+    def cond(s: tuple[Array, Array, Array]) -> Array:
+        return s[0] > 0
+
+    def body(s: tuple[Array, Array, Array]) -> tuple[Array, Array, Array]:
+        n, result, base = s
+        result = jnp.where(n % 2 == 1, result @ base, result)
+        return n // 2, result, base @ base
+
+    eye = jnp.eye(k, dtype=transition.dtype)
+    _, result, _ = lax.while_loop(cond, body, (dt, eye, transition))
+    return result
+
+
+def predict_states(filtered: Array, transition: Array, dt: int | Array) -> Array:
+    """k-step state prediction (thesis Eqs 4.2-4.3): ``P(H_{t+dt} | y_1..t) = filtered @ A^dt``.
+
+    Args:
+        filtered: (..., K) filtered posteriors ``P(H_t | y_1..t)`` (any leading shape).
+        transition: (K, K) row-stochastic transition matrix.
+        dt: integer anticipation >= 0 (may be traced).
+
+    Returns:
+        (..., K) predicted state distribution.
+    """
+    return filtered @ transition_power(transition, dt)
+
+
+def markov_m_step(
+    initial_counts: Array,
+    transition_counts: Array,
+    prev_initial: Array,
+    prev_transition: Array,
+    initial_pseudocount: Array | float = 0.0,
+    transition_pseudocount: Array | float = 0.0,
+) -> tuple[Array, Array]:
+    """M-step for the Markov chain: normalised (pseudo-)counts, MAP under Dirichlet priors.
+
+    The pseudo-counts are ``concentration - 1`` of Dirichlet priors on ``initial`` and on each
+    transition row (0 gives maximum likelihood). A row whose total count is 0 keeps its previous
+    value.
+
+    Args:
+        initial_counts: (K,). transition_counts: (K, K). prev_initial: (K,).
+        prev_transition: (K, K). initial_pseudocount: broadcastable to (K,), >= 0.
+        transition_pseudocount: broadcastable to (K, K), >= 0.
+
+    Returns:
+        ``(initial (K,), transition (K, K))``.
+    """
+    num_i = initial_counts + initial_pseudocount
+    den_i = num_i.sum()
+    initial = jnp.where(den_i > 0, num_i / jnp.where(den_i > 0, den_i, 1.0), prev_initial)
+    num_t = transition_counts + transition_pseudocount
+    den_t = num_t.sum(-1, keepdims=True)
+    transition = jnp.where(den_t > 0, num_t / jnp.where(den_t > 0, den_t, 1.0), prev_transition)
+    return initial, transition
+
+
+def markov_log_prior(
+    initial: Array,
+    transition: Array,
+    initial_pseudocount: Array | float = 0.0,
+    transition_pseudocount: Array | float = 0.0,
+) -> Array:
+    """Unnormalised Dirichlet log-prior ``sum a log p`` of the Markov parameters (scalar).
+
+    Args:
+        initial: (K,). transition: (K, K). Pseudo-counts as in :func:`markov_m_step`.
+    """
+    return (
+        xlogy(initial_pseudocount, initial).sum() + xlogy(transition_pseudocount, transition).sum()
+    )
+
+
+class EMTrace(NamedTuple):
+    """Result of :func:`em_loop` for one start.
+
+    Attributes:
+        params: the final parameters (pytree). Their objective is ``objective[num_updates]``.
+        objective: (num_iters + 1,) objective after 0, 1, ... updates; entries after the stop
+            are NaN.
+        num_updates: int32 scalar, number of M-step updates applied.
+    """
+
+    params: Any
+    objective: Array
+    num_updates: Array
+
+
+def em_loop(
+    e_step: Callable[[Any], tuple[Array, Any]],
+    m_step: Callable[[Any, Any], Any],
+    params: Any,
+    num_iters: int,
+    tol: Array | float,
+) -> EMTrace:
+    """Generic EM driver in one ``lax.while_loop`` (call it inside ``jit``; vmap it for restarts).
+
+    Iteration ``i`` runs ``objective_i, stats = e_step(params_i)``; it stops (without updating)
+    when ``i == num_iters`` or when ``i > 0`` and ``objective_i - objective_{i-1} < tol``
+    (``tol = -inf`` disables the early stop); otherwise ``params_{i+1} = m_step(stats,
+    params_i)``. So ``num_iters`` updates cost ``num_iters + 1`` E-steps and the returned
+    parameters always come with their exact objective.
+
+    Args:
+        e_step: params -> (scalar objective, stats).
+        m_step: (stats, params) -> params (same pytree structure and dtypes).
+        params: initial parameters (pytree of arrays).
+        num_iters: maximum number of updates (static: sets the length of the curve).
+        tol: scalar tolerance on the objective increase.
+
+    Returns:
+        :class:`EMTrace`.
+    """
+    obj_dtype = jax.tree_util.tree_leaves(params)[0].dtype
+    curve0 = jnp.full((num_iters + 1,), jnp.nan, obj_dtype)
+    tol = jnp.asarray(tol, obj_dtype)
+
+    def cond(s: tuple[Any, Array, Array, Array, Array]) -> Array:
+        return jnp.logical_not(s[4])
+
+    def body(s: tuple[Any, Array, Array, Array, Array]) -> tuple[Any, Array, Array, Array, Array]:
+        p, prev_obj, curve, it, _ = s
+        obj, stats = e_step(p)
+        obj = obj.astype(obj_dtype)
+        curve = curve.at[it].set(obj)
+        converged = (it > 0) & (obj - prev_obj < tol)
+        stop = converged | (it >= num_iters)
+        new_p = m_step(stats, p)
+        p = jax.tree_util.tree_map(lambda new, old: jnp.where(stop, old, new), new_p, p)
+        return p, obj, curve, it + jnp.where(stop, 0, 1).astype(it.dtype), stop
+
+    init = (params, jnp.asarray(-jnp.inf, obj_dtype), curve0, jnp.int32(0), jnp.bool_(False))
+    p, _, curve, it, _ = lax.while_loop(cond, body, init)
+    return EMTrace(p, curve, it)
