@@ -1,0 +1,194 @@
+"""Decision rules, error counts and the random baseline of thesis Chapter 4.
+
+Two rules turn predicted behaviour probabilities ``P(U_{t,j} = 1 | y_0..t-1)`` into actions:
+
+- ``"single"`` (Sec 4.1): the robot takes the one most probable behaviour; the step is an
+  error when that behaviour is not labelled 1. A step whose label set is empty is not scored
+  (the robot must name a behaviour, so it could never be right there; SPEC §4).
+- ``"threshold"`` (Sec 4.2): the robot takes every behaviour with probability > 0.5; the step's
+  errors are false positives plus false negatives.
+
+Two modes (SPEC §4):
+
+- ``"strict"``: against the test trajectory's own labels;
+- ``"tolerant"`` (parallel-tolerant, Sec 4.2): at a step whose next leaf is not determined by
+  the past (more than one leaf enabled by the HTM), a prediction counts as correct for any
+  enabled leaf: the step's error is the smallest over the enabled leaves, each with the labels
+  it would carry there (:func:`hrcjax.behaviours.candidate_labels`). At determined steps it
+  equals strict.
+
+Alignment: observation rows are ``0..T`` (row 0 before the task); the behaviours of leaf row
+``s`` (``1..T``) are predicted from the filtered posterior of row ``s - dt``. Rows ``s < dt``
+are not scored.
+
+Shapes: ``N`` trajectories, ``T`` leaves (``T+1`` rows), ``L`` leaves of the task, ``B``
+behaviours.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import jax
+import jax.numpy as jnp
+
+from hrcjax.htm import Task, enabled_mask
+
+__all__ = [
+    "Rule",
+    "Mode",
+    "align_predictions",
+    "prefix_done",
+    "allowed_leaves",
+    "step_errors",
+    "trajectory_errors",
+    "random_choices",
+    "label_size_distribution",
+]
+
+Rule = Literal["single", "threshold"]
+Mode = Literal["strict", "tolerant"]
+
+
+def align_predictions(predicted: jax.Array, mask: jax.Array, dt: int = 1) -> tuple[jax.Array,
+                                                                                     jax.Array]:
+    """Shifts row-wise predictions so row ``s`` holds the prediction made at row ``s - dt``.
+
+    Args:
+        predicted: ``(N, T+1, B)`` ``P(U_{t+dt} | y_0..t)`` at every row ``t``.
+        mask: ``(N, T+1)`` valid rows.
+        dt: anticipation (static, >= 1).
+
+    Returns:
+        ``(N, T, B)`` predictions for leaf rows ``1..T`` and a ``(N, T)`` mask of the rows that
+        are valid and have a prediction.
+    """
+    if dt < 1:
+        raise ValueError(f"dt must be >= 1 to predict a later step, got {dt}")
+    n, rows, b = predicted.shape
+    shifted = jnp.concatenate(
+        [jnp.zeros((n, dt, b), predicted.dtype), predicted[:, : rows - dt]], axis=1
+    )[:, 1:]
+    ok = mask[:, 1:] & (jnp.arange(1, rows) >= dt)[None, :]
+    return shifted, ok
+
+
+def prefix_done(leaves: jax.Array, mask: jax.Array, num_leaves: int) -> jax.Array:
+    """``done[n, t, l]``: leaf ``l`` is among the first ``t`` leaves of trajectory ``n``.
+
+    Args: leaves int ``(N, T)``, mask bool ``(N, T)``, num_leaves ``L`` (static).
+    Returns: bool ``(N, T, L)``.
+    """
+    onehot = jax.nn.one_hot(jnp.where(mask, leaves, -1), num_leaves, dtype=jnp.int32)
+    before = jnp.cumsum(onehot, axis=1) - onehot  # exclusive prefix sum
+    return before > 0
+
+
+def allowed_leaves(task: Task, leaves: jax.Array, mask: jax.Array) -> jax.Array:
+    """Leaves the HTM allows at each step given the trajectory's past: bool ``(N, T, L)``."""
+    return enabled_mask(task, prefix_done(leaves, mask, task.num_leaves)) & mask[..., None]
+
+
+def _decide(probs: jax.Array, rule: Rule) -> jax.Array:
+    if rule == "single":
+        return jax.nn.one_hot(jnp.argmax(probs, axis=-1), probs.shape[-1], dtype=probs.dtype)
+    return (probs > 0.5).astype(probs.dtype)
+
+
+def _errors_against(chosen: jax.Array, labels: jax.Array, rule: Rule) -> tuple[jax.Array,
+                                                                               jax.Array]:
+    """(errors, scored) of chosen actions against label vectors, broadcasting over leading axes."""
+    labels = labels.astype(chosen.dtype)
+    if rule == "single":
+        hit = (chosen * labels).sum(-1) > 0
+        scored = labels.sum(-1) > 0
+        return jnp.where(scored, (~hit).astype(chosen.dtype), 0.0), scored
+    return jnp.abs(chosen - labels).sum(-1), jnp.ones(labels.shape[:-1], bool)
+
+
+def step_errors(
+    chosen: jax.Array,
+    labels: jax.Array,
+    valid: jax.Array,
+    rule: Rule,
+    mode: Mode = "strict",
+    allowed: jax.Array | None = None,
+    candidates: jax.Array | None = None,
+) -> tuple[jax.Array, jax.Array]:
+    """Errors of chosen actions at every leaf step. Jittable (``rule``, ``mode`` static).
+
+    Args:
+        chosen: ``(N, T, B)`` 0/1 actions taken at leaf rows ``1..T``.
+        labels: ``(N, T, B)`` the trajectory's labels at those rows.
+        valid: ``(N, T)`` rows to score.
+        rule: ``"single"`` or ``"threshold"``.
+        mode: ``"strict"`` or ``"tolerant"``; tolerant needs ``allowed`` ``(N, T, L)`` and
+            ``candidates`` ``(N, T, L, B)``.
+
+    Returns:
+        ``errors`` ``(N, T)`` float and ``scored`` ``(N, T)`` bool.
+    """
+    err, scored = _errors_against(chosen, labels, rule)
+    if mode == "tolerant":
+        if allowed is None or candidates is None:
+            raise ValueError("tolerant mode needs 'allowed' and 'candidates'")
+        cand_err, cand_scored = _errors_against(chosen[:, :, None, :], candidates, rule)
+        usable = allowed & cand_scored
+        best = jnp.min(jnp.where(usable, cand_err, jnp.inf), axis=-1)
+        ambiguous = allowed.sum(-1) > 1
+        any_usable = usable.any(-1)
+        err = jnp.where(ambiguous & any_usable, best, err)
+        scored = jnp.where(ambiguous, any_usable | scored, scored)
+    elif mode != "strict":
+        raise ValueError(f"mode must be 'strict' or 'tolerant', got {mode!r}")
+    scored = scored & valid
+    return jnp.where(scored, err, 0.0), scored
+
+
+def trajectory_errors(
+    probs: jax.Array,
+    labels: jax.Array,
+    valid: jax.Array,
+    rule: Rule,
+    mode: Mode = "strict",
+    allowed: jax.Array | None = None,
+    candidates: jax.Array | None = None,
+) -> jax.Array:
+    """Errors per trajectory ``(N,)`` of the decision ``rule`` applied to ``probs`` ``(N, T, B)``
+    (arguments as in :func:`step_errors`)."""
+    chosen = _decide(probs, rule)
+    err, _ = step_errors(chosen, labels, valid, rule, mode, allowed, candidates)
+    return err.sum(axis=-1)
+
+
+def label_size_distribution(labels: jax.Array, mask: jax.Array, max_size: int) -> jax.Array:
+    """Empirical distribution of the number of behaviours per labelled step.
+
+    Args: labels ``(N, T, B)``, mask ``(N, T)``, max_size (static).
+    Returns: ``(max_size + 1,)`` probabilities of 0, 1, ..., max_size behaviours.
+    """
+    sizes = jnp.clip(labels.sum(-1).astype(jnp.int32), 0, max_size)
+    counts = (jax.nn.one_hot(sizes, max_size + 1) * mask[..., None]).sum(axis=(0, 1))
+    return counts / jnp.maximum(counts.sum(), 1.0)
+
+
+def random_choices(key: jax.Array, size_probs: jax.Array, shape: tuple[int, int],
+                   num_behaviours: int) -> jax.Array:
+    """The knowledge-informed random baseline of Sec 4.2.
+
+    At every step the number of behaviours is drawn from ``size_probs`` (how often 1, 2, 3 ...
+    behaviours are wanted per step, from the labelled data), then that many distinct
+    behaviours are drawn uniformly without replacement; steps are independent.
+
+    Args:
+        key: PRNG key. size_probs: ``(S,)``. shape: ``(N, T)`` (static).
+        num_behaviours: ``B`` (static).
+
+    Returns:
+        ``(N, T, B)`` 0/1 choices.
+    """
+    k_size, k_pick = jax.random.split(key)
+    sizes = jax.random.choice(k_size, size_probs.shape[0], shape=shape, p=size_probs)
+    scores = jax.random.uniform(k_pick, (*shape, num_behaviours))
+    rank = jnp.argsort(jnp.argsort(scores, axis=-1), axis=-1)  # a uniform random order
+    return (rank < sizes[..., None]).astype(jnp.float32)

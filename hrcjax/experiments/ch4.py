@@ -1,0 +1,427 @@
+"""Chapter 4 reproductions: error vs number of hidden states, transfer, random baseline.
+
+Each figure is a named :class:`Ch4Config` (thesis sizes by default, see :data:`EXPERIMENTS`).
+For one number of hidden states ``K`` a whole figure column -- every run and every number of
+labelled trajectories -- is one jitted, vmapped call (:func:`sweep_states`): each run draws from
+its own key a fresh task instance (leaf signatures), a training set, the HMM's random start,
+the labelled subset and the test trajectories, trains the task HMM by EM, fits the preference
+model (Eq 4.1) on the labelled trajectories, predicts the test trajectories' behaviours one
+step ahead (Eq 4.4) and counts errors (:mod:`hrcjax.decisions`). ``K`` changes shapes, so
+:func:`sweep` loops over it in Python; the compiled function of each shape is cached. The runs
+axis can be sharded over devices (``devices=``), with identical results.
+
+Protocol decisions (where the thesis is silent):
+
+- The labelled trajectories are drawn at random from the training set, nested across label
+  counts (the 3 labelled ones are among the 5, ...). The thesis picked a fixed covering set
+  of 3 / 5 in Sec 4.2 and notes random picks give similar results.
+- Each run is tested on ``num_test`` fresh trajectories (thesis: 1) and reports their mean.
+- EM runs a fixed budget of ``em_iters`` iterations from one random start (no tolerance stop,
+  which under ``vmap`` would not save time); ``restarts > 1`` keeps the best likelihood.
+- The random baseline draws, per step, a behaviour count from the label-size distribution of
+  the labelled trajectories and that many distinct behaviours uniformly (Sec 4.2).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import json
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from hrcjax import decisions, hmm
+from hrcjax.behaviours import PreferenceArrays, candidate_labels, compile_preferences
+from hrcjax.data import generate_dataset
+from hrcjax.htm import Task
+from hrcjax.observations import ObjectArrays, compile_objects, object_model
+from hrcjax.preferences import fit_preferences, label_mask, predict_behaviours
+from hrcjax.results import progress, summarise, write_results
+from hrcjax.sharding import shard_runs
+from hrcjax.tasks import get_preferences, get_task
+
+__all__ = ["Ch4Config", "EXPERIMENTS", "quick_config", "sweep", "sweep_states", "run"]
+
+_POW2 = tuple(2**i for i in range(1, 9))  # 2 .. 256
+_NUM_RULES = 4  # rule arrays padded so preference sets share compilations
+
+
+@dataclasses.dataclass(frozen=True)
+class Ch4Config:
+    """One Chapter 4 experiment (one curve family of a figure).
+
+    Attributes:
+        name: result-file name, e.g. ``"fig4_12"``.
+        title: plot title.
+        train_task, test_task: built-in task names (equal unless it is a transfer experiment).
+        observation: ``"signature"`` or ``"objects"``.
+        preferences: preference set name.
+        num_train: unlabelled training trajectories for the HMM.
+        label_counts: numbers of labelled trajectories (each <= num_train).
+        states: numbers of hidden states K (one compiled sweep each).
+        runs: independent runs per (K, label count).
+        num_test: test trajectories per run.
+        rule, mode: decision rule and error mode (:mod:`hrcjax.decisions`).
+        em_iters, restarts: EM budget and random restarts.
+        dt: anticipation (Eq 4.2-4.4).
+        num_features: signature features n.
+        pseudocount: preference-model pseudo-count (0: Eq 4.1 as printed).
+        baseline: also compute the random baseline (Sec 4.2).
+    """
+
+    name: str
+    title: str
+    train_task: str
+    test_task: str
+    observation: str
+    preferences: str
+    num_train: int
+    label_counts: tuple[int, ...]
+    states: tuple[int, ...]
+    runs: int = 10
+    num_test: int = 1
+    rule: str = "single"
+    mode: str = "strict"
+    em_iters: int = 50
+    restarts: int = 1
+    dt: int = 1
+    num_features: int = 5
+    pseudocount: float = 0.0
+    baseline: bool = False
+
+    def validate(self) -> None:
+        if self.observation not in ("signature", "objects"):
+            raise ValueError(f"{self.name}: unknown observation {self.observation!r}")
+        if self.rule not in ("single", "threshold") or self.mode not in ("strict", "tolerant"):
+            raise ValueError(f"{self.name}: bad rule/mode {self.rule!r}/{self.mode!r}")
+        if min(self.label_counts) < 1 or max(self.label_counts) > self.num_train:
+            raise ValueError(f"{self.name}: label counts must lie in 1..num_train")
+        if min(self.states) < 1 or self.runs < 1 or self.num_test < 1 or self.dt < 1:
+            raise ValueError(f"{self.name}: states, runs, num_test and dt must be >= 1")
+
+
+_SEC41 = dict(train_task="chair_simple", test_task="chair_simple", observation="signature",
+              num_train=500, states=_POW2, rule="single", mode="strict")
+
+EXPERIMENTS: dict[str, Ch4Config] = {
+    "fig4_5": Ch4Config("fig4_5", "Fig 4.5: user 1, noisy signatures", preferences="user1",
+                        label_counts=(3, 5, 10, 20), **_SEC41),
+    "fig4_6": Ch4Config("fig4_6", "Fig 4.6: user 2, noisy signatures", preferences="user2",
+                        label_counts=(3, 5, 10, 20), **_SEC41),
+    "fig4_8_transfer": Ch4Config(
+        "fig4_8_transfer", "Fig 4.8: trained on task 0, tested on task 1", preferences="user1",
+        label_counts=(5,), **{**_SEC41, "test_task": "chair_simple_reversed"}),
+    "fig4_8_self": Ch4Config(
+        "fig4_8_self", "Fig 4.8 baseline: trained and tested on task 1", preferences="user1",
+        label_counts=(5,), **{**_SEC41, "train_task": "chair_simple_reversed",
+                              "test_task": "chair_simple_reversed"}),
+    "fig4_9_transfer": Ch4Config(
+        "fig4_9_transfer", "Fig 4.9: trained on task 0, tested on task 2", preferences="user1",
+        label_counts=(5,), **{**_SEC41, "test_task": "chair_simple_parallel"}),
+    "fig4_9_self": Ch4Config(
+        "fig4_9_self", "Fig 4.9 baseline: trained and tested on task 2", preferences="user1",
+        label_counts=(5,), **{**_SEC41, "train_task": "chair_simple_parallel",
+                              "test_task": "chair_simple_parallel"}),
+    "fig4_12": Ch4Config("fig4_12", "Fig 4.12: SB, object features", "chair", "chair",
+                         "objects", "SB", num_train=350, label_counts=(3, 5, 10), states=_POW2,
+                         rule="threshold", mode="tolerant", baseline=True),
+    "fig4_13_sbprime": Ch4Config("fig4_13_sbprime", "Fig 4.13: SB', object features", "chair",
+                                 "chair", "objects", "SB'", num_train=350, label_counts=(5,),
+                                 states=(128,), rule="threshold", mode="tolerant"),
+}
+"""The thesis's Chapter 4 experiments at the thesis's sizes."""
+
+_FIGURES = {  # plot name -> (config, legend label) drawn in it; None: one curve per label count
+    "fig4_5": (("fig4_5", None),),
+    "fig4_6": (("fig4_6", None),),
+    "fig4_8": (("fig4_8_transfer", "trained on task 0 (transfer)"),
+               ("fig4_8_self", "trained on task 1 itself")),
+    "fig4_9": (("fig4_9_transfer", "trained on task 0 (transfer)"),
+               ("fig4_9_self", "trained on task 2 itself")),
+    "fig4_12": (("fig4_12", None),),
+}
+
+
+def quick_config(cfg: Ch4Config) -> Ch4Config:
+    """A small version for smoke runs: 3 runs, 60 training trajectories, 15 EM iterations,
+    K in {4, 16} for the main figures and K = 16 for transfer and SB' (fewer compilations)."""
+    many = cfg.name in ("fig4_5", "fig4_6", "fig4_12")
+    states = tuple(k for k in cfg.states if k in (4, 16)) if many else (16,)
+    labels = tuple(n for n in cfg.label_counts if n <= 5) or cfg.label_counts[:1]
+    return dataclasses.replace(cfg, num_train=60, states=states, label_counts=labels, runs=3,
+                               num_test=4, em_iters=15)
+
+
+# --------------------------------------------------------------------------------------------
+# One run, traced
+
+
+def _one_run(
+    key: jax.Array,
+    prefs_train: PreferenceArrays,
+    prefs_test: PreferenceArrays,
+    objs_train: ObjectArrays | None,
+    objs_test: ObjectArrays | None,
+    *,
+    cfg: Ch4Config,
+    train_task: Task,
+    test_task: Task,
+    num_states: int,
+) -> dict[str, jax.Array]:
+    k_sig, k_train, k_fit, k_lab, k_test, k_rand = jax.random.split(key, 6)
+    train = generate_dataset(k_train, k_sig, train_task, cfg.num_train, cfg.observation,
+                             prefs_train, objs_train, cfg.num_features)
+    fit = hmm.fit_em(k_fit, train.obs, train.mask, num_states, num_iters=cfg.em_iters, tol=None,
+                     num_restarts=cfg.restarts)
+    params = fit.params
+    test = generate_dataset(k_test, k_sig, test_task, cfg.num_test, cfg.observation, prefs_test,
+                            objs_test, cfg.num_features)
+    filtered = hmm.filter(params, test.obs, test.mask)
+    smoothed = hmm.smooth(params, train.obs, train.mask)
+    test_labels = test.labels[:, 1:]
+    leaf_mask = test.mask[:, 1:]
+    if cfg.mode == "tolerant":
+        allowed = decisions.allowed_leaves(test_task, test.leaves, leaf_mask)
+        cands = candidate_labels(prefs_test, test.leaves, leaf_mask)
+    else:
+        allowed = cands = None
+    order = jax.random.permutation(k_lab, cfg.num_train)
+    errors = []
+    for n_lab in cfg.label_counts:
+        idx = order[:n_lab]
+        pref = fit_preferences(smoothed[idx], train.labels[idx], label_mask(train.mask[idx]),
+                               pseudocount=cfg.pseudocount)
+        pred = predict_behaviours(filtered, params.transition, pref, cfg.dt)
+        pred, ok = decisions.align_predictions(pred, test.mask, cfg.dt)
+        e = decisions.trajectory_errors(pred, test_labels, ok, cfg.rule, cfg.mode, allowed,
+                                        cands)
+        errors.append(e.mean())
+    out = {"errors": jnp.stack(errors), "log_likelihood": fit.final_objective[fit.best_restart]}
+    if cfg.baseline:
+        idx = order[: max(cfg.label_counts)]
+        lab_mask = label_mask(train.mask[idx])[:, 1:]
+        sizes = decisions.label_size_distribution(train.labels[idx, 1:], lab_mask,
+                                                  train.labels.shape[-1])
+        chosen = decisions.random_choices(k_rand, sizes, leaf_mask.shape, test_labels.shape[-1])
+        _, ok = decisions.align_predictions(test.labels, test.mask, cfg.dt)
+        err, _ = decisions.step_errors(chosen, test_labels, ok, cfg.rule, cfg.mode, allowed,
+                                       cands)
+        out["baseline"] = err.sum(-1).mean()
+    return out
+
+
+def _compiled(cfg: Ch4Config, num_states: int):
+    # Name, title and preference set only change array values: they share one compilation.
+    shape_cfg = dataclasses.replace(cfg, name="", title="", preferences="")
+    return _compiled_for(shape_cfg, num_states)
+
+
+@functools.lru_cache(maxsize=64)
+def _compiled_for(cfg: Ch4Config, num_states: int):
+    fn = functools.partial(_one_run, cfg=cfg, train_task=get_task(cfg.train_task),
+                           test_task=get_task(cfg.test_task), num_states=num_states)
+    return jax.jit(jax.vmap(fn, in_axes=(0, None, None, None, None)))
+
+
+def _arrays(cfg: Ch4Config) -> tuple[Any, ...]:
+    train_task, test_task = get_task(cfg.train_task), get_task(cfg.test_task)
+    prefs = get_preferences(cfg.preferences)
+    p_train = compile_preferences(prefs, train_task, _NUM_RULES)
+    p_test = compile_preferences(prefs, test_task, _NUM_RULES)
+    if cfg.observation == "objects":
+        o_train = compile_objects(object_model(train_task), train_task)
+        o_test = compile_objects(object_model(test_task), test_task)
+    else:
+        o_train = o_test = None
+    return p_train, p_test, o_train, o_test
+
+
+def sweep_states(
+    cfg: Ch4Config,
+    num_states: int,
+    keys: jax.Array,
+    devices: Sequence[jax.Device] | jax.sharding.Mesh | None = None,
+) -> dict[str, np.ndarray]:
+    """Every run and label count for one number of hidden states, as one jitted call.
+
+    Args:
+        cfg: the experiment.
+        num_states: K (static: one compilation per (config, K), cached).
+        keys: ``(R,)`` one PRNG key per run.
+        devices: device list or mesh to shard the runs over (default: one device).
+
+    Returns:
+        ``errors`` ``(R, len(label_counts))`` mean errors per test trajectory,
+        ``log_likelihood`` ``(R,)`` final EM objective, and ``baseline`` ``(R,)`` if asked for.
+    """
+    cfg.validate()
+    fn = _compiled(cfg, int(num_states))
+    arrays = _arrays(cfg)
+    run_all = functools.partial(_call, fn, arrays)
+    if devices is None:
+        out = run_all(keys)
+    else:
+        out = shard_runs(run_all, keys, devices=devices)
+    return {k: np.asarray(v) for k, v in out.items()}
+
+
+def _call(fn, arrays, keys):
+    return fn(keys, *arrays)
+
+
+def sweep(
+    cfg: Ch4Config,
+    seed: int = 0,
+    devices: Sequence[jax.Device] | jax.sharding.Mesh | None = None,
+    show_progress: bool = True,
+) -> dict[str, Any]:
+    """The whole experiment: every K of ``cfg.states``, ``cfg.runs`` runs each.
+
+    Runs use keys ``split(fold_in(key(seed), K), runs)``, so a K's results do not depend on
+    which other K are swept.
+
+    Returns:
+        ``{"errors": (S, R, C), "log_likelihood": (S, R), ["baseline": (S, R)], "seconds": (S,)}``
+        for ``S`` states, ``R`` runs, ``C`` label counts.
+    """
+    cfg.validate()
+    master = jax.random.key(seed)
+    results: dict[str, list] = {}
+    items = progress(cfg.states, cfg.name) if show_progress else cfg.states
+    for k in items:
+        keys = jax.random.split(jax.random.fold_in(master, k), cfg.runs)
+        t0 = time.perf_counter()
+        out = sweep_states(cfg, k, keys, devices)
+        results.setdefault("seconds", []).append(time.perf_counter() - t0)
+        for name, v in out.items():
+            results.setdefault(name, []).append(v)
+    return {k: np.asarray(v) for k, v in results.items()}
+
+
+# --------------------------------------------------------------------------------------------
+# Files, plots, CLI
+
+
+def _rows(cfg: Ch4Config, res: dict[str, Any]) -> list[dict[str, Any]]:
+    rows = []
+    for i, k in enumerate(cfg.states):
+        for j, n in enumerate(cfg.label_counts):
+            rows.append({"curve": f"{n} labelled", "states": k, "labels": n,
+                         "values": res["errors"][i, :, j]})
+        if "baseline" in res:
+            rows.append({"curve": "random baseline", "states": k, "labels": 0,
+                         "values": res["baseline"][i]})
+    return rows
+
+
+def _plot(path: Path, title: str, curves: list[tuple[str, list[int], np.ndarray, np.ndarray]],
+          ylabel: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    all_states = sorted({k for _, ks, _, _ in curves for k in ks})
+    pos = {k: i for i, k in enumerate(all_states)}  # equidistant, as in the thesis
+    for label, ks, mean, sd in curves:
+        ax.errorbar([pos[k] for k in ks], mean, yerr=sd, marker="o", capsize=3, label=label)
+    ax.set_xticks(range(len(all_states)), [str(k) for k in all_states])
+    ax.set_xlabel("number of hidden states")
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def _bar_plot(path: Path, bars: list[tuple[str, float, float]]) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    names = [b[0] for b in bars]
+    ax.bar(range(len(bars)), [b[1] for b in bars], yerr=[b[2] for b in bars], capsize=4,
+           color=["C0", "C1", "C2", "C7"][: len(bars)])
+    ax.set_xticks(range(len(bars)), names, fontsize=8)
+    ax.set_ylabel("errors per trajectory")
+    ax.set_title("Fig 4.13: SB, SB', human (thesis) and random baseline")
+    ax.grid(alpha=0.3, axis="y")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def run(out_dir: Path, quick: bool = False, seed: int = 0, runs: int | None = None,
+        devices: Sequence[jax.Device] | None = None, **_: Any) -> dict[str, Any]:
+    """``hrcjax reproduce ch4``: every Chapter 4 figure, result files and plots in ``out_dir``.
+
+    Args:
+        out_dir: output folder. quick: small sizes (CI smoke run). seed: master seed.
+        runs: runs per configuration (default: the thesis's 10). devices: shard runs over these.
+
+    Returns:
+        A summary ``{config name: {"states": [...], "mean": [[...]]}}``.
+    """
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    summary: dict[str, Any] = {}
+    results: dict[str, tuple[Ch4Config, dict[str, Any]]] = {}
+    for name, cfg in EXPERIMENTS.items():
+        if quick:
+            cfg = quick_config(cfg)
+        if runs is not None:
+            cfg = dataclasses.replace(cfg, runs=int(runs))
+        t0 = time.perf_counter()
+        res = sweep(cfg, seed=seed, devices=devices)
+        write_results(out_dir, name, _rows(cfg, res), dataclasses.asdict(cfg), seed)
+        results[name] = (cfg, res)
+        mean = res["errors"].mean(axis=1)
+        summary[name] = {"states": list(cfg.states), "label_counts": list(cfg.label_counts),
+                         "mean": mean.tolist(), "seconds": time.perf_counter() - t0}
+        best = np.unravel_index(np.argmin(mean), mean.shape)
+        print(f"  {name}: best mean {mean[best]:.2f} errors at K={cfg.states[best[0]]}, "
+              f"{cfg.label_counts[best[1]]} labelled ({summary[name]['seconds']:.1f} s)",
+              file=sys.stderr, flush=True)
+    ylabel = {"single": "errors per trajectory", "threshold": "errors per trajectory (FP + FN)"}
+    for fig, members in _FIGURES.items():
+        curves = []
+        for name, legend in members:
+            cfg, res = results[name]
+            for j, n in enumerate(cfg.label_counts):
+                e = res["errors"][:, :, j]
+                label = legend or f"{n} labelled"
+                curves.append((label, list(cfg.states), e.mean(1), e.std(1)))
+            if "baseline" in res:
+                curves.append(("random baseline", list(cfg.states), res["baseline"].mean(1),
+                               res["baseline"].std(1)))
+        first = results[members[0][0]][0]
+        _plot(out_dir / f"{fig}.png", first.title, curves, ylabel[first.rule])
+    # Fig 4.13: SB and SB' at the chosen model (K = 128, 5 labels), human level, random.
+    cfg12, res12 = results["fig4_12"]
+    cfg13, res13 = results["fig4_13_sbprime"]
+    k_idx = cfg12.states.index(128) if 128 in cfg12.states else len(cfg12.states) - 1
+    l_idx = cfg12.label_counts.index(5) if 5 in cfg12.label_counts else 0
+    sb = summarise(res12["errors"][k_idx, :, l_idx])
+    sbp = summarise(res13["errors"][-1, :, 0])
+    rnd = summarise(res12["baseline"][k_idx])
+    bars = [(f"SB (K={cfg12.states[k_idx]})", sb["mean"], sb["sd"]),
+            (f"SB' (K={cfg13.states[-1]})", sbp["mean"], sbp["sd"]),
+            ("human (thesis)", 0.97, 1.12), ("random baseline", rnd["mean"], rnd["sd"])]
+    _bar_plot(out_dir / "fig4_13.png", bars)
+    (out_dir / "fig4_13.json").write_text(json.dumps(
+        {"bars": [{"name": b[0], "mean": b[1], "sd": b[2]} for b in bars],
+         "note": "human level is the thesis's measured value (user study), not simulated"},
+        indent=2) + "\n")
+    return summary

@@ -1,0 +1,100 @@
+"""The personalised supportive-behaviour model of thesis Sec 4.1.3 (Eqs 4.1 and 4.4).
+
+Given a trained task HMM, a user's preferences are a Bernoulli distribution per hidden state
+and behaviour, ``P(U_j = 1 | H = k)``, estimated from a few labelled trajectories by Eq 4.1: the
+smoothed posteriors ``P(H_t = k | y_1..T)`` of those trajectories weight their labels, as in an
+M-step. Prediction (Eq 4.4) pushes the filtered posterior ``dt`` steps ahead with the transition
+matrix (Eqs 4.2-4.3) and mixes the per-state preference probabilities.
+
+**States with no posterior mass.** With many hidden states and few labelled trajectories, some
+states receive (almost) no posterior mass in Eq 4.1, which is then 0/0. hrcjax gives such a
+state the *marginal* label frequency of the labelled steps: what the user asked for on average
+(``fallback="marginal"``, the default). ``fallback="zero"`` predicts no behaviour there instead.
+An optional ``pseudocount`` ``a`` blends every state towards that marginal,
+``(num + a * marginal) / (den + a)`` (a Beta prior; 0 is the thesis's estimator).
+
+Shapes: ``N`` trajectories, ``T`` observation rows, ``K`` hidden states, ``B`` behaviours.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import jax
+import jax.numpy as jnp
+
+from hrcjax.hmm import core as hmm_core
+
+__all__ = ["fit_preferences", "predict_behaviours", "label_mask"]
+
+Fallback = Literal["marginal", "zero"]
+
+_EMPTY = 1e-8  # a state's total posterior mass below this counts as "no mass"
+
+
+def label_mask(mask: jax.Array) -> jax.Array:
+    """The labelled rows of an observation mask ``(N, T+1)``: every valid row but row 0."""
+    return mask.at[:, 0].set(False)
+
+
+def fit_preferences(
+    smoothed: jax.Array,
+    labels: jax.Array,
+    mask: jax.Array,
+    *,
+    pseudocount: float | jax.Array = 0.0,
+    fallback: Fallback = "marginal",
+) -> jax.Array:
+    """Eq 4.1: ``P(U_j = 1 | H = k)`` from labelled trajectories. Jittable.
+
+    Args:
+        smoothed: ``(N, T, K)`` smoothed posteriors of the labelled trajectories.
+        labels: ``(N, T, B)`` 0/1 labels.
+        mask: ``(N, T)`` bool, True on labelled rows (use :func:`label_mask` to drop row 0).
+        pseudocount: Beta pseudo-count towards the marginal label frequency (>= 0).
+        fallback: what a state with no posterior mass gets (static): ``"marginal"`` or
+            ``"zero"``.
+
+    Returns:
+        ``(K, B)`` probabilities in [0, 1].
+    """
+    if fallback not in ("marginal", "zero"):
+        raise ValueError(f"fallback must be 'marginal' or 'zero', got {fallback!r}")
+    if smoothed.ndim != 3 or labels.ndim != 3 or mask.ndim != 2:
+        raise ValueError(
+            "expected smoothed (N, T, K), labels (N, T, B), mask (N, T); got "
+            f"{smoothed.shape}, {labels.shape}, {mask.shape}"
+        )
+    if smoothed.shape[:2] != labels.shape[:2] or smoothed.shape[:2] != mask.shape:
+        raise ValueError(
+            f"smoothed {smoothed.shape}, labels {labels.shape} and mask {mask.shape} must share "
+            "(N, T)"
+        )
+    m = mask.astype(smoothed.dtype)
+    w = smoothed * m[..., None]
+    num = jnp.einsum("ntk,ntb->kb", w, labels.astype(smoothed.dtype))
+    den = w.sum(axis=(0, 1))
+    marginal = (labels * m[..., None]).sum(axis=(0, 1)) / jnp.maximum(m.sum(), 1.0)
+    a = jnp.asarray(pseudocount, smoothed.dtype)
+    probs = (num + a * marginal) / jnp.maximum(den + a, _EMPTY)[:, None]
+    default = marginal if fallback == "marginal" else jnp.zeros_like(marginal)
+    probs = jnp.where((den + a)[:, None] > _EMPTY, probs, default[None, :])
+    return jnp.clip(probs, 0.0, 1.0)
+
+
+def predict_behaviours(
+    filtered: jax.Array, transition: jax.Array, preference_probs: jax.Array, dt: int = 1
+) -> jax.Array:
+    """Eq 4.4: ``P(U_{t+dt, j} = 1 | y_0..t)`` for every row ``t``. Jittable.
+
+    Args:
+        filtered: ``(..., K)`` filtered posteriors ``P(H_t | y_0..t)``.
+        transition: ``(K, K)`` HMM transition matrix.
+        preference_probs: ``(K, B)`` from :func:`fit_preferences`.
+        dt: anticipation, integer >= 0 (may be traced).
+
+    Returns:
+        ``(..., B)`` behaviour probabilities.
+    """
+    ahead = hmm_core.predict_states(filtered, transition.astype(filtered.dtype), dt)
+    return ahead @ preference_probs.astype(filtered.dtype)
