@@ -1,0 +1,277 @@
+"""Chapter 3 reproduction: primitives, Table 3.2, the granularity search, participants, Fig 3.4.
+
+``hrcjax reproduce ch3 [--quick] [--out DIR]`` calls :func:`run`, which
+
+1. simulates the motion-capture data set (:mod:`hrcjax.mocap`; thesis size: 28 participants,
+   158 trials of about 1-4 minutes at 80 Hz) and holds out one random trial per participant;
+2. learns RH, LH and Obj primitives with diagonal-Gaussian HMMs on the training trials and
+   decodes every trial with the trained parameters (:func:`hrcjax.granularity.learn_primitives`);
+3. cuts 400-step windows, z-normalises them, concatenates RH + LH + Obj, computes one DTW
+   distance matrix (held-out windows x training windows) and runs k-NN at the five
+   granularity experiments of Table 3.1 (:func:`hrcjax.granularity.classify_levels`);
+4. runs the automated granularity search (:func:`hrcjax.granularity.search_granularity`, with
+   paired cluster-bootstrap p-values over held-out trials);
+5. classifies the participant of each held-out trial from whole sequences (Sec 3.5.3);
+6. plots the learned primitives over one held-out trial (like Fig 3.4).
+
+Files written to ``out_dir``: ``table3_2.json/.csv`` (one row per level, label and metric,
+with the thesis value beside it), ``granularity_search.json``, ``participants.json/.csv``,
+``fig3_4.png`` and ``summary.json``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import jax
+import numpy as np
+
+from hrcjax import granularity as gr
+from hrcjax import mocap
+from hrcjax.results import write_results
+
+__all__ = ["Ch3Config", "THESIS_TABLE_3_2", "quick_config", "pipeline", "run"]
+
+#: Thesis Table 3.2: level -> metric -> per-label values (label 1, label 2, label 0; None: —).
+THESIS_TABLE_3_2: dict[str, dict[str, list[float | None]]] = {
+    "low_2": {"precision": [0.33, None, 0.93], "recall": [0.29, None, 0.94],
+              "f1": [0.31, None, 0.93]},
+    "low_3": {"precision": [0.50, 0.40, 0.95], "recall": [0.40, 0.43, 1.0],
+              "f1": [0.40, 0.46, 0.98]},
+    "intermediate_2": {"precision": [0.81, None, 0.94], "recall": [0.84, None, 0.93],
+                       "f1": [0.82, None, 0.93]},
+    "high_2": {"precision": [0.81, None, 0.93], "recall": [0.81, None, 0.81],
+               "f1": [0.81, None, 0.93]},
+    "high_3": {"precision": [0.78, 0.82, 0.98], "recall": [0.88, 0.75, 0.95],
+               "f1": [0.78, 0.82, 0.97]},
+}
+THESIS_PARTICIPANTS = (21, 28)
+
+
+@dataclasses.dataclass(frozen=True)
+class Ch3Config:
+    """Sizes and hyperparameters of the Chapter 3 run (defaults: thesis size).
+
+    Attributes:
+        num_participants, total_trials, time_scale: simulator (:class:`hrcjax.mocap.SimConfig`).
+        num_states: Gaussian-HMM primitives per group. em_iters, em_restarts: EM budget.
+        stride: HMM fitting / decoding stride (steps).
+        var_floor: variance floor (z-normalised units).
+        window: window length (thesis 400). znorm: ``"global"`` or ``"window"``.
+        radius: Sakoe-Chiba radius of the window DTW (None: full DTW).
+        part_downsample, part_radius: participant-classification series stride and DTW radius.
+        part_k: k of the participant k-NN.
+        min_score, min_drop, alpha, num_boot: granularity-search settings.
+    """
+
+    num_participants: int = 28
+    total_trials: int | None = 158
+    time_scale: float = 1.25
+    num_states: int = 20
+    em_iters: int = 40
+    em_restarts: int = 1
+    stride: int = 4
+    var_floor: float = 1e-2
+    window: int = 400
+    znorm: str = "global"
+    radius: int | None = 40
+    part_downsample: int = 20
+    part_radius: int | None = None
+    part_k: int = 3
+    min_score: float = 0.5
+    min_drop: float = 0.1
+    alpha: float = 0.05
+    num_boot: int = 2000
+
+
+def quick_config() -> Ch3Config:
+    """CI size: 8 participants x 5 trials of about 25 s."""
+    return Ch3Config(num_participants=8, total_trials=40, time_scale=0.25, em_iters=15,
+                     num_boot=500)
+
+
+def _log(msg: str) -> None:
+    print(f"  ch3: {msg}", file=sys.stderr, flush=True)
+
+
+def pipeline(cfg: Ch3Config, seed: int = 0) -> dict[str, Any]:
+    """Runs steps 1-5 of the module docstring; returns every intermediate result (in memory)."""
+    t0 = time.perf_counter()
+    timings: dict[str, float] = {}
+    k_sim, k_split, k_hmm, k_boot = jax.random.split(jax.random.key(seed), 4)
+    data = mocap.simulate(k_sim, num_participants=cfg.num_participants,
+                          total_trials=cfg.total_trials, time_scale=cfg.time_scale)
+    train, test = mocap.holdout_split(data.participant, k_split)
+    timings["simulate"] = time.perf_counter() - t0
+    _log(f"simulated {data.num_trials} trials ({data.lengths.mean() / data.rate_hz:.0f} s mean)"
+         f", {train.size} train / {test.size} test, {timings['simulate']:.1f} s")
+
+    t = time.perf_counter()
+    model = gr.learn_primitives(k_hmm, data, train, num_states=cfg.num_states,
+                                num_iters=cfg.em_iters, num_restarts=cfg.em_restarts,
+                                stride=cfg.stride, var_floor=cfg.var_floor)
+    timings["primitives"] = time.perf_counter() - t
+    _log(f"learned primitives, {timings['primitives']:.1f} s")
+
+    t = time.perf_counter()
+    w_tr = gr.make_windows(model.states, data.lengths, train, cfg.window)
+    w_te = gr.make_windows(model.states, data.lengths, test, cfg.window)
+    x_tr, stats = gr.znormalise_windows(w_tr.values, cfg.znorm)
+    x_te, _ = gr.znormalise_windows(w_te.values, cfg.znorm, stats)
+    y_tr = {lv: gr.window_labels(data.labels, w_tr, lv, cfg.window) for lv in mocap.LEVEL_ORDER}
+    y_te = {lv: gr.window_labels(data.labels, w_te, lv, cfg.window) for lv in mocap.LEVEL_ORDER}
+    reports, dist, preds = gr.classify_levels(x_tr, x_te, y_tr, y_te, radius=cfg.radius)
+    timings["windows_knn"] = time.perf_counter() - t
+    _log(f"{x_te.shape[0]} x {x_tr.shape[0]} window DTW + k-NN, {timings['windows_knn']:.1f} s")
+
+    scores = {lv: float(gr.positive_f1(y_te[lv], preds[lv], mocap.LEVELS[lv].n_classes))
+              for lv in mocap.LEVEL_ORDER}
+    chain = ("high_2", "intermediate_2", "low_2")
+    p_values = {}
+    keys = jax.random.split(k_boot, len(chain) - 1)
+    for i, (a, b) in enumerate(zip(chain[:-1], chain[1:], strict=True)):
+        # the drop is tested against the level it would be compared with in the walk
+        _, p = gr.bootstrap_drop(keys[i], w_te.trial, (y_te[a], preds[a], 2),
+                                 (y_te[b], preds[b], 2), cfg.num_boot)
+        p_values[(a, b)] = p
+    # the walk compares with the last accepted level; also test high -> low directly
+    _, p_hl = gr.bootstrap_drop(keys[-1], w_te.trial, (y_te["high_2"], preds["high_2"], 2),
+                                (y_te["low_2"], preds["low_2"], 2), cfg.num_boot)
+    p_values[("high_2", "low_2")] = p_hl
+    sub = {lv: [float(x) for x in reports[lv]["f1"][1:]] for lv in ("low_3", "high_3")}
+    search = gr.search_granularity(scores, chain=chain, min_score=cfg.min_score,
+                                   min_drop=cfg.min_drop, p_values=p_values, alpha=cfg.alpha,
+                                   subclass_scores=sub)
+    _log(f"granularity search chose {search['chosen']} ({search['reason']})")
+
+    t = time.perf_counter()
+    series = gr.participant_series(model.states, data.lengths, cfg.part_downsample, train)
+    part = gr.classify_participants(series, data.participant, train, test, k=cfg.part_k,
+                                    radius=cfg.part_radius)
+    timings["participants"] = time.perf_counter() - t
+    _log(f"participants {part['correct']}/{part['total']}, {timings['participants']:.1f} s")
+    timings["total"] = time.perf_counter() - t0
+    return dict(data=data, train=train, test=test, model=model, windows=(w_tr, w_te),
+                labels=(y_tr, y_te), reports=reports, predictions=preds, scores=scores,
+                search=search, p_values=p_values, participants=part, timings=timings,
+                distances=dist)
+
+
+def _table_rows(reports: dict[str, dict[str, Any]]) -> list[dict[str, Any]]:
+    rows = []
+    for lv in mocap.LEVEL_ORDER:
+        level = mocap.LEVELS[lv]
+        rep = reports[lv]
+        for metric in ("precision", "recall", "f1"):
+            for label in (1, 2, 0):
+                if label >= level.n_classes:
+                    continue
+                thesis = THESIS_TABLE_3_2[lv][metric][(1, 2, 0).index(label)]
+                rows.append({"level": lv, "granularity": level.granularity,
+                             "n_classes": level.n_classes, "metric": metric, "label": label,
+                             "class": level.class_names[label],
+                             "support": int(rep["support"][label]), "thesis": thesis,
+                             "values": [float(rep[metric][label])]})
+    return rows
+
+
+def plot_fig3_4(path: Path, res: dict[str, Any], trial: int | None = None) -> Path:
+    """Learned primitives (RH, Obj) above the raw RH, frame and main-component signals."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    data, model = res["data"], res["model"]
+    n = int(res["test"][0] if trial is None else trial)
+    ln = int(data.lengths[n])
+    tt = np.arange(ln) / data.rate_hz
+    fig, axes = plt.subplots(3, 1, figsize=(11, 7), sharex=True,
+                             gridspec_kw={"height_ratios": [1.2, 0.6, 3]})
+    k = model.params.means.shape[1]
+    strips = np.stack([model.states[0, n, :ln], model.states[2, n, :ln]])
+    axes[0].imshow(strips, aspect="auto", interpolation="nearest", cmap="tab20",
+                   vmin=0, vmax=max(k - 1, 1), extent=(0, ln / data.rate_hz, 1.5, -0.5))
+    axes[0].set_yticks([0, 1], ["rh", "rb"])
+    axes[0].set_title(f"learned primitives (Gaussian HMM, K={k}) - held-out trial {n}, "
+                      f"participant {int(data.participant[n])}")
+    lab = data.labels[n, :ln]
+    axes[1].imshow(lab[None], aspect="auto", interpolation="nearest", cmap="tab20", vmin=0,
+                   vmax=len(data.primitive_names) - 1, extent=(0, ln / data.rate_hz, 0.5, -0.5))
+    axes[1].set_yticks([0], ["truth"])
+    pick = np.isin(lab, list(mocap.PICK_UP.values()))
+    for t0 in np.flatnonzero(np.diff(pick.astype(int)) == 1):
+        axes[1].text(t0 / data.rate_hz, 0, data.primitive_names[lab[t0 + 1]][8:], fontsize=6,
+                     rotation=90, va="center", ha="right")
+    colors = ("tab:red", "tab:green", "tab:blue")
+    for sig, name, style in ((data.rh[n, :ln], "rh", "-"), (data.obj[n, :ln, :3], "f", "--"),
+                             (data.obj[n, :ln, 3:], "mc", ":")):
+        for c in range(3):
+            axes[2].plot(tt, sig[:, c], style, color=colors[c], lw=0.8,
+                         label=f"{name} {'xyz'[c]}")
+    axes[2].set_xlabel("time (s)")
+    axes[2].set_ylabel("position (m)")
+    axes[2].legend(ncol=3, fontsize=7, loc="upper right")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def run(out_dir: Path, quick: bool = False, seed: int = 0, **options: Any) -> dict:
+    """Runs the Chapter 3 reproduction and writes its files to ``out_dir``.
+
+    Args:
+        out_dir: output folder (created if missing).
+        quick: CI size (:func:`quick_config`) instead of the thesis size.
+        seed: master seed.
+        options: :class:`Ch3Config` field overrides.
+
+    Returns:
+        Summary dict (scores, chosen level, participants, timings, file names).
+    """
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    cfg = quick_config() if quick else Ch3Config()
+    unknown = set(options) - {f.name for f in dataclasses.fields(Ch3Config)}
+    if unknown:
+        raise ValueError(f"unknown ch3 options: {sorted(unknown)}")
+    cfg = dataclasses.replace(cfg, **options)
+    res = pipeline(cfg, seed)
+    config = {**dataclasses.asdict(cfg), "quick": quick,
+              "num_trials": res["data"].num_trials, "num_train": int(res["train"].size),
+              "num_test": int(res["test"].size),
+              "test_windows": int(res["windows"][1].trial.size),
+              "train_windows": int(res["windows"][0].trial.size)}
+    write_results(out_dir, "table3_2", _table_rows(res["reports"]), config, seed)
+    part = res["participants"]
+    write_results(out_dir, "participants", [
+        {"metric": "correct", "thesis": THESIS_PARTICIPANTS[0], "values": [part["correct"]]},
+        {"metric": "total", "thesis": THESIS_PARTICIPANTS[1], "values": [part["total"]]},
+        {"metric": "accuracy", "thesis": THESIS_PARTICIPANTS[0] / THESIS_PARTICIPANTS[1],
+         "values": [part["accuracy"]]},
+        {"metric": "correct_1nn", "thesis": None, "values": [part["correct_1nn"]]},
+    ], config, seed)
+    search = dict(res["search"])
+    search["p_values"] = {f"{a}->{b}": p for (a, b), p in res["p_values"].items()}
+    search["scores"] = res["scores"]
+    search["thesis_chosen"] = "intermediate_2"
+    (out_dir / "granularity_search.json").write_text(json.dumps(search, indent=2) + "\n")
+    plot_fig3_4(out_dir / "fig3_4.png", res)
+    summary = {
+        "chosen_level": search["chosen"],
+        "positive_f1": res["scores"],
+        "participants_correct": part["correct"],
+        "participants_total": part["total"],
+        "timings_s": res["timings"],
+        "config": config,
+        "files": ["table3_2.json", "table3_2.csv", "granularity_search.json",
+                  "participants.json", "participants.csv", "fig3_4.png", "summary.json"],
+    }
+    (out_dir / "summary.json").write_text(json.dumps(summary, indent=2, default=str) + "\n")
+    return summary
