@@ -4,8 +4,9 @@ Sweeps in hrcjax are functions vmapped over a leading axis of independent runs (
 per run). :func:`shard_runs` runs such a function with that axis split across a list of devices
 (or a 1-D mesh): it pads the axis to a multiple of the device count by repeating the last run,
 places the inputs with a ``NamedSharding`` over a ``"runs"`` mesh axis, calls the jitted
-function (its computation follows the inputs' sharding), and cuts the padding off again. Each run computes exactly what it
-computes on one device, so results are identical to the unsharded call for the same keys.
+function (its computation follows the inputs' sharding), and cuts the padding off again. Each
+run computes exactly what it computes on one device, so results are identical to the unsharded
+call for the same keys.
 
 Test it on a CPU-only machine with forced host devices::
 
