@@ -121,8 +121,24 @@ def _cmd_prefs_export(args: argparse.Namespace) -> int:
     return 0
 
 
+def _enable_compilation_cache() -> None:
+    """Persist compiled sweeps across runs (``$HRCJAX_CACHE``, default ~/.cache/hrcjax/xla);
+    a repeated reproduction then skips most of its compile time. ``HRCJAX_CACHE=off`` disables."""
+    import os
+
+    import jax
+
+    where = os.environ.get("HRCJAX_CACHE", str(Path.home() / ".cache" / "hrcjax" / "xla"))
+    if where.lower() in ("off", "0", "none", ""):
+        return
+    jax.config.update("jax_compilation_cache_dir", where)
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
+
+
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     from hrcjax.experiments import REPRODUCTIONS, get_reproduction
+
+    _enable_compilation_cache()
 
     names = sorted(REPRODUCTIONS) if args.name == "all" else [args.name]
     if not names:
