@@ -13,6 +13,8 @@ from collections.abc import Callable
 
 REPRODUCTIONS: dict[str, str] = {
     "appA": "hrcjax.experiments.appa:run",
+    "ch3": "hrcjax.experiments.ch3:run",
+    "ch4": "hrcjax.experiments.ch4:run",
     "ch5": "hrcjax.experiments.ch5:run",
 }
 

@@ -1,0 +1,136 @@
+"""Benchmark: MAB-RL Human Watch as a plain Python/NumPy loop vs hrcjax's jitted sweep.
+
+Measures, side by side in one run:
+
+* environment steps per second (decision epochs) at 1, 16 and 256 seeds: the plain loop (one
+  seed after the other, NumPy tables, Python control flow -- the way the thesis's code would
+  run) and hrcjax (:func:`hrcjax.rl.algorithms.train_curves`, compile excluded);
+* compile time of each algorithm (first call minus a second identical call);
+* the wall time of the 100-seed Fig 5.1 sweep (5 algorithms, budgets up to 5000, checkpoint
+  protocol, compilation included).
+
+Usage::
+
+    python benchmarks/bench_rl.py [--quick] [--out results.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import time
+
+import jax
+import numpy as np
+
+from hrcjax.rl.algorithms import algorithm_config, make_env, train_curves
+
+FIG51 = ("single", "human_watch", "robot_watch", "communicative", "hmab")
+BUDGETS = (1, 2, 5, 10, 20, 30, 40, 50, 100, 200, 500, 1000, 2000, 5000)
+
+
+def numpy_human_watch(env, n_seeds: int, n_episodes: int, seed: int = 0) -> tuple[int, float]:
+    """Plain-loop MAB-RL Human Watch (Alg 2) on the same tables; returns (steps, seconds)."""
+    T = env.tables
+    obs = np.asarray(T.obs)
+    valid = np.asarray(T.valid)
+    trans = np.asarray(T.trans_next)[..., 0]
+    terminal = np.asarray(T.terminal)
+    hw_cdf = np.asarray(T.hw_cdf)
+    X, R, H = env.num_obs, env.R, env.H
+    alpha, gamma = 0.2, 0.9
+    rng = np.random.default_rng(seed)
+    steps = 0
+    t0 = time.perf_counter()
+    for _ in range(n_seeds):
+        q = np.zeros((X, R, H))
+        for _ in range(n_episodes):
+            s, t = 0, 0
+            while not terminal[s] and t < env.max_steps:
+                x = obs[s]
+                if rng.random() < 0.7:
+                    row = q[x].reshape(-1)
+                    best = np.flatnonzero(row == row.max())
+                    a = int(best[rng.integers(best.size)]) // H
+                else:
+                    a = int(rng.integers(R))
+                h = min(int(np.searchsorted(hw_cdf[s, a], rng.random(), side="right")), H - 1)
+                ok = valid[s, a, h]
+                s2 = trans[s, a, h]
+                r = -1.0 if not ok else (10.0 if terminal[s2] else 0.0)
+                nash = 0.0 if terminal[s2] else q[obs[s2]].max()
+                q[x, a, h] = (1 - alpha) * q[x, a, h] + alpha * (r + gamma * nash)
+                s, t = s2, t + 1
+                steps += 1
+    return steps, time.perf_counter() - t0
+
+
+def jax_steps_per_second(name: str, n_seeds: int, n_episodes: int,
+                         n_budgets: int = 2) -> tuple[float, float]:
+    """(steps/s excluding compile, compile seconds) of one algorithm. The budget count fixes
+    the compiled shape; use a count not used before in the process to measure compilation."""
+    cfg = algorithm_config(name)
+    env = make_env(cfg)
+    budgets = [max(1, n_episodes * (i + 1) // n_budgets) for i in range(n_budgets)]
+    budgets = sorted(set(budgets))
+    t0 = time.perf_counter()
+    train_curves(jax.random.key(0), env, cfg, budgets, n_seeds)
+    first = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    res = train_curves(jax.random.key(1), env, cfg, budgets, n_seeds)
+    second = time.perf_counter() - t0
+    steps = int(res["decisions"][:, -1].sum())
+    return steps / second, max(first - second, 0.0)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="fewer episodes, skip the sweep")
+    ap.add_argument("--out", help="write the numbers as JSON here")
+    args = ap.parse_args()
+    out: dict = {"machine": {"platform": platform.platform(), "cpus": os.cpu_count(),
+                             "jax": jax.__version__, "devices": str(jax.devices()),
+                             "loadavg_start": os.getloadavg()}}
+    env = make_env(algorithm_config("human_watch"))
+    rows = []
+    for n in (1, 16, 256):
+        n_ep_np = {1: 200, 16: 50, 256: 4}[n] // (4 if args.quick else 1) or 1
+        steps, sec = numpy_human_watch(env, n, n_ep_np)
+        np_rate = steps / sec
+        jx_rate, _ = jax_steps_per_second("human_watch", n, 100 if args.quick else 400)
+        rows.append({"seeds": n, "numpy_steps_per_s": np_rate, "hrcjax_steps_per_s": jx_rate,
+                     "speedup": jx_rate / np_rate})
+        print(f"seeds {n:4d}: numpy {np_rate:12,.0f} steps/s   hrcjax {jx_rate:12,.0f} steps/s"
+              f"   x{jx_rate / np_rate:7.1f}", flush=True)
+    out["steps_per_second"] = rows
+    comp = {}
+    for name in ("single", "single_pref", "human_watch", "robot_watch", "communicative",
+                 "hmab"):
+        _, c = jax_steps_per_second(name, 8, 12, n_budgets=3)  # shapes not compiled before
+        comp[name] = c
+        print(f"compile {name:14s} {c:6.2f} s", flush=True)
+    out["compile_seconds"] = comp
+    if not args.quick:
+        t0 = time.perf_counter()
+        per = {}
+        for name in FIG51:
+            ts = time.perf_counter()
+            cfg = algorithm_config(name)
+            train_curves(jax.random.key(0), make_env(cfg), cfg, BUDGETS, 100)
+            per[name] = time.perf_counter() - ts
+            print(f"fig5.1 sweep {name:14s} {per[name]:6.1f} s", flush=True)
+        total = time.perf_counter() - t0
+        out["fig51_sweep_seconds"] = {"total": total, **per}
+        print(f"fig5.1 100-seed sweep: {total:.1f} s", flush=True)
+    out["machine"]["loadavg_end"] = os.getloadavg()
+    print(f"load average start {out['machine']['loadavg_start']}, end "
+          f"{out['machine']['loadavg_end']}")
+    if args.out:
+        with open(args.out, "w") as f:
+            json.dump(out, f, indent=2)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,175 @@
+"""Evaluation of trained Q tables as in thesis Sec 5.6, jitted.
+
+For each trained table, ``n_test`` random trajectories are drawn from the HTM
+(:func:`hrcjax.htm.sample_trajectories`) and expanded into their pair-level state paths. At
+every state of a path the robot acts greedily (ties broken as in training) and the human acts
+as its algorithm's synchronisation scheme says:
+
+- human watch / single agent: an error when no human action makes the robot's action valid
+  (the human adapts to the robot; a valid action for another enabled leaf is not an error);
+- robot watch: the robot sees the path's human action ``h``; an error when ``(r, h)`` is
+  invalid;
+- communicative: if the greedy action asks, the human replies with the path's ``h`` and the
+  robot acts again on the replied row (an error if it asks twice or the pair is invalid); asks
+  are counted;
+- HMAB-RL: a greedy option whose joint pairs coincide with the path's next pairs runs to its
+  termination (no errors, the path advances by its length); any other option is an error
+  unless it is executable from the state (then the path advances by one step).
+
+Whatever the robot did, evaluation continues along the test path ("regardless of the next
+state to which the action pair would have led us"). One error per invalid greedy step;
+:func:`evaluate` returns the errors per test trajectory.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import jax
+import jax.numpy as jnp
+
+from hrcjax.htm import sample_trajectories
+from hrcjax.rl.env import EnvParams, HTMEnv, reset, step
+from hrcjax.rl.policy import Learner, greedy_action
+
+__all__ = ["test_paths", "path_errors", "evaluate", "greedy_rollout"]
+
+
+def test_paths(key: jax.Array, env: HTMEnv, params: EnvParams, n: int):
+    """``n`` random HTM trajectories as pair-level state paths.
+
+    Each trajectory is followed leaf by leaf (its leaf-level hypothesis) while the task state
+    moves with the trajectory's joint pairs. Returns ``states (n, P)`` int32, ``pairs (n, P,
+    2)`` int32 (the trajectory's (robot, human) pair at each state), ``live (n, P)`` bool
+    (False after the end); ``P = env.max_path``.
+    """
+    leaves, _ = sample_trajectories(key, env.task, n)
+    T = leaves.shape[1]
+
+    def one(lv):
+        def body(c, _):
+            s, y, i = c
+            boundary = params.hyp_cur[y] < 0
+            leaf = lv[jnp.minimum(i, T - 1)]
+            k = jnp.where(boundary, jnp.argmax(params.hyp_leaf[y] == leaf), 0)
+            live = ~params.hyp_terminal[y]
+            pair = params.hyp_pair[y, k]
+            s2 = jnp.where(live, params.trans_next[s, pair[0], pair[1], 0], s)
+            y2 = jnp.where(live, params.hyp_next[y, k], y)
+            return (s2, y2, i + (boundary & live).astype(jnp.int32)), (s, pair, live)
+
+        init = (params.start, jnp.int32(0), jnp.int32(0))
+        _, out = jax.lax.scan(body, init, None, length=env.max_path)
+        return out
+
+    return jax.vmap(one)(leaves)
+
+
+def path_errors(
+    key: jax.Array, env: HTMEnv, tie_break: str, params: EnvParams, learner: Learner,
+    states: jax.Array, pairs: jax.Array, live: jax.Array, unvisited: str = "exclude",
+) -> tuple[jax.Array, jax.Array]:
+    """Errors and asks of the greedy policy along one path (``states (P,)``, ...)."""
+    P = states.shape[0]
+    R, _H = env.R, env.H
+    us = jax.random.uniform(key, (P, 2))
+    if env.has_options:
+        Lo = params.opt_pairs.shape[2]
+        pad = jnp.full((Lo, 2), -2, jnp.int32)
+        pairs_pad = jnp.concatenate([jnp.where(live[:, None], pairs, -2), pad], axis=0)
+
+    def body(skip, t):
+        s, (_pr, ph), lv = states[t], pairs[t], live[t]
+        x = params.obs[s]
+        asks = jnp.int32(0)
+        if env.scheme == "robot_watch":
+            a = greedy_action(env, learner, x, ph, us[t, 0], tie_break, unvisited)
+            err = ~params.valid[s, a, ph]
+        elif env.scheme == "communicative":
+            a = greedy_action(env, learner, x, jnp.int32(-1), us[t, 0], tie_break, unvisited)
+            asked = a >= R
+            a2 = greedy_action(env, learner, x, ph, us[t, 1], tie_break, unvisited)
+            final = jnp.where(asked, a2, a)
+            err = (final >= R) | ~params.valid[s, jnp.minimum(final, R - 1), ph]
+            asks = asked.astype(jnp.int32)
+        else:
+            a = greedy_action(env, learner, x, jnp.int32(-1), us[t, 0], tie_break, unvisited)
+            prim_err = ~params.robot_valid[s, jnp.minimum(a, R - 1)]
+            if env.has_options:
+                o = jnp.clip(a - R, 0, env.num_robot_options - 1)
+                window = jax.lax.dynamic_slice(pairs_pad, (t, 0), (Lo, 2))  # (Lo, 2)
+                lens = params.opt_len[o]  # (OH,)
+                same = jnp.all(params.opt_pairs[o] == window[None], axis=-1)  # (OH, Lo)
+                upto = jnp.arange(Lo)[None, :] < lens[:, None]
+                matches = jnp.all(same | ~upto, axis=-1) & params.opt_valid[s, o]
+                matched = jnp.any(matches)
+                n = lens[jnp.argmax(matches)]
+                opt_err = ~matched & ~jnp.any(params.opt_valid[s, o])
+                is_opt = a >= R
+                err = jnp.where(is_opt, opt_err, prim_err)
+                new_skip = jnp.where(is_opt & matched, n - 1, 0)
+            else:
+                err = prim_err
+        counted = lv & (skip == 0)
+        err = err & counted
+        if env.has_options:
+            skip2 = jnp.where(counted, new_skip, jnp.maximum(skip - 1, 0))
+        else:
+            skip2 = skip
+        return skip2, (err.astype(jnp.int32), asks * counted)
+
+    _, (errs, asks) = jax.lax.scan(body, jnp.int32(0), jnp.arange(P))
+    return errs.sum(), asks.sum()
+
+
+def evaluate(
+    key: jax.Array, env: HTMEnv, tie_break: str, params: EnvParams, learner: Learner,
+    n_test: int = 5, unvisited: str = "exclude",
+) -> dict[str, jax.Array]:
+    """Sec 5.6 evaluation of one learner: ``errors (n_test,)`` and ``asks (n_test,)`` int32
+    per test trajectory, and ``order_ok ()`` (the greedy rollout from the start completes the
+    preferred root block first; False without an ordering preference). Jittable; ``env``,
+    ``tie_break`` and ``n_test`` are static."""
+    k_paths, k_err, k_roll = jax.random.split(key, 3)
+    states, pairs, live = test_paths(k_paths, env, params, n_test)
+    keys = jax.random.split(k_err, n_test)
+    errs, asks = jax.vmap(
+        lambda k, s, p, lv: path_errors(k, env, tie_break, params, learner, s, p, lv,
+                                        unvisited)
+    )(keys, states, pairs, live)
+    if env.order_block >= 0:
+        trace = greedy_rollout(k_roll, env, tie_break, params, learner, 3 * env.max_path,
+                               unvisited)
+        order_ok = jnp.any(trace["bonus"] > 0)
+    else:
+        order_ok = jnp.bool_(False)
+    return {"errors": errs, "asks": asks, "order_ok": order_ok}
+
+
+@functools.partial(jax.jit, static_argnames=("env", "tie_break", "length", "unvisited"))
+def greedy_rollout(
+    key: jax.Array, env: HTMEnv, tie_break: str, params: EnvParams, learner: Learner,
+    length: int, unvisited: str = "exclude",
+) -> dict[str, jax.Array]:
+    """A greedy episode (BEST_PATH of Alg 1) with the scheme's human, ``length`` decision
+    epochs at most. Returns per-step arrays ``s, x, human, action, h, valid, communicated,
+    bonus, live`` (``live`` False after the episode ended)."""
+    k_reset, k_steps = jax.random.split(key)
+    obs, st = reset(k_reset, env, params)
+
+    def body(c, t):
+        obs, st, done = c
+        k = jax.random.fold_in(k_steps, t)
+        k_tie, k_env = jax.random.split(k)
+        a = greedy_action(env, learner, obs.x, obs.human, jax.random.uniform(k_tie), tie_break,
+                          unvisited)
+        obs2, st2, done2, info = step(k_env, env, st, a, params)
+        rec = {"s": st.s, "x": obs.x, "human": obs.human, "action": a, "h": info.h,
+               "valid": info.valid, "communicated": info.communicated,
+               "bonus": jnp.where(done, 0.0, info.bonus), "live": ~done}
+        new = jax.tree.map(lambda n, o: jnp.where(done, o, n), (obs2, st2, done2),
+                           (obs, st, done))
+        return new, rec
+
+    _, trace = jax.lax.scan(body, (obs, st, jnp.bool_(False)), jnp.arange(length))
+    return trace
