@@ -3,15 +3,13 @@
 from __future__ import annotations
 
 import dataclasses
-import os
-import subprocess
-import sys
 import textwrap
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from conftest import run_with_host_devices
 
 from hrcjax import decisions, hmm
 from hrcjax.behaviours import PreferenceSet, compile_preferences, label_matrix
@@ -175,10 +173,7 @@ SHARD_SCRIPT = textwrap.dedent("""
 
 
 def test_sharded_sweep_equals_single_device():
-    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=3",
-               JAX_PLATFORMS="cpu")
-    res = subprocess.run([sys.executable, "-c", SHARD_SCRIPT], env=env, capture_output=True,
-                         text=True, timeout=600)
+    res = run_with_host_devices(SHARD_SCRIPT, 3)
     assert res.returncode == 0 and "OK (5, 2)" in res.stdout, res.stderr[-3000:]
 
 

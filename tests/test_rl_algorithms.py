@@ -3,15 +3,13 @@ equality, a tiny task solved exactly, sharding."""
 
 from __future__ import annotations
 
-import os
-import subprocess
-import sys
 import textwrap
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from conftest import run_with_host_devices
 
 from hrcjax.behaviours import JointPreferenceSet
 from hrcjax.htm import Leaf, Sequential, Task
@@ -240,10 +238,7 @@ SHARD_SCRIPT = textwrap.dedent("""
 
 
 def test_sharded_equals_unsharded_on_forced_host_devices():
-    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=4",
-               JAX_PLATFORMS="cpu")
-    res = subprocess.run([sys.executable, "-c", SHARD_SCRIPT], env=env, capture_output=True,
-                         text=True, timeout=300)
+    res = run_with_host_devices(SHARD_SCRIPT, 4, timeout=300)
     assert res.returncode == 0 and "OK" in res.stdout, res.stderr[-3000:]
 
 

@@ -2,13 +2,11 @@
 
 from __future__ import annotations
 
-import os
-import subprocess
-import sys
 import textwrap
 
 import jax
 import numpy as np
+from conftest import run_with_host_devices
 
 from hrcjax.results import summarise
 from hrcjax.sharding import shard_runs
@@ -31,10 +29,7 @@ SCRIPT = textwrap.dedent("""
 
 
 def test_sharded_equals_single_device_on_forced_host_devices():
-    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=4",
-               JAX_PLATFORMS="cpu")
-    res = subprocess.run([sys.executable, "-c", SCRIPT], env=env, capture_output=True,
-                         text=True, timeout=300)
+    res = run_with_host_devices(SCRIPT, 4, timeout=300)
     assert res.returncode == 0 and "OK" in res.stdout, res.stderr[-3000:]
 
 

@@ -291,6 +291,14 @@ def _forward_jit(
     return core.forward_filter(log_lik, mask, params.initial, params.transition, unroll)
 
 
+def _prepare(
+    params: BernoulliHMMParams, obs: ArrayLike, mask: ArrayLike | None
+) -> tuple[BernoulliHMMParams, Array, Array]:
+    """Validated (params, obs, mask) for the inference wrappers."""
+    o, m = _check_obs(obs, mask)
+    return _check_params(params, o.shape[-1]), o, m
+
+
 def log_likelihood(
     params: BernoulliHMMParams, obs: ArrayLike, mask: ArrayLike | None = None
 ) -> Array:
@@ -304,8 +312,7 @@ def log_likelihood(
     Returns:
         (N,) log-likelihoods (0 for an empty sequence).
     """
-    o, m = _check_obs(obs, mask)
-    params = _check_params(params, o.shape[-1])
+    params, o, m = _prepare(params, obs, mask)
     return _forward_jit(params, o, m)[0]
 
 
@@ -318,8 +325,7 @@ def filter(params: BernoulliHMMParams, obs: ArrayLike, mask: ArrayLike | None = 
     Returns:
         (N, T, K), rows summing to 1 at valid steps, zeros at masked steps.
     """
-    o, m = _check_obs(obs, mask)
-    params = _check_params(params, o.shape[-1])
+    params, o, m = _prepare(params, obs, mask)
     return _forward_jit(params, o, m)[1]
 
 
@@ -332,8 +338,7 @@ def smooth(params: BernoulliHMMParams, obs: ArrayLike, mask: ArrayLike | None = 
     Returns:
         (N, T, K), rows summing to 1 at valid steps, zeros at masked steps.
     """
-    o, m = _check_obs(obs, mask)
-    params = _check_params(params, o.shape[-1])
+    params, o, m = _prepare(params, obs, mask)
     return _forward_backward_jit(params, o, m).smoothed
 
 
@@ -349,8 +354,7 @@ def posteriors(
         :class:`hrcjax.hmm.core.ForwardBackwardResult`: ``log_likelihood`` (N,), ``filtered``
         (N, T, K) and ``smoothed`` (N, T, K), zeros at masked steps.
     """
-    o, m = _check_obs(obs, mask)
-    params = _check_params(params, o.shape[-1])
+    params, o, m = _prepare(params, obs, mask)
     return _forward_backward_jit(params, o, m)
 
 
