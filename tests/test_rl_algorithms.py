@@ -106,8 +106,15 @@ def _np_argmax_tie(v, u):
     return int(np.argmax(np.where(best, _np_hash(v.size, u), 0)))
 
 
+def _robot_values(q, seen):
+    """Per robot action: best experienced value over human actions, 0 if never tried."""
+    best = np.where(seen, q, -np.inf).max(axis=-1)
+    return np.where(np.isfinite(best), best, 0.0)
+
+
 def _reference_human_watch(key, env, cfg, n_episodes):
-    """Plain Python/NumPy MAB-RL Human Watch (Alg 2) with the same random numbers."""
+    """Plain Python/NumPy MAB-RL Human Watch (Alg 2) with the same random numbers; the
+    greedy choice and Nash value follow ``cfg.unvisited`` ("robot" or "exclude")."""
     T = env.tables
     X, R, H = env.num_obs, env.R, env.H
     q = np.zeros((X, R, H), np.float32)
@@ -121,8 +128,11 @@ def _reference_human_watch(key, env, cfg, n_episodes):
         while True:
             u = np.asarray(step_uniforms(ek, t))
             x = int(T.obs[s])
-            vals = np.where(seen[x], q[x], -np.inf).reshape(-1)
-            greedy = _np_argmax_tie(vals, u[2]) // H
+            if cfg.unvisited == "robot":
+                greedy = _np_argmax_tie(_robot_values(q[x], seen[x]), u[2])
+            else:
+                vals = np.where(seen[x], q[x], -np.inf).reshape(-1)
+                greedy = _np_argmax_tie(vals, u[2]) // H
             rnd = min(int(np.floor(u[1] * R)), R - 1)
             a = greedy if u[0] < cfg.greedy else rnd
             cdf = T.hw_cdf[s, a]
@@ -132,7 +142,10 @@ def _reference_human_watch(key, env, cfg, n_episodes):
             final = bool(T.terminal[s2]) and not T.terminal[s]
             r = cfg.r_invalid if not valid else (cfg.r_final if final else cfg.r_step)
             x2 = int(T.obs[s2])
-            nxt = np.where(seen[x2], q[x2], -np.inf).max()
+            if cfg.unvisited == "robot":
+                nxt = _robot_values(q[x2], seen[x2]).max()
+            else:
+                nxt = np.where(seen[x2], q[x2], -np.inf).max()
             nash = 0.0 if (T.terminal[s2] or not np.isfinite(nxt)) else nxt
             q[x, a, h] = (1 - cfg.alpha) * q[x, a, h] + cfg.alpha * (r + cfg.gamma * nash)
             seen[x, a, h] = True
@@ -143,9 +156,10 @@ def _reference_human_watch(key, env, cfg, n_episodes):
     return q, seen, decisions
 
 
-@pytest.mark.parametrize("inner", ["while", "scan"])
-def test_scanned_training_equals_python_loop_reference(inner):
-    cfg = algorithm_config("human_watch")
+@pytest.mark.parametrize("inner,unvisited", [("while", "robot"), ("scan", "robot"),
+                                             ("while", "exclude")])
+def test_scanned_training_equals_python_loop_reference(inner, unvisited):
+    cfg = algorithm_config("human_watch", unvisited=unvisited)
     env = make_env(cfg)
     key = jax.random.key(3)
     curve, lrn = train(key, env, cfg, [4], inner=inner)

@@ -255,7 +255,7 @@ def run(out_dir: pathlib.Path, quick: bool = False, seed: int = 0, seeds: int | 
         env, cfg = envs["communicative"]
         lrn = jax.tree.map(lambda a: a[0], learners["communicative"])
         trace = greedy_rollout(jax.random.fold_in(key, 99), env, cfg.tie_break, env.params(),
-                               lrn, 3 * env.max_path, cfg.unvisited)
+                               lrn, 3 * env.max_path, cfg.unvisited, cfg.test_ties)
         trace = {k: np.asarray(v) for k, v in trace.items()}
         table = format_table_5_3(env, trace)
         header = (f"Table 5.3 (hrcjax): greedy episode of MAB-RL Robot Communicative Actions "

@@ -35,7 +35,14 @@ import numpy as np
 from hrcjax.rl import evaluation
 from hrcjax.rl.env import HTMEnv, build_env, reset, step_u
 from hrcjax.rl.options import chair_options
-from hrcjax.rl.policy import Learner, greedy_action, init_learner, nash_value, row_index
+from hrcjax.rl.policy import (
+    Learner,
+    check_unvisited,
+    greedy_action,
+    init_learner,
+    nash_value,
+    row_index,
+)
 
 __all__ = [
     "ALGORITHMS",
@@ -71,8 +78,13 @@ class AlgoConfig:
         r_comm_uncertain, r_comm_certain: reward of a communicative action when the reply's
             relative frequency in that state is < 1 / = 1 (Alg 4).
         tie_break: ``"random"`` or ``"first"``.
-        unvisited: ``"exclude"`` (greedy choice and Nash value over experienced entries only)
-            or ``"zero"`` (all entries start at 0), see :mod:`hrcjax.rl.policy`.
+        unvisited: how never-experienced entries count: ``"robot"`` (a robot action never
+            tried in a row is worth 0, a tried one its best experienced value), ``"exclude"``
+            (greedy choice and Nash value over experienced joint entries only) or ``"zero"``
+            (all joint entries start at 0), see :mod:`hrcjax.rl.policy`.
+        test_ties: the test-time greedy policy (Sec 5.6 evaluation, greedy episodes):
+            ``"tried"`` (among equally valued actions the robot executes one it has tried;
+            only matters with ``unvisited="robot"``) or ``"train"`` (ties as in training).
         nash: HMAB-RL bootstrap: ``"own"`` (the table being updated, Alg 5) or ``"combined"``
             (max over primitives and options).
         order_preference: ``"legs_first"``, ``"back_first"`` or None (Alg 1).
@@ -94,7 +106,8 @@ class AlgoConfig:
     r_comm_uncertain: float = 15.0
     r_comm_certain: float = -0.002
     tie_break: str = "random"
-    unvisited: str = "exclude"
+    unvisited: str = "robot"
+    test_ties: str = "tried"
     nash: str = "own"
     order_preference: str | None = None
     num_comm: int = 0
@@ -108,8 +121,9 @@ class AlgoConfig:
                 raise ValueError(f"{f} must be in [0, 1], got {v!r}")
         if self.tie_break not in ("random", "first"):
             raise ValueError(f"tie_break must be 'random' or 'first', got {self.tie_break!r}")
-        if self.unvisited not in ("exclude", "zero"):
-            raise ValueError(f"unvisited must be 'exclude' or 'zero', got {self.unvisited!r}")
+        check_unvisited(self.unvisited)
+        if self.test_ties not in ("tried", "train"):
+            raise ValueError(f"test_ties must be 'tried' or 'train', got {self.test_ties!r}")
         if self.nash not in ("own", "combined"):
             raise ValueError(f"nash must be 'own' or 'combined', got {self.nash!r}")
         if self.scheme == "communicative" and self.num_comm < 1:
@@ -243,13 +257,14 @@ def _update_entries(env: HTMEnv, cfg: AlgoConfig, params, learner: Learner, obs,
         certainty = (f_row[h] + inc) / jnp.maximum(f_row.sum() + inc, 1.0)
         r_comm = jnp.where(certainty < 1.0, cfg.r_comm_uncertain, cfg.r_comm_certain)
         reward = jnp.where(info.communicated, r_comm, reward).astype(jnp.float32)
-    nash_prim = nash_value(learner.q[row_next])
+    nash_prim = nash_value(learner.q[row_next], cfg.unvisited,
+                           joint=env.scheme == "robot_watch")
     o = jnp.int32(0)
     oh = jnp.int32(0)
     new_o = jnp.float32(0.0)
     write_o = jnp.bool_(False)
     if env.has_options:
-        nash_opt = nash_value(learner.q_opt[obs_next.x])
+        nash_opt = nash_value(learner.q_opt[obs_next.x], cfg.unvisited)
         if cfg.nash == "combined":
             nash_prim = nash_opt = jnp.maximum(nash_prim, nash_opt)
         o = jnp.clip(action - R, 0, env.num_robot_options - 1)
@@ -415,7 +430,8 @@ def _train_impl(keys, budgets, env: HTMEnv, cfg: AlgoConfig, n_test: int, inner:
 
     def evaluate_all(learner, b):
         return jax.vmap(lambda k, lrn: evaluation.evaluate(
-            jax.random.fold_in(k, b), env, cfg.tie_break, params, lrn, n_test, cfg.unvisited)
+            jax.random.fold_in(k, b), env, cfg.tie_break, params, lrn, n_test, cfg.unvisited,
+            cfg.test_ties)
         )(k_eval, learner)
 
     if inner == "scan":

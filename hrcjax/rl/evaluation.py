@@ -2,8 +2,9 @@
 
 For each trained table, ``n_test`` random trajectories are drawn from the HTM
 (:func:`hrcjax.htm.sample_trajectories`) and expanded into their pair-level state paths. At
-every state of a path the robot acts greedily (ties broken as in training) and the human acts
-as its algorithm's synchronisation scheme says:
+every state of a path the robot acts greedily (by default, among equally valued actions it
+takes one it has tried, ``test_ties="tried"``; ``"train"`` breaks ties as in training) and the
+human acts as its algorithm's synchronisation scheme says:
 
 - human watch / single agent: an error when no human action makes the robot's action valid
   (the human adapts to the robot; a valid action for another enabled leaf is not an error);
@@ -33,6 +34,12 @@ from hrcjax.rl.env import EnvParams, HTMEnv, reset, step
 from hrcjax.rl.policy import Learner, greedy_action
 
 __all__ = ["test_paths", "path_errors", "evaluate", "greedy_rollout"]
+
+
+def _prefer_tried(test_ties: str, unvisited: str) -> bool:
+    if test_ties not in ("tried", "train"):
+        raise ValueError(f"test_ties must be 'tried' or 'train', got {test_ties!r}")
+    return test_ties == "tried" and unvisited == "robot"
 
 
 def test_paths(key: jax.Array, env: HTMEnv, params: EnvParams, n: int):
@@ -67,9 +74,11 @@ def test_paths(key: jax.Array, env: HTMEnv, params: EnvParams, n: int):
 
 def path_errors(
     key: jax.Array, env: HTMEnv, tie_break: str, params: EnvParams, learner: Learner,
-    states: jax.Array, pairs: jax.Array, live: jax.Array, unvisited: str = "exclude",
+    states: jax.Array, pairs: jax.Array, live: jax.Array, unvisited: str = "robot",
+    test_ties: str = "tried",
 ) -> tuple[jax.Array, jax.Array]:
     """Errors and asks of the greedy policy along one path (``states (P,)``, ...)."""
+    pt = _prefer_tried(test_ties, unvisited)
     P = states.shape[0]
     R, _H = env.R, env.H
     us = jax.random.uniform(key, (P, 2))
@@ -83,17 +92,17 @@ def path_errors(
         x = params.obs[s]
         asks = jnp.int32(0)
         if env.scheme == "robot_watch":
-            a = greedy_action(env, learner, x, ph, us[t, 0], tie_break, unvisited)
+            a = greedy_action(env, learner, x, ph, us[t, 0], tie_break, unvisited, pt)
             err = ~params.valid[s, a, ph]
         elif env.scheme == "communicative":
-            a = greedy_action(env, learner, x, jnp.int32(-1), us[t, 0], tie_break, unvisited)
+            a = greedy_action(env, learner, x, jnp.int32(-1), us[t, 0], tie_break, unvisited, pt)
             asked = a >= R
-            a2 = greedy_action(env, learner, x, ph, us[t, 1], tie_break, unvisited)
+            a2 = greedy_action(env, learner, x, ph, us[t, 1], tie_break, unvisited, pt)
             final = jnp.where(asked, a2, a)
             err = (final >= R) | ~params.valid[s, jnp.minimum(final, R - 1), ph]
             asks = asked.astype(jnp.int32)
         else:
-            a = greedy_action(env, learner, x, jnp.int32(-1), us[t, 0], tie_break, unvisited)
+            a = greedy_action(env, learner, x, jnp.int32(-1), us[t, 0], tie_break, unvisited, pt)
             prim_err = ~params.robot_valid[s, jnp.minimum(a, R - 1)]
             if env.has_options:
                 o = jnp.clip(a - R, 0, env.num_robot_options - 1)
@@ -124,32 +133,35 @@ def path_errors(
 
 def evaluate(
     key: jax.Array, env: HTMEnv, tie_break: str, params: EnvParams, learner: Learner,
-    n_test: int = 5, unvisited: str = "exclude",
+    n_test: int = 5, unvisited: str = "robot", test_ties: str = "tried",
 ) -> dict[str, jax.Array]:
     """Sec 5.6 evaluation of one learner: ``errors (n_test,)`` and ``asks (n_test,)`` int32
     per test trajectory, and ``order_ok ()`` (the greedy rollout from the start completes the
     preferred root block first; False without an ordering preference). Jittable; ``env``,
-    ``tie_break`` and ``n_test`` are static."""
+    ``tie_break``, ``n_test``, ``unvisited`` and ``test_ties`` are static. ``test_ties``:
+    ``"tried"`` (among equally valued actions the robot executes one it has tried) or
+    ``"train"`` (ties broken as in training)."""
     k_paths, k_err, k_roll = jax.random.split(key, 3)
     states, pairs, live = test_paths(k_paths, env, params, n_test)
     keys = jax.random.split(k_err, n_test)
     errs, asks = jax.vmap(
         lambda k, s, p, lv: path_errors(k, env, tie_break, params, learner, s, p, lv,
-                                        unvisited)
+                                        unvisited, test_ties)
     )(keys, states, pairs, live)
     if env.order_block >= 0:
         trace = greedy_rollout(k_roll, env, tie_break, params, learner, 3 * env.max_path,
-                               unvisited)
+                               unvisited, test_ties)
         order_ok = jnp.any(trace["bonus"] > 0)
     else:
         order_ok = jnp.bool_(False)
     return {"errors": errs, "asks": asks, "order_ok": order_ok}
 
 
-@functools.partial(jax.jit, static_argnames=("env", "tie_break", "length", "unvisited"))
+@functools.partial(jax.jit,
+                   static_argnames=("env", "tie_break", "length", "unvisited", "test_ties"))
 def greedy_rollout(
     key: jax.Array, env: HTMEnv, tie_break: str, params: EnvParams, learner: Learner,
-    length: int, unvisited: str = "exclude",
+    length: int, unvisited: str = "robot", test_ties: str = "tried",
 ) -> dict[str, jax.Array]:
     """A greedy episode (BEST_PATH of Alg 1) with the scheme's human, ``length`` decision
     epochs at most. Returns per-step arrays ``s, x, human, action, h, valid, communicated,
@@ -162,7 +174,7 @@ def greedy_rollout(
         k = jax.random.fold_in(k_steps, t)
         k_tie, k_env = jax.random.split(k)
         a = greedy_action(env, learner, obs.x, obs.human, jax.random.uniform(k_tie), tie_break,
-                          unvisited)
+                          unvisited, _prefer_tried(test_ties, unvisited))
         obs2, st2, done2, info = step(k_env, env, st, a, params)
         rec = {"s": st.s, "x": obs.x, "human": obs.human, "action": a, "h": info.h,
                "valid": info.valid, "communicated": info.communicated,
