@@ -16,6 +16,12 @@ Two modes (SPEC §4):
   enabled leaf: the step's error is the smallest over the enabled leaves, each with the labels
   it would carry there (:func:`hrcjax.behaviours.candidate_labels`). At determined steps it
   equals strict.
+- ``"lenient"`` (threshold rule only; a looser reading of Sec 4.2's "either choice the agent
+  performs is correct"): at such a step a behaviour taken is a false positive only if no
+  enabled leaf wants it, and one not taken is a false negative only if every enabled leaf
+  wants it, so hedging at an open choice costs nothing. Not the SPEC's count; reported beside
+  it because the thesis's Sec 4.2 numbers are below what any calibrated predictor reaches
+  under the tolerant count (:func:`calibrated_errors`).
 
 Alignment: observation rows are ``0..T`` (row 0 before the task); the behaviours of leaf row
 ``s`` (``1..T``) are predicted from the filtered posterior of row ``s - dt``. Rows ``s < dt``
@@ -50,7 +56,7 @@ __all__ = [
 ]
 
 Rule = Literal["single", "threshold"]
-Mode = Literal["strict", "tolerant"]
+Mode = Literal["strict", "tolerant", "lenient"]
 
 
 def align_predictions(predicted: jax.Array, mask: jax.Array, dt: int = 1) -> tuple[jax.Array,
@@ -125,25 +131,34 @@ def step_errors(
         labels: ``(N, T, B)`` the trajectory's labels at those rows.
         valid: ``(N, T)`` rows to score.
         rule: ``"single"`` or ``"threshold"``.
-        mode: ``"strict"`` or ``"tolerant"``; tolerant needs ``allowed`` ``(N, T, L)`` and
-            ``candidates`` ``(N, T, L, B)``.
+        mode: ``"strict"``, ``"tolerant"`` or ``"lenient"``; the last two need ``allowed``
+            ``(N, T, L)`` and ``candidates`` ``(N, T, L, B)``.
 
     Returns:
         ``errors`` ``(N, T)`` float and ``scored`` ``(N, T)`` bool.
     """
     err, scored = _errors_against(chosen, labels, rule)
-    if mode == "tolerant":
+    if mode in ("tolerant", "lenient"):
         if allowed is None or candidates is None:
-            raise ValueError("tolerant mode needs 'allowed' and 'candidates'")
-        cand_err, cand_scored = _errors_against(chosen[:, :, None, :], candidates, rule)
-        usable = allowed & cand_scored
-        best = jnp.min(jnp.where(usable, cand_err, jnp.inf), axis=-1)
+            raise ValueError(f"{mode} mode needs 'allowed' and 'candidates'")
         ambiguous = allowed.sum(-1) > 1
-        any_usable = usable.any(-1)
-        err = jnp.where(ambiguous & any_usable, best, err)
-        scored = jnp.where(ambiguous, any_usable | scored, scored)
+        if mode == "lenient":
+            if rule != "threshold":
+                raise ValueError("lenient mode applies to the threshold rule only")
+            cands = candidates.astype(chosen.dtype)
+            union = jnp.max(jnp.where(allowed[..., None], cands, 0.0), axis=-2)
+            inter = jnp.min(jnp.where(allowed[..., None], cands, 1.0), axis=-2)
+            loose = (chosen * (1.0 - union) + (1.0 - chosen) * inter).sum(-1)
+            err = jnp.where(ambiguous, loose, err)
+        else:
+            cand_err, cand_scored = _errors_against(chosen[:, :, None, :], candidates, rule)
+            usable = allowed & cand_scored
+            best = jnp.min(jnp.where(usable, cand_err, jnp.inf), axis=-1)
+            any_usable = usable.any(-1)
+            err = jnp.where(ambiguous & any_usable, best, err)
+            scored = jnp.where(ambiguous, any_usable | scored, scored)
     elif mode != "strict":
-        raise ValueError(f"mode must be 'strict' or 'tolerant', got {mode!r}")
+        raise ValueError(f"mode must be 'strict', 'tolerant' or 'lenient', got {mode!r}")
     scored = scored & valid
     return jnp.where(scored, err, 0.0), scored
 
@@ -249,7 +264,7 @@ def calibrated_errors(task: Task, arrays, rule: Rule, mode: Mode = "strict") -> 
     """
     leaves, mask, w, labels, probs = exact_next_step_probabilities(task, arrays)
     allowed = cands = None
-    if mode == "tolerant":
+    if mode != "strict":
         from hrcjax.behaviours import candidate_labels
 
         allowed = allowed_leaves(task, jnp.asarray(leaves), jnp.asarray(mask))

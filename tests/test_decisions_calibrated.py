@@ -51,3 +51,47 @@ def test_alternative_weights_enter_the_probabilities():
     # > 0.5 takes x at step 0: wrong (1 FP + 1 FN) with probability 0.2
     got = calibrated_errors(task, arrays, "threshold", "strict")
     assert got["mean"] == pytest.approx(0.4)
+
+
+def test_lenient_mode_counts_against_union_and_intersection():
+    import jax.numpy as jnp
+
+    from hrcjax.decisions import step_errors
+
+    # one ambiguous step, two enabled leaves wanting {x, z} and {y, z}; one determined step
+    cands = jnp.zeros((1, 2, 3, 3)).at[0, 0, 0].set(jnp.array([1.0, 0, 1])).at[0, 0, 1].set(
+        jnp.array([0.0, 1, 1]))
+    allowed = jnp.array([[[True, True, False], [False, False, True]]])
+    labels = jnp.array([[[1.0, 0, 1], [0, 0, 1]]])
+    valid = jnp.ones((1, 2), bool)
+    cases = [  # chosen at step 0 -> (tolerant, lenient) errors at step 0
+        ([0, 0, 1], 1, 0),  # hedge: misses x for leaf 0 / y for leaf 1; z is in both
+        ([0, 0, 0], 2, 1),  # misses z, which every leaf wants
+        ([1, 1, 1], 1, 0),  # x and y each wanted by some leaf
+        ([1, 0, 1], 0, 0),
+    ]
+    for c, tol, len_ in cases:
+        chosen = jnp.array([[c, [0, 0, 1]]], jnp.float32)
+        e_t, _ = step_errors(chosen, labels, valid, "threshold", "tolerant", allowed, cands)
+        e_l, _ = step_errors(chosen, labels, valid, "threshold", "lenient", allowed, cands)
+        assert (float(e_t[0, 0]), float(e_l[0, 0])) == (tol, len_), c
+        assert float(e_t[0, 1]) == float(e_l[0, 1]) == 0.0  # determined step: as strict
+    chosen = jnp.array([[[0, 0, 1], [1, 0, 0]]], jnp.float32)
+    e_l, _ = step_errors(chosen, labels, valid, "threshold", "lenient", allowed, cands)
+    assert float(e_l[0, 1]) == 2.0  # determined step counts FP + FN against its labels
+    with pytest.raises(ValueError, match="threshold rule only"):
+        step_errors(chosen, labels, valid, "single", "lenient", allowed, cands)
+
+
+def test_calibrated_predictor_on_the_chair_under_each_count():
+    """Fig 4.11 chair, SB: hedging at the open choices costs 13/6 errors per trajectory in
+    tolerant mode and nothing in lenient mode. The first step alone costs one error in every
+    trajectory (legs or back first are equally likely, so no bracket reaches p > 0.5, and
+    every enabled leaf wants one), which bounds the tolerant value from below."""
+    from hrcjax.tasks import get_preferences, get_task
+
+    task = get_task("chair")
+    arrays = compile_preferences(get_preferences("SB"), task)
+    assert calibrated_errors(task, arrays, "threshold", "lenient")["mean"] == pytest.approx(0.0)
+    tol = calibrated_errors(task, arrays, "threshold", "tolerant")
+    assert tol["mean"] >= 1.0 and tol["mean"] == pytest.approx(13 / 6)
