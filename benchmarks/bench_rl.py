@@ -32,7 +32,13 @@ BUDGETS = (1, 2, 5, 10, 20, 30, 40, 50, 100, 200, 500, 1000, 2000, 5000)
 
 
 def numpy_human_watch(env, n_seeds: int, n_episodes: int, seed: int = 0) -> tuple[int, float]:
-    """Plain-loop MAB-RL Human Watch (Alg 2) on the same tables; returns (steps, seconds)."""
+    """Plain-loop MAB-RL Human Watch (Alg 2) on the same tables; returns (steps, seconds).
+
+    The same algorithm as hrcjax's default (``unvisited="robot"``): a robot action never tried
+    in a row is worth 0, a tried one its best experienced value over the human actions; the
+    greedy action is the best robot action (ties uniformly at random), the Nash value of a row
+    the best robot action's value; a first update starts from 0. Like hrcjax's loop it keeps
+    each row's robot-action values ``v`` up to date instead of recomputing them from ``q``."""
     T = env.tables
     obs = np.asarray(T.obs)
     valid = np.asarray(T.valid)
@@ -46,22 +52,25 @@ def numpy_human_watch(env, n_seeds: int, n_episodes: int, seed: int = 0) -> tupl
     t0 = time.perf_counter()
     for _ in range(n_seeds):
         q = np.zeros((X, R, H))
+        seen = np.zeros((X, R, H), bool)
+        v = np.zeros((X, R))  # robot-action values: best experienced q over h, 0 if untried
         for _ in range(n_episodes):
             s, t = 0, 0
             while not terminal[s] and t < env.max_steps:
                 x = obs[s]
                 if rng.random() < 0.7:
-                    row = q[x].reshape(-1)
-                    best = np.flatnonzero(row == row.max())
-                    a = int(best[rng.integers(best.size)]) // H
+                    best = np.flatnonzero(v[x] == v[x].max())
+                    a = int(best[rng.integers(best.size)])
                 else:
                     a = int(rng.integers(R))
                 h = min(int(np.searchsorted(hw_cdf[s, a], rng.random(), side="right")), H - 1)
                 ok = valid[s, a, h]
                 s2 = trans[s, a, h]
                 r = -1.0 if not ok else (10.0 if terminal[s2] else 0.0)
-                nash = 0.0 if terminal[s2] else q[obs[s2]].max()
+                nash = 0.0 if terminal[s2] else v[obs[s2]].max()
                 q[x, a, h] = (1 - alpha) * q[x, a, h] + alpha * (r + gamma * nash)
+                seen[x, a, h] = True
+                v[x, a] = q[x, a][seen[x, a]].max()
                 s, t = s2, t + 1
                 steps += 1
     return steps, time.perf_counter() - t0

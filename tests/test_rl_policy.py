@@ -75,3 +75,21 @@ def test_one_training_episode_yields_a_valid_greedy_path(name):
         live = np.asarray(tr["live"])
         assert np.all(np.asarray(tr["valid"])[live]), f"seed {seed}: invalid greedy step"
         assert not live[-1], f"seed {seed}: the greedy episode did not finish"
+
+
+def test_written_out_threefry_matches_jax_random():
+    from hrcjax.rl.algorithms import _raw_threefry, _RawRNG, step_uniforms
+
+    keys = jax.random.split(jax.random.key(42), 8)
+    assert _raw_threefry(keys)
+    rng = _RawRNG(None)
+    for i, k in enumerate(keys):
+        kd = jax.random.key_data(k)
+        for d in (0, 1, 7, 12345, 2**31 + 5):
+            np.testing.assert_array_equal(
+                np.asarray(rng.fold_in(kd, jnp.uint32(d))),
+                np.asarray(jax.random.key_data(jax.random.fold_in(k, jnp.uint32(d)))))
+        np.testing.assert_array_equal(np.asarray(rng.uniform(kd, 6)),
+                                      np.asarray(jax.random.uniform(k, (6,))))
+        np.testing.assert_array_equal(np.asarray(rng.step_uniforms(kd, jnp.int32(i + 3))),
+                                      np.asarray(step_uniforms(k, jnp.int32(i + 3))))

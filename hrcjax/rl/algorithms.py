@@ -14,6 +14,10 @@ episodes between checkpoints, and per episode a bounded ``while_loop`` (or a fix
 ``env.max_steps``; :func:`train_curves` vmaps over seeds and shards them across devices. The
 Q tables are evaluated (Sec 5.6, :mod:`hrcjax.rl.evaluation`) at every budget of one long run;
 ``protocol="independent"`` trains a fresh run per budget instead (the thesis's protocol).
+The default flat loop (``inner="while"``, ``unvisited="robot"``) keeps, beside the tables, each
+row's robot-action values (:class:`_RowValues`), so a step reads ``A`` cached values for the
+greedy choice and the Nash value instead of two ``A x H`` table rows, and draws its uniforms
+with a written-out threefry (:func:`_threefry2x32`); both give bit-identical results.
 
 Key stream (so that checkpointed and independent runs agree for shared keys): a seed key
 splits into ``(k_train, k_eval)``; episode ``e`` (0-based) uses ``fold_in(k_train, e)``, its
@@ -33,14 +37,16 @@ import jax.numpy as jnp
 import numpy as np
 
 from hrcjax.rl import evaluation
-from hrcjax.rl.env import HTMEnv, build_env, reset, step_u
+from hrcjax.rl.env import HTMEnv, build_env, reset, reset_u, step_u
 from hrcjax.rl.options import chair_options
 from hrcjax.rl.policy import (
     Learner,
+    argmax_tie,
     check_unvisited,
     greedy_action,
     init_learner,
     nash_value,
+    robot_values,
     row_index,
 )
 
@@ -232,13 +238,15 @@ class _Entries(NamedTuple):
     oh: jax.Array
     new_o: jax.Array
     write_o: jax.Array
-    freq_inc: jax.Array
+    freq_new: jax.Array
 
 
 def _update_entries(env: HTMEnv, cfg: AlgoConfig, params, learner: Learner, obs, action, info,
-                    obs_next, active) -> tuple[_Entries, jax.Array]:
+                    obs_next, active, nash_next=None) -> tuple[_Entries, jax.Array]:
     """The table entries one step writes (index, new value, whether to write) and its reward;
-    reading the tables only (the writes are applied by :func:`_apply`)."""
+    reading the tables only (the writes are applied by :func:`_apply`). ``nash_next``: the
+    friend Nash values ``(primitives, options)`` of the next observation's rows if already
+    known (the training loop's row-value cache), else computed from the tables."""
     R = env.R
     active = jnp.asarray(active)
     row = row_index(env, obs.x, obs.human)
@@ -250,21 +258,26 @@ def _update_entries(env: HTMEnv, cfg: AlgoConfig, params, learner: Learner, obs,
                   jnp.where(info.option, cfg.r_option, cfg.r_step + info.bonus * cfg.r_pref)),
     ).astype(jnp.float32)
     h = jnp.clip(info.h, 0, env.H - 1)
-    inc = jnp.float32(0.0)
+    freq_new = jnp.float32(0.0)
     if env.scheme == "communicative":
         inc = (info.communicated & active).astype(jnp.float32)
         f_row = learner.freq[row]
-        certainty = (f_row[h] + inc) / jnp.maximum(f_row.sum() + inc, 1.0)
+        freq_new = f_row[h] + inc
+        certainty = freq_new / jnp.maximum(f_row.sum() + inc, 1.0)
         r_comm = jnp.where(certainty < 1.0, cfg.r_comm_uncertain, cfg.r_comm_certain)
         reward = jnp.where(info.communicated, r_comm, reward).astype(jnp.float32)
-    nash_prim = nash_value(learner.q[row_next], cfg.unvisited,
-                           joint=env.scheme == "robot_watch")
+    if nash_next is None:
+        nash_prim = nash_value(learner.q[row_next], cfg.unvisited,
+                               joint=env.scheme == "robot_watch")
+    else:
+        nash_prim = nash_next[0]
     o = jnp.int32(0)
     oh = jnp.int32(0)
     new_o = jnp.float32(0.0)
     write_o = jnp.bool_(False)
     if env.has_options:
-        nash_opt = nash_value(learner.q_opt[obs_next.x], cfg.unvisited)
+        nash_opt = (nash_value(learner.q_opt[obs_next.x], cfg.unvisited) if nash_next is None
+                    else nash_next[1])
         if cfg.nash == "combined":
             nash_prim = nash_opt = jnp.maximum(nash_prim, nash_opt)
         o = jnp.clip(action - R, 0, env.num_robot_options - 1)
@@ -279,7 +292,7 @@ def _update_entries(env: HTMEnv, cfg: AlgoConfig, params, learner: Learner, obs,
     new = (1 - cfg.alpha) * old + cfg.alpha * target
     write = ~info.option & active
     e = _Entries(row=row, a=a, h=h, new=new, write=write, xo=obs.x, o=o, oh=oh, new_o=new_o,
-                 write_o=write_o, freq_inc=inc)
+                 write_o=write_o, freq_new=freq_new)
     return e, reward
 
 
@@ -295,8 +308,8 @@ def _apply(env: HTMEnv, learner: Learner, e: _Entries, batch: bool) -> Learner:
     if env.has_options:
         io = (*lead, e.xo, e.o, e.oh)
         q_opt = q_opt.at[io].set(jnp.where(e.write_o, e.new_o, q_opt[io]))
-    if env.scheme == "communicative":
-        freq = freq.at[(*lead, e.row, e.h)].add(e.freq_inc)
+    if env.scheme == "communicative":  # set, not add: the write then follows the read
+        freq = freq.at[(*lead, e.row, e.h)].set(e.freq_new)
     return Learner(q=q, q_opt=q_opt, freq=freq)
 
 
@@ -402,12 +415,160 @@ def step_uniforms(episode_key: jax.Array, t: jax.Array) -> jax.Array:
     return jax.random.uniform(jax.random.fold_in(episode_key, t), (6,))
 
 
+# Threefry-2x32 written out in plain jnp ops, bit-identical to ``jax.random`` with the default
+# threefry key (``fold_in``, and ``uniform`` with ``jax_threefry_partitionable``, the default).
+# On CPU jax lowers each threefry call to a rolled 5-iteration while loop of small kernels;
+# written out, XLA fuses the hash into one kernel. The training loop uses it on raw key data
+# when the keys are threefry keys (:func:`_raw_threefry`), and jax.random otherwise.
+_ROTATIONS = ((13, 15, 26, 6), (17, 29, 16, 24))
+
+
+def _threefry2x32(k1, k2, x1, x2):
+    ks = (k1, k2, k1 ^ k2 ^ jnp.uint32(0x1BD11BDA))
+    x1, x2 = x1 + ks[0], x2 + ks[1]
+    for i in range(5):
+        for r in _ROTATIONS[i % 2]:
+            x1 = x1 + x2
+            x2 = x1 ^ ((x2 << jnp.uint32(r)) | (x2 >> jnp.uint32(32 - r)))
+        x1 = x1 + ks[(i + 1) % 3]
+        x2 = x2 + ks[(i + 2) % 3] + jnp.uint32(i + 1)
+    return x1, x2
+
+
+def _raw_threefry(keys: jax.Array) -> bool:
+    """Whether :func:`_threefry2x32` reproduces ``jax.random`` for ``keys``."""
+    return (str(jax.random.key_impl(keys)) == "threefry2x32"
+            and bool(jax.config.jax_threefry_partitionable))
+
+
+class _RawRNG(NamedTuple):
+    """``fold_in`` and ``uniform`` of one raw key ``kd = key_data(key) (2,)``."""
+
+    impl: Any  # None: the written-out threefry
+
+    def fold_in(self, kd: jax.Array, data: jax.Array) -> jax.Array:
+        d = jnp.asarray(data).astype(jnp.uint32)
+        if self.impl is not None:
+            return jax.random.key_data(
+                jax.random.fold_in(jax.random.wrap_key_data(kd, impl=self.impl), d))
+        o1, o2 = _threefry2x32(kd[0], kd[1], jnp.uint32(0), d)
+        return jnp.stack([o1, o2])
+
+    def uniform(self, kd: jax.Array, n: int) -> jax.Array:
+        if self.impl is not None:
+            return jax.random.uniform(jax.random.wrap_key_data(kd, impl=self.impl), (n,))
+        c = jnp.arange(n, dtype=jnp.uint32)
+        o1, o2 = _threefry2x32(kd[0], kd[1], jnp.zeros_like(c), c)
+        bits = (o1 ^ o2) >> jnp.uint32(9) | jnp.uint32(0x3F800000)
+        return jax.lax.bitcast_convert_type(bits, jnp.float32) - jnp.float32(1.0)
+
+    def step_uniforms(self, kd: jax.Array, t: jax.Array) -> jax.Array:
+        """:func:`step_uniforms` of a raw episode key."""
+        return self.uniform(self.fold_in(kd, t), 6)
+
+    def episode_start(self, env: HTMEnv, params, kd_train: jax.Array, e):
+        """:func:`_episode_start` of a raw key; the episode key comes back raw."""
+        ek = self.fold_in(kd_train, e)
+        obs, st = reset_u(self.uniform(ek, 1)[0], env, params)
+        return obs, st, ek
+
+
 def _episode_start(env: HTMEnv, params, k_train, e):
     """(obs, env state, episode key) of episode ``e`` of one seed; the reset uses
     ``uniform(episode_key)``, step ``t`` :func:`step_uniforms`."""
     ek = jax.random.fold_in(k_train, e)
     obs, st = reset(ek, env, params)
     return obs, st, ek
+
+
+class _RowValues(NamedTuple):
+    """Caches of the flat training loop (``unvisited="robot"``), derived from the tables: ``v
+    (N, Xq, A)`` the value of each robot action in each Q row (:func:`robot_values`; robot
+    watch, whose Nash value is over joint entries: the best joint entry, never-met ones at 0)
+    and ``vo (N, X, OR)`` the same for options. A row's greedy choice (human watch,
+    communicative) and its Nash value (the max) read ``A`` cached values instead of the ``A x
+    H`` row of the table; a step's write updates one cached value from the written ``(row,
+    a)`` entries."""
+
+    v: jax.Array
+    vo: jax.Array
+
+
+def _action_value(env: HTMEnv, values: jax.Array) -> jax.Array:
+    """``values (..., H)`` of one robot action -> its cached value (see :class:`_RowValues`)."""
+    if env.scheme == "robot_watch":
+        return jnp.max(jnp.nan_to_num(values, nan=0.0), axis=-1)
+    return robot_values(values)
+
+
+def _init_row_values(env: HTMEnv, N: int) -> _RowValues:
+    """The caches of untouched (NaN) tables: every value is 0."""
+    X, H = env.num_obs, env.H
+    Xq = X * (H + 1) if env.scheme == "communicative" else X
+    v = jnp.zeros((N, Xq, env.R + env.num_comm), jnp.float32)
+    vo = (jnp.zeros((N, X, env.num_robot_options), jnp.float32) if env.has_options
+          else jnp.zeros((N, 1, 1), jnp.float32))
+    return _RowValues(v=v, vo=vo)
+
+
+def _fast_step(env: HTMEnv, cfg: AlgoConfig, params, learner: Learner, rv: _RowValues, obs, st,
+               u, active):
+    """One decision epoch of a batch of seeds with the row-value cache (``unvisited="robot"``):
+    the same action, transition and table writes as :func:`select_action_u`,
+    :func:`hrcjax.rl.env.step_u` and :func:`update`."""
+    N = obs.x.shape[0]
+    n = jnp.arange(N)
+    R, H = env.R, env.H
+    tie = jax.vmap(lambda v, uu: argmax_tie(v, uu, cfg.tie_break))
+    row = row_index(env, obs.x, obs.human)
+    v_row = rv.v[n, row]  # (N, A)
+    u_tie = u[:, 2]
+    if env.scheme == "robot_watch":
+        g = tie(jnp.nan_to_num(learner.q[n, obs.x, :, obs.human], nan=0.0), u_tie)
+    elif env.scheme == "communicative":
+        joint = tie(v_row, u_tie)
+        col = learner.q[n, row, :, jnp.maximum(obs.human, 0)]
+        g = jnp.where(obs.human >= 0, tie(jnp.nan_to_num(col, nan=0.0), u_tie), joint)
+    elif env.has_options:
+        g = tie(jnp.concatenate([v_row, rv.vo[n, obs.x]], axis=-1), u_tie)
+    else:
+        g = tie(v_row, u_tie)
+    n_actions = R + env.num_comm + env.num_robot_options
+    rnd = jnp.minimum(jnp.floor(u[:, 1] * n_actions), n_actions - 1).astype(jnp.int32)
+    action = jnp.where(u[:, 0] < cfg.greedy, g, rnd)
+    obs2, st2, done, info = jax.vmap(lambda uu, s, a: step_u(uu, env, s, a, params))(
+        u[:, 3:], st, action)
+    row_next = row_index(env, obs2.x, obs2.human)
+    nash_prim = jnp.max(rv.v[n, row_next], axis=-1)
+    nash_opt = jnp.max(rv.vo[n, obs2.x], axis=-1) if env.has_options else nash_prim
+    e, _ = jax.vmap(
+        lambda lrn, o, a, i, o2, act, nn: _update_entries(env, cfg, params, lrn, o, a, i, o2,
+                                                          act, nn)
+    )(learner, obs, action, info, obs2, active, (nash_prim, nash_opt))
+    # The written action's entries after the write (row == e.row) give its new cached value.
+    # Every table write takes its old value from these gathers, so that XLA reads before it
+    # writes and updates the tables in place (no copy).
+    at_h = jnp.arange(H) == e.h[:, None]
+    qa_old = learner.q[n, e.row, e.a]  # (N, H)
+    qa = jnp.where(at_h, e.new[:, None], qa_old)
+    old_q = jnp.take_along_axis(qa_old, e.h[:, None], axis=1)[:, 0]
+    q = learner.q.at[n, e.row, e.a, e.h].set(jnp.where(e.write, e.new, old_q))
+    old_v = jnp.take_along_axis(v_row, e.a[:, None], axis=1)[:, 0]
+    v = rv.v.at[n, e.row, e.a].set(jnp.where(e.write, _action_value(env, qa), old_v))
+    q_opt, vo, freq = learner.q_opt, rv.vo, learner.freq
+    if env.has_options:
+        OH = env.num_human_options
+        at_oh = jnp.arange(OH) == e.oh[:, None]
+        qo_old = q_opt[n, e.xo, e.o]  # (N, OH)
+        qo = jnp.where(at_oh, e.new_o[:, None], qo_old)
+        old_qo = jnp.take_along_axis(qo_old, e.oh[:, None], axis=1)[:, 0]
+        q_opt = q_opt.at[n, e.xo, e.o, e.oh].set(jnp.where(e.write_o, e.new_o, old_qo))
+        idx = (n, e.xo, e.o)
+        vo = vo.at[idx].set(jnp.where(e.write_o, robot_values(qo), vo[idx]))
+    if env.scheme == "communicative":
+        freq = freq.at[n, e.row, e.h].set(e.freq_new)
+    learner = Learner(q=q, q_opt=q_opt, freq=freq)
+    return learner, _RowValues(v=v, vo=vo), obs2, st2, done, info
 
 
 def _train_impl(keys, budgets, env: HTMEnv, cfg: AlgoConfig, n_test: int, inner: str):
@@ -450,37 +611,47 @@ def _train_impl(keys, budgets, env: HTMEnv, cfg: AlgoConfig, n_test: int, inner:
         (learner, _, _), (ev, totals) = jax.lax.scan(
             segment, (learner0, jnp.int32(0), totals0), jnp.asarray(budgets))
     elif inner == "while":
-        obs0, st0, sk0 = jax.vmap(lambda k: _episode_start(env, params, k, 0))(k_train)
-        run0 = (obs0, st0, sk0, zero, totals0)  # per seed: episode index in ep
+        rng = _RawRNG(None if _raw_threefry(keys) else jax.random.key_impl(keys))
+        kd_train = jax.random.key_data(k_train)
+        obs0, st0, sk0 = jax.vmap(lambda k: rng.episode_start(env, params, k, 0))(kd_train)
+        fast = cfg.unvisited == "robot"
+        # per seed: episode index in ep; the uniforms of the coming step are carried (computed
+        # at the end of the previous iteration) so that XLA materialises them once
+        run0 = (obs0, st0, sk0, zero, totals0, jax.vmap(rng.step_uniforms)(sk0, st0.t))
+        learner0 = (learner0, _init_row_values(env, N) if fast else None)
 
         def body(c, b):
-            learner, (obs, st, sk, ep, totals) = c
+            (learner, rv), (obs, st, sk, ep, totals, u) = c
             active = ep < b
-            u = jax.vmap(step_uniforms)(sk, st.t)
-            action = jax.vmap(lambda lrn, o, uu: select_action_u(env, cfg, lrn, o, uu))(
-                learner, obs, u[:, :3])
-            obs2, st2, done, info = jax.vmap(lambda uu, s, a: step_u(uu, env, s, a, params))(
-                u[:, 3:], st, action)
-            learner, _ = _batch_update(env, cfg, params, learner, obs, action, info, obs2,
-                                       active)
+            if fast:
+                learner, rv, obs2, st2, done, info = _fast_step(env, cfg, params, learner, rv,
+                                                                obs, st, u, active)
+            else:
+                action = jax.vmap(lambda lrn, o, uu: select_action_u(env, cfg, lrn, o, uu))(
+                    learner, obs, u[:, :3])
+                obs2, st2, done, info = jax.vmap(
+                    lambda uu, s, a: step_u(uu, env, s, a, params))(u[:, 3:], st, action)
+                learner, _ = _batch_update(env, cfg, params, learner, obs, action, info, obs2,
+                                           active)
             live = active.astype(jnp.int32)
             totals = (totals[0] + live, totals[1] + live * info.primitive_steps,
                       totals[2] + live * info.final.astype(jnp.int32))
             ended = done & active
             ep2 = ep + ended.astype(jnp.int32)
-            nobs, nst, nsk = jax.vmap(lambda k, e: _episode_start(env, params, k, e))(
-                k_train, ep2)
+            nobs, nst, nsk = jax.vmap(lambda k, e: rng.episode_start(env, params, k, e))(
+                kd_train, ep2)
             obs2, st2, sk2 = _masked(~ended, (nobs, nst, nsk), (obs2, st2, sk))
             obs2, st2 = _masked(~active, (obs2, st2), (obs, st))
-            return learner, (obs2, st2, sk2, ep2, totals)
+            u2 = jax.vmap(rng.step_uniforms)(sk2, st2.t)
+            return (learner, rv), (obs2, st2, sk2, ep2, totals, u2)
 
         def segment(c, b):
-            learner, run = jax.lax.while_loop(lambda c: jnp.any(c[1][3] < b),
-                                              lambda c: body(c, b), c)
-            return (learner, run), (evaluate_all(learner, b), run[4])
+            lrn, run = jax.lax.while_loop(lambda c: jnp.any(c[1][3] < b),
+                                          lambda c: body(c, b), c)
+            return (lrn, run), (evaluate_all(lrn[0], b), run[4])
 
-        (learner, _), (ev, totals) = jax.lax.scan(segment, (learner0, run0),
-                                                  jnp.asarray(budgets))
+        ((learner, _), _), (ev, totals) = jax.lax.scan(segment, (learner0, run0),
+                                                       jnp.asarray(budgets))
     else:
         raise ValueError(f"inner must be 'while' or 'scan', got {inner!r}")
     outs = {"errors": ev["errors"], "asks": ev["asks"], "order_ok": ev["order_ok"],
