@@ -2,13 +2,17 @@
 
 Each figure is a named :class:`Ch4Config` (thesis sizes by default, see :data:`EXPERIMENTS`).
 For one number of hidden states ``K`` a whole figure column -- every run and every number of
-labelled trajectories -- is one jitted, vmapped call (:func:`sweep_states`): each run draws from
-its own key a fresh task instance (leaf signatures), a training set, the HMM's random start,
-the labelled subset and the test trajectories, trains the task HMM by EM, fits the preference
-model (Eq 4.1) on the labelled trajectories, predicts the test trajectories' behaviours one
-step ahead (Eq 4.4) and counts errors (:mod:`hrcjax.decisions`). ``K`` changes shapes, so
-:func:`sweep` loops over it in Python; the compiled function of each shape is cached. The runs
-axis can be sharded over devices (``devices=``), with identical results.
+labelled trajectories -- is computed by two jitted calls vmapped over the runs
+(:func:`sweep_states`): the data stage draws from each run's key a fresh task instance (leaf
+signatures), a training set, the labelled subset and the test trajectories (it does not depend
+on ``K`` and is compiled once per experiment shape); the model stage draws the HMM's random
+start, trains the task HMM by EM, fits the preference model (Eq 4.1) on the labelled
+trajectories, predicts the test trajectories' behaviours one step ahead (Eq 4.4) and counts
+errors for every label count at once (:mod:`hrcjax.decisions`). ``K`` sets shapes, so
+:func:`sweep` loops over it in Python; ``K`` is padded with inert states to a few compiled
+sizes (:data:`STATE_BUCKETS`) and the compiled functions are cached (and compiled in the
+background while earlier ``K`` run). The runs axis can be sharded over devices
+(``devices=``), with identical results.
 
 Protocol decisions (where the thesis is silent):
 
@@ -30,6 +34,7 @@ import json
 import sys
 import time
 from collections.abc import Sequence
+from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -47,7 +52,8 @@ from hrcjax.results import progress, summarise, write_results
 from hrcjax.sharding import shard_runs
 from hrcjax.tasks import get_preferences, get_task
 
-__all__ = ["Ch4Config", "EXPERIMENTS", "quick_config", "sweep", "sweep_states", "run"]
+__all__ = ["Ch4Config", "EXPERIMENTS", "STATE_BUCKETS", "padded_size", "quick_config", "sweep",
+           "sweep_states", "run"]
 
 _POW2 = tuple(2**i for i in range(1, 9))  # 2 .. 256
 _NUM_RULES = 4  # rule arrays padded so preference sets share compilations
@@ -163,7 +169,28 @@ def quick_config(cfg: Ch4Config) -> Ch4Config:
 # One run, traced
 
 
-def _one_run(
+#: Default padding of the number of hidden states: K is fitted inside the smallest of these
+#: sizes that holds it (K <= 16 -> 16 states, 16 < K <= 64 -> 64), larger K unpadded. Padding
+#: states are exactly inert (:func:`hrcjax.hmm.fit_em`'s ``padded_states``), so results equal
+#: the unpadded model's up to float rounding, and the 8 K of a figure need 4 compilations
+#: instead of 8 (each is about 2-3 s of XLA time on 2 CPU cores, more than running K <= 64
+#: padded costs). Override per call with ``buckets=`` (``()``: no padding).
+STATE_BUCKETS: tuple[int, ...] = (16, 64)
+
+
+def padded_size(num_states: int, buckets: Sequence[int] | None = None) -> int:
+    """The compiled number of states for ``num_states``: the smallest bucket >= it, or itself.
+
+    Args:
+        num_states: K >= 1.
+        buckets: padding sizes (default :data:`STATE_BUCKETS`; empty: no padding).
+    """
+    k = int(num_states)
+    fits = [b for b in (STATE_BUCKETS if buckets is None else buckets) if b >= k]
+    return min(fits) if fits else k
+
+
+def _run_data(
     key: jax.Array,
     prefs_train: PreferenceArrays,
     prefs_test: PreferenceArrays,
@@ -173,39 +200,31 @@ def _one_run(
     cfg: Ch4Config,
     train_task: Task,
     test_task: Task,
-    num_states: int,
 ) -> dict[str, jax.Array]:
-    k_sig, k_train, k_fit, k_lab, k_test, k_rand = jax.random.split(key, 6)
+    """Everything of one run that does not depend on K (compiled once for all K): the training
+    and test trajectories, the labelled subset (the first L = max(label_counts) of a random
+    order, nested across label counts), tolerant-mode candidates and the random baseline.
+
+    Returns a dict of ``train_obs`` (N, T+1, D), ``train_mask`` (N, T+1), ``lab_obs``,
+    ``lab_labels``, ``lab_mask`` (L, T+1, ...), ``test_obs``, ``test_mask`` (M, T'+1, ...),
+    ``test_labels`` (M, T', B), [``allowed``, ``cands``], [``baseline`` ()].
+    """
+    k_sig, k_train, _, k_lab, k_test, k_rand = jax.random.split(key, 6)
     train = generate_dataset(k_train, k_sig, train_task, cfg.num_train, cfg.observation,
                              prefs_train, objs_train, cfg.num_features)
-    fit = hmm.fit_em(k_fit, train.obs, train.mask, num_states, num_iters=cfg.em_iters, tol=None,
-                     num_restarts=cfg.restarts)
-    params = fit.params
     test = generate_dataset(k_test, k_sig, test_task, cfg.num_test, cfg.observation, prefs_test,
                             objs_test, cfg.num_features)
-    filtered = hmm.filter(params, test.obs, test.mask)
-    smoothed = hmm.smooth(params, train.obs, train.mask)
     test_labels = test.labels[:, 1:]
     leaf_mask = test.mask[:, 1:]
+    idx = jax.random.permutation(k_lab, cfg.num_train)[: max(cfg.label_counts)]
+    out = {"train_obs": train.obs, "train_mask": train.mask, "lab_obs": train.obs[idx],
+           "lab_labels": train.labels[idx], "lab_mask": train.mask[idx], "test_obs": test.obs,
+           "test_mask": test.mask, "test_labels": test_labels}
+    allowed = cands = None
     if cfg.mode == "tolerant":
-        allowed = decisions.allowed_leaves(test_task, test.leaves, leaf_mask)
-        cands = candidate_labels(prefs_test, test.leaves, leaf_mask)
-    else:
-        allowed = cands = None
-    order = jax.random.permutation(k_lab, cfg.num_train)
-    errors = []
-    for n_lab in cfg.label_counts:
-        idx = order[:n_lab]
-        pref = fit_preferences(smoothed[idx], train.labels[idx], label_mask(train.mask[idx]),
-                               pseudocount=cfg.pseudocount)
-        pred = predict_behaviours(filtered, params.transition, pref, cfg.dt)
-        pred, ok = decisions.align_predictions(pred, test.mask, cfg.dt)
-        e = decisions.trajectory_errors(pred, test_labels, ok, cfg.rule, cfg.mode, allowed,
-                                        cands)
-        errors.append(e.mean())
-    out = {"errors": jnp.stack(errors), "log_likelihood": fit.final_objective[fit.best_restart]}
+        allowed = out["allowed"] = decisions.allowed_leaves(test_task, test.leaves, leaf_mask)
+        cands = out["cands"] = candidate_labels(prefs_test, test.leaves, leaf_mask)
     if cfg.baseline:
-        idx = order[: max(cfg.label_counts)]
         lab_mask = label_mask(train.mask[idx])[:, 1:]
         sizes = decisions.label_size_distribution(train.labels[idx, 1:], lab_mask,
                                                   train.labels.shape[-1])
@@ -217,17 +236,86 @@ def _one_run(
     return out
 
 
-def _compiled(cfg: Ch4Config, num_states: int):
-    # Name, title and preference set only change array values: they share one compilation.
-    shape_cfg = dataclasses.replace(cfg, name="", title="", preferences="")
-    return _compiled_for(shape_cfg, num_states)
+def _pad_steps(x: jax.Array, steps: int) -> jax.Array:
+    """Pads axis 1 (steps) with zeros / False to ``steps``."""
+    pad = [(0, 0)] * x.ndim
+    pad[1] = (0, steps - x.shape[1])
+    return jnp.pad(x, pad)
+
+
+def _run_model(
+    key: jax.Array,
+    data: dict[str, jax.Array],
+    num_states: jax.Array,
+    *,
+    cfg: Ch4Config,
+    padded_states: int,
+) -> dict[str, jax.Array]:
+    """The K-dependent part of one run: EM (K real states in ``padded_states``), one
+    forward-backward pass over the test and the labelled trajectories, Eq 4.1 for every label
+    count (vectorised, nested subsets as masks), Eq 4.4 and the errors.
+
+    Returns ``errors`` (C,) and ``log_likelihood`` ().
+    """
+    k_fit = jax.random.split(key, 6)[2]
+    fit = hmm.fit_em(k_fit, data["train_obs"], data["train_mask"], num_states,
+                     num_iters=cfg.em_iters, tol=None, num_restarts=cfg.restarts,
+                     padded_states=padded_states)
+    params = fit.params
+    # Filtered test posteriors and smoothed labelled posteriors from one batched pass.
+    m_test, n_lab = data["test_obs"].shape[0], data["lab_obs"].shape[0]
+    steps = max(data["test_obs"].shape[1], data["lab_obs"].shape[1])
+    obs = jnp.concatenate([_pad_steps(data["test_obs"], steps),
+                           _pad_steps(data["lab_obs"], steps)])
+    mask = jnp.concatenate([_pad_steps(data["test_mask"], steps),
+                            _pad_steps(data["lab_mask"], steps)])
+    post = hmm.posteriors(params, obs, mask, num_states=num_states)
+    t_test, t_lab = data["test_obs"].shape[1], data["lab_obs"].shape[1]
+    filtered = post.filtered[:m_test, :t_test]
+    smoothed = post.smoothed[m_test:, :t_lab]
+    lab_rows = label_mask(data["lab_mask"])
+    counts = jnp.asarray(cfg.label_counts, jnp.int32)
+    allowed, cands = data.get("allowed"), data.get("cands")
+
+    def errors_for(count: jax.Array) -> jax.Array:
+        used = lab_rows & (jnp.arange(n_lab) < count)[:, None]  # the first `count` labelled
+        pref = fit_preferences(smoothed, data["lab_labels"], used, pseudocount=cfg.pseudocount)
+        pred = predict_behaviours(filtered, params.transition, pref, cfg.dt)
+        pred, ok = decisions.align_predictions(pred, data["test_mask"], cfg.dt)
+        e = decisions.trajectory_errors(pred, data["test_labels"], ok, cfg.rule, cfg.mode,
+                                        allowed, cands)
+        return e.mean()
+
+    return {"errors": jax.vmap(errors_for)(counts),
+            "log_likelihood": fit.final_objective[fit.best_restart]}
+
+
+def _shape_cfg(cfg: Ch4Config) -> Ch4Config:
+    # Name, title, preference set and the K list only change array values or which K are run:
+    # they share compilations.
+    return dataclasses.replace(cfg, name="", title="", preferences="", states=())
+
+
+# XLA backend (LLVM) optimisation levels, measured on 2 CPU cores (docs/benchmarks.md): the
+# data stage (sampling, a few ms to run) compiles in 1.6 s at level 0 instead of 6 s, with
+# bit-identical output; the model stage (matrix products in library calls) compiles about 20%
+# faster at level 1 than at the default with the same run time and results.
+_DATA_COMPILER_OPTIONS = {"xla_backend_optimization_level": 0}
+_MODEL_COMPILER_OPTIONS = {"xla_backend_optimization_level": 1}
 
 
 @functools.lru_cache(maxsize=64)
-def _compiled_for(cfg: Ch4Config, num_states: int):
-    fn = functools.partial(_one_run, cfg=cfg, train_task=get_task(cfg.train_task),
-                           test_task=get_task(cfg.test_task), num_states=num_states)
-    return jax.jit(jax.vmap(fn, in_axes=(0, None, None, None, None)))
+def _compiled_data(cfg: Ch4Config):
+    fn = functools.partial(_run_data, cfg=cfg, train_task=get_task(cfg.train_task),
+                           test_task=get_task(cfg.test_task))
+    return jax.jit(jax.vmap(fn, in_axes=(0, None, None, None, None)),
+                   compiler_options=_DATA_COMPILER_OPTIONS)
+
+
+@functools.lru_cache(maxsize=64)
+def _compiled_model(cfg: Ch4Config, padded_states: int):
+    fn = functools.partial(_run_model, cfg=cfg, padded_states=padded_states)
+    return jax.jit(jax.vmap(fn, in_axes=(0, 0, None)), compiler_options=_MODEL_COMPILER_OPTIONS)
 
 
 def _arrays(cfg: Ch4Config) -> tuple[Any, ...]:
@@ -248,32 +336,41 @@ def sweep_states(
     num_states: int,
     keys: jax.Array,
     devices: Sequence[jax.Device] | jax.sharding.Mesh | None = None,
+    *,
+    buckets: Sequence[int] | None = None,
 ) -> dict[str, np.ndarray]:
-    """Every run and label count for one number of hidden states, as one jitted call.
+    """Every run and label count for one number of hidden states: two jitted, vmapped calls.
+
+    The first (compiled once per experiment shape) draws each run's data, the second (compiled
+    once per padded number of states, :func:`padded_size`) trains the HMMs and scores them.
 
     Args:
         cfg: the experiment.
-        num_states: K (static: one compilation per (config, K), cached).
+        num_states: K (a traced argument of the compiled model; its padded size is static).
         keys: ``(R,)`` one PRNG key per run.
         devices: device list or mesh to shard the runs over (default: one device).
+        buckets: state padding sizes (default :data:`STATE_BUCKETS`; ``()``: no padding).
 
     Returns:
         ``errors`` ``(R, len(label_counts))`` mean errors per test trajectory,
         ``log_likelihood`` ``(R,)`` final EM objective, and ``baseline`` ``(R,)`` if asked for.
     """
     cfg.validate()
-    fn = _compiled(cfg, int(num_states))
+    shape_cfg = _shape_cfg(cfg)
+    k = int(num_states)
+    data_fn = _compiled_data(shape_cfg)
+    model_fn = _compiled_model(shape_cfg, padded_size(k, buckets))
     arrays = _arrays(cfg)
-    run_all = functools.partial(_call, fn, arrays)
+    k_arr = jnp.asarray(k, jnp.int32)
     if devices is None:
-        out = run_all(keys)
+        data = data_fn(keys, *arrays)
+        out = model_fn(keys, data, k_arr)
     else:
-        out = shard_runs(run_all, keys, devices=devices)
-    return {k: np.asarray(v) for k, v in out.items()}
-
-
-def _call(fn, arrays, keys):
-    return fn(keys, *arrays)
+        data = shard_runs(lambda ks: data_fn(ks, *arrays), keys, devices=devices)
+        out = shard_runs(lambda b: model_fn(*b, k_arr), (keys, data), devices=devices)
+    if "baseline" in data:
+        out = {**out, "baseline": data["baseline"]}
+    return {name: np.asarray(v) for name, v in out.items()}
 
 
 def sweep(
@@ -281,11 +378,16 @@ def sweep(
     seed: int = 0,
     devices: Sequence[jax.Device] | jax.sharding.Mesh | None = None,
     show_progress: bool = True,
+    *,
+    buckets: Sequence[int] | None = None,
+    precompile: bool = True,
 ) -> dict[str, Any]:
     """The whole experiment: every K of ``cfg.states``, ``cfg.runs`` runs each.
 
     Runs use keys ``split(fold_in(key(seed), K), runs)``, so a K's results do not depend on
-    which other K are swept.
+    which other K are swept (nor, beyond float rounding, on the state padding ``buckets``, see
+    :func:`sweep_states`). With ``precompile`` (and no ``devices``), every compiled shape is
+    traced up front and compiled on two background threads while the earlier K run.
 
     Returns:
         ``{"errors": (S, R, C), "log_likelihood": (S, R), ["baseline": (S, R)], "seconds": (S,)}``
@@ -295,14 +397,52 @@ def sweep(
     master = jax.random.key(seed)
     results: dict[str, list] = {}
     items = progress(cfg.states, cfg.name) if show_progress else cfg.states
-    for k in items:
-        keys = jax.random.split(jax.random.fold_in(master, k), cfg.runs)
-        t0 = time.perf_counter()
-        out = sweep_states(cfg, k, keys, devices)
-        results.setdefault("seconds", []).append(time.perf_counter() - t0)
-        for name, v in out.items():
-            results.setdefault(name, []).append(v)
+    pool = ThreadPoolExecutor(max_workers=2) if precompile and devices is None else None
+    try:
+        ready = _start_compiles(pool, cfg, buckets) if pool is not None else {}
+        for k in items:
+            keys = jax.random.split(jax.random.fold_in(master, k), cfg.runs)
+            t0 = time.perf_counter()
+            for fut in ready.pop(padded_size(k, buckets), ()):
+                fut.result()  # wait for (and re-raise errors of) its background compilation
+            out = sweep_states(cfg, k, keys, devices, buckets=buckets)
+            results.setdefault("seconds", []).append(time.perf_counter() - t0)
+            for name, v in out.items():
+                results.setdefault(name, []).append(v)
+    finally:
+        if pool is not None:
+            pool.shutdown(wait=True, cancel_futures=True)
     return {k: np.asarray(v) for k, v in results.items()}
+
+
+def _start_compiles(
+    pool: ThreadPoolExecutor, cfg: Ch4Config, buckets: Sequence[int] | None
+) -> dict[int, list[Future]]:
+    """Submits the XLA compilations of ``cfg``'s sweep (the data stage, then each padded K in
+    sweep order) to ``pool``; they run while earlier K execute (XLA compiles without the GIL).
+    Returns ``{padded K: futures to wait for before running it}``; the later jitted calls find
+    the compiled executables in JAX's in-memory cache. Tracing happens here, on this thread."""
+    shape_cfg = _shape_cfg(cfg)
+    todo = [kp for kp in dict.fromkeys(padded_size(k, buckets) for k in cfg.states)
+            if (shape_cfg, kp, cfg.runs) not in _SUBMITTED]
+    if not todo:
+        return {}
+    arrays = _arrays(cfg)
+    keys = jax.ShapeDtypeStruct((cfg.runs,), jax.random.key(0).dtype)
+    data_fn = _compiled_data(shape_cfg)
+    data_lowered = data_fn.trace(keys, *arrays).lower()
+    data_shape = jax.eval_shape(data_fn, keys, *arrays)
+    k_shape = jax.ShapeDtypeStruct((), jnp.int32)
+    data_done = pool.submit(data_lowered.compile)
+    ready: dict[int, list[Future]] = {}
+    for kp in todo:
+        lowered = _compiled_model(shape_cfg, kp).trace(keys, data_shape, k_shape).lower()
+        ready[kp] = [data_done, pool.submit(lowered.compile)]
+        _SUBMITTED.add((shape_cfg, kp, cfg.runs))
+    return ready
+
+
+_SUBMITTED: set[tuple[Ch4Config, int, int]] = set()  # shapes already compiled in background
 
 
 # --------------------------------------------------------------------------------------------

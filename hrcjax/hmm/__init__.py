@@ -6,7 +6,8 @@
   models (e.g. Gaussian motion primitives) reuse it.
 * :mod:`hrcjax.hmm.bernoulli` -- the Bernoulli HMM: parameters, inference (``log_likelihood``,
   ``filter``, ``smooth``, ``posteriors``, ``predict``), ``sample`` and Baum-Welch ``fit_em``
-  with restarts.
+  with restarts; ``fit_em(..., padded_states=)`` fits K real states inside a larger compiled
+  shape (inert padding states), ``num_states=`` masks them in the inference functions.
 
 The Bernoulli API is re-exported here: ``from hrcjax import hmm; hmm.fit_em(...)``.
 """
@@ -24,6 +25,7 @@ from hrcjax.hmm.bernoulli import (
     random_params,
     sample,
     smooth,
+    state_mask,
 )
 from hrcjax.hmm.core import (
     ForwardBackwardResult,
@@ -58,5 +60,6 @@ __all__ = [
     "random_params",
     "sample",
     "smooth",
+    "state_mask",
     "transition_power",
 ]

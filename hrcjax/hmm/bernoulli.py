@@ -45,6 +45,7 @@ __all__ = [
     "predict",
     "sample",
     "random_params",
+    "state_mask",
     "fit_em",
     "TRACE_COUNTS",
 ]
@@ -274,33 +275,77 @@ def _log_prior(p: BernoulliHMMParams, prior: tuple[Array, Array, Array, Array]) 
     )
 
 
+def _masked_log_lik(emission: Array, obs: Array, state_mask: Array | None) -> Array:
+    """Emission log-likelihoods (..., K), ``-inf`` for padding states (``state_mask`` False).
+
+    A padding state then gets ``b = 0`` in the scaled recursions of :mod:`hrcjax.hmm.core`
+    (exactly zero forward, smoothed and filtered mass, no share in the per-step maximum), so the
+    real states' results equal those of the unpadded model up to float rounding.
+    """
+    log_lik = emission_log_likelihoods(emission, obs)
+    if state_mask is None:
+        return log_lik
+    return jnp.where(state_mask, log_lik, -jnp.inf)
+
+
 @partial(jax.jit, static_argnames=("unroll",))
 def _forward_backward_jit(
-    params: BernoulliHMMParams, obs: Array, mask: Array, unroll: int = 1
+    params: BernoulliHMMParams,
+    obs: Array,
+    mask: Array,
+    state_mask: Array | None = None,
+    unroll: int = 1,
 ) -> core.ForwardBackwardResult:
     TRACE_COUNTS["forward_backward"] += 1
-    log_lik = emission_log_likelihoods(params.emission, obs)
+    log_lik = _masked_log_lik(params.emission, obs, state_mask)
     return core.forward_backward(log_lik, mask, params.initial, params.transition, unroll)
 
 
 @partial(jax.jit, static_argnames=("unroll",))
 def _forward_jit(
-    params: BernoulliHMMParams, obs: Array, mask: Array, unroll: int = 1
+    params: BernoulliHMMParams,
+    obs: Array,
+    mask: Array,
+    state_mask: Array | None = None,
+    unroll: int = 1,
 ) -> tuple[Array, Array]:
-    log_lik = emission_log_likelihoods(params.emission, obs)
+    log_lik = _masked_log_lik(params.emission, obs, state_mask)
     return core.forward_filter(log_lik, mask, params.initial, params.transition, unroll)
 
 
+def state_mask(num_states: int | Array, padded_states: int) -> Array:
+    """``(padded_states,)`` bool, True for the ``num_states`` real states (the leading ones).
+
+    Args:
+        num_states: number of real states K (Python int or traced int32 scalar).
+        padded_states: the padded size K_pad >= K (static).
+    """
+    return jnp.arange(padded_states) < jnp.asarray(num_states, jnp.int32)
+
+
 def _prepare(
-    params: BernoulliHMMParams, obs: ArrayLike, mask: ArrayLike | None
-) -> tuple[BernoulliHMMParams, Array, Array]:
-    """Validated (params, obs, mask) for the inference wrappers."""
+    params: BernoulliHMMParams,
+    obs: ArrayLike,
+    mask: ArrayLike | None,
+    num_states: int | Array | None = None,
+) -> tuple[BernoulliHMMParams, Array, Array, Array | None]:
+    """Validated (params, obs, mask, state mask or None) for the inference wrappers."""
     o, m = _check_obs(obs, mask)
-    return _check_params(params, o.shape[-1]), o, m
+    p = _check_params(params, o.shape[-1])
+    if num_states is None:
+        return p, o, m, None
+    kp = p.initial.shape[-1]
+    if not _is_tracer(num_states) and not 1 <= int(num_states) <= kp:
+        raise ValueError(f"num_states must lie in 1..{kp} (the parameters' K), got {num_states}")
+    return p, o, m, state_mask(num_states, kp)
 
 
 def log_likelihood(
-    params: BernoulliHMMParams, obs: ArrayLike, mask: ArrayLike | None = None
+    params: BernoulliHMMParams,
+    obs: ArrayLike,
+    mask: ArrayLike | None = None,
+    *,
+    num_states: int | Array | None = None,
 ) -> Array:
     """Log-likelihood ``log p(y_1..y_{L_n})`` of each sequence.
 
@@ -308,54 +353,78 @@ def log_likelihood(
         params: :class:`BernoulliHMMParams` with K states, D features.
         obs: (N, T, D) binary observations.
         mask: (N, T) bool prefix mask or None (all valid).
+        num_states: for padded parameters (see :func:`fit_em`'s ``padded_states``), the
+            number of real states; the others get zero mass. None: all K states are real.
 
     Returns:
         (N,) log-likelihoods (0 for an empty sequence).
     """
-    params, o, m = _prepare(params, obs, mask)
-    return _forward_jit(params, o, m)[0]
+    params, o, m, sm = _prepare(params, obs, mask, num_states)
+    return _forward_jit(params, o, m, sm)[0]
 
 
-def filter(params: BernoulliHMMParams, obs: ArrayLike, mask: ArrayLike | None = None) -> Array:
+def filter(
+    params: BernoulliHMMParams,
+    obs: ArrayLike,
+    mask: ArrayLike | None = None,
+    *,
+    num_states: int | Array | None = None,
+) -> Array:
     """Filtered posteriors ``P(H_t = k | y_1..t)``.
 
     Args:
         params: :class:`BernoulliHMMParams`. obs: (N, T, D) binary. mask: (N, T) or None.
+        num_states: for padded parameters (see :func:`fit_em`'s ``padded_states``), the
+            number of real states; the others get zero mass. None: all K states are real.
 
     Returns:
         (N, T, K), rows summing to 1 at valid steps, zeros at masked steps.
     """
-    params, o, m = _prepare(params, obs, mask)
-    return _forward_jit(params, o, m)[1]
+    params, o, m, sm = _prepare(params, obs, mask, num_states)
+    return _forward_jit(params, o, m, sm)[1]
 
 
-def smooth(params: BernoulliHMMParams, obs: ArrayLike, mask: ArrayLike | None = None) -> Array:
+def smooth(
+    params: BernoulliHMMParams,
+    obs: ArrayLike,
+    mask: ArrayLike | None = None,
+    *,
+    num_states: int | Array | None = None,
+) -> Array:
     """Smoothed posteriors ``P(H_t = k | y_1..L_n)`` (the "soft Viterbi" decoding of Eq 4.1).
 
     Args:
         params: :class:`BernoulliHMMParams`. obs: (N, T, D) binary. mask: (N, T) or None.
+        num_states: for padded parameters (see :func:`fit_em`'s ``padded_states``), the
+            number of real states; the others get zero mass. None: all K states are real.
 
     Returns:
         (N, T, K), rows summing to 1 at valid steps, zeros at masked steps.
     """
-    params, o, m = _prepare(params, obs, mask)
-    return _forward_backward_jit(params, o, m).smoothed
+    params, o, m, sm = _prepare(params, obs, mask, num_states)
+    return _forward_backward_jit(params, o, m, sm).smoothed
 
 
 def posteriors(
-    params: BernoulliHMMParams, obs: ArrayLike, mask: ArrayLike | None = None
+    params: BernoulliHMMParams,
+    obs: ArrayLike,
+    mask: ArrayLike | None = None,
+    *,
+    num_states: int | Array | None = None,
 ) -> core.ForwardBackwardResult:
     """Log-likelihoods, filtered and smoothed posteriors in one forward-backward pass.
 
     Args:
         params: :class:`BernoulliHMMParams`. obs: (N, T, D) binary. mask: (N, T) or None.
+        num_states: for padded parameters (see :func:`fit_em`'s ``padded_states``), the
+            number of real states; the others get zero mass. None: all K states are real.
 
     Returns:
         :class:`hrcjax.hmm.core.ForwardBackwardResult`: ``log_likelihood`` (N,), ``filtered``
         (N, T, K) and ``smoothed`` (N, T, K), zeros at masked steps.
     """
-    params, o, m = _prepare(params, obs, mask)
-    return _forward_backward_jit(params, o, m)
+    params, o, m, sm = _prepare(params, obs, mask, num_states)
+    return _forward_backward_jit(params, o, m, sm)
 
 
 def predict(filtered: ArrayLike, params: BernoulliHMMParams, dt: int | Array = 1) -> Array:
@@ -440,6 +509,41 @@ def _random_params_jit(
     return BernoulliHMMParams(initial, transition, emission)
 
 
+def _padded_random_params(
+    key: Array, num_states: Array, padded_states: int, num_features: int, num_restarts: int
+) -> BernoulliHMMParams:
+    """:func:`_random_params_jit`'s draw for a traced K, padded to ``padded_states`` states.
+
+    The real K-state parameters are the same numbers as the unpadded draw: the threefry bits of
+    a flat ``uniform`` draw depend only on the element's flat index (``jax_threefry_partitionable``,
+    JAX's default), so the (R, K + K^2 + K D) draw is gathered out of one draw of the padded
+    size. Padding states get initial probability 0, no transitions in (a self-loop out) and
+    emission 0.5.
+    """
+    f = _float()
+    kp, d, r = padded_states, num_features, num_restarts
+    k = jnp.asarray(num_states, jnp.int32)
+    n_max = kp + kp * kp + kp * d
+    u = jax.random.uniform(key, (r * n_max,), f, minval=jnp.finfo(f).tiny, maxval=1.0)
+    i = jnp.arange(kp, dtype=jnp.int32)
+    real = i < k
+    base = jnp.arange(r, dtype=jnp.int32)[:, None, None] * (k + k * k + k * d)  # (R, 1, 1)
+
+    def take(idx: Array, valid: Array) -> Array:
+        return jnp.where(valid, u[jnp.clip(idx, 0, r * n_max - 1)], 1.0)
+
+    e_init = jnp.where(real, -jnp.log(take(base[:, 0] + i, real)), 0.0)  # (R, Kp)
+    both = real[:, None] & real[None, :]
+    e_trans = jnp.where(both, -jnp.log(take(base + k + i[:, None] * k + i, both)), 0.0)
+    initial = e_init / e_init.sum(-1, keepdims=True)
+    rows = e_trans.sum(-1, keepdims=True)
+    eye = jnp.eye(kp, dtype=f)
+    transition = jnp.where(real[:, None], e_trans / jnp.where(real[:, None], rows, 1.0), eye)
+    em_idx = base + k + k * k + i[:, None] * d + jnp.arange(d, dtype=jnp.int32)
+    emission = jnp.where(real[:, None], 0.01 + 0.98 * take(em_idx, real[:, None]), 0.5)
+    return BernoulliHMMParams(initial, transition, emission)
+
+
 def random_params(
     key: Array, num_states: int, num_features: int, num_restarts: int | None = None
 ) -> BernoulliHMMParams:
@@ -472,10 +576,12 @@ def _fit_em_jit(
     mask: Array,
     prior: tuple[Array, Array, Array, Array],
     tol: Array,
+    state_mask: Array | None,
     num_iters: int,
     unroll: int,
 ) -> FitResult:
-    """Batched EM over restarts. init: stacked (R, ...); obs (N, T, D); mask (N, T)."""
+    """Batched EM over restarts. init: stacked (R, ...); obs (N, T, D); mask (N, T);
+    state_mask (K,) bool or None (padding states False)."""
     TRACE_COUNTS["fit_em"] += 1
     k = init.initial.shape[-1]
     d = obs.shape[-1]
@@ -486,7 +592,7 @@ def _fit_em_jit(
     a_init, a_trans, a_em, b_em = prior
 
     def e_step(p: BernoulliHMMParams) -> tuple[Array, tuple[core.PosteriorStats, Array]]:
-        log_lik = emission_log_likelihoods(p.emission, obs_tm)  # (T, N, K)
+        log_lik = _masked_log_lik(p.emission, obs_tm, state_mask)  # (T, N, K)
         st = core.posterior_stats_time_major(log_lik, mask_tm, p.initial, p.transition, unroll)
         objective = st.log_likelihood.sum() + _log_prior(p, prior)
         return objective, st
@@ -523,7 +629,7 @@ def fit_em(
     key: Array,
     obs: ArrayLike,
     mask: ArrayLike | None,
-    num_states: int,
+    num_states: int | Array,
     *,
     num_iters: int = 100,
     tol: float | None = 1e-6,
@@ -533,6 +639,7 @@ def fit_em(
     emission_pseudocount: ArrayLike | tuple[ArrayLike, ArrayLike] = 0.0,
     init_params: BernoulliHMMParams | None = None,
     unroll: int = 1,
+    padded_states: int | None = None,
 ) -> FitResult:
     """Baum-Welch (EM) for the Bernoulli HMM, with random restarts run together under vmap.
 
@@ -547,11 +654,19 @@ def fit_em(
     Each restart runs at most ``num_iters`` updates and stops earlier when its objective grows by
     less than ``tol`` per valid time step (see :func:`hrcjax.hmm.core.em_loop`).
 
+    **Padding** (``padded_states = K_pad``): the model is fitted with K_pad states of which only
+    the first ``num_states`` are real, so that several K share one compiled shape (K may then be
+    a traced integer). The random start draws the real K-state parameters exactly as the
+    unpadded fit does (same key, same numbers) and pads them; padding states get log emission
+    likelihood ``-inf`` (zero posterior mass), initial probability 0, no transitions in, no
+    pseudo-counts, so they stay inert and the fit equals the unpadded K-state fit up to float
+    rounding. Use ``num_states=K`` in :func:`filter`, :func:`smooth`, ... with the result.
+
     Args:
         key: ``jax.random`` key for the random initialisation (:func:`random_params`).
         obs: (N, T, D) binary observations.
         mask: (N, T) bool prefix mask, or None (all steps valid).
-        num_states: K >= 1 (static).
+        num_states: K >= 1 (static; may be traced when ``padded_states`` is given).
         num_iters: maximum number of EM updates I >= 0 (static).
         tol: tolerance on the objective increase per valid step; None disables the early stop.
         num_restarts: R >= 1 random starts (static), run under vmap.
@@ -564,14 +679,22 @@ def fit_em(
             :class:`BernoulliHMMParams` (used for every restart) or one stacked with a leading
             R axis. ``key`` is then unused.
         unroll: ``lax.scan`` unroll factor of the forward/backward recursions (static).
+        padded_states: K_pad >= K (static) to fit a padded model, or None. Pseudo-counts and
+            ``init_params`` then have K_pad states (pseudo-counts of padding states are ignored).
 
     Returns:
-        :class:`FitResult`.
+        :class:`FitResult`; with padding, parameters of K_pad states (the padding ones inert).
 
     Raises:
         ValueError: on invalid obs/mask, num_states < 1, negative pseudo-counts, etc.
     """
-    if int(num_states) != num_states or num_states < 1:
+    traced_k = _is_tracer(num_states)
+    if padded_states is not None:
+        if int(padded_states) != padded_states or padded_states < 1:
+            raise ValueError(f"padded_states must be an integer >= 1, got {padded_states!r}")
+        if not traced_k and not 1 <= int(num_states) <= padded_states:
+            raise ValueError(f"num_states must lie in 1..padded_states, got {num_states!r}")
+    elif traced_k or int(num_states) != num_states or num_states < 1:
         raise ValueError(f"num_states must be an integer >= 1, got {num_states!r}")
     if int(num_restarts) != num_restarts or num_restarts < 1:
         raise ValueError(f"num_restarts must be an integer >= 1, got {num_restarts!r}")
@@ -580,9 +703,12 @@ def fit_em(
     if tol is not None and np.isnan(tol):
         raise ValueError("tol must not be NaN")
     o, m = _check_obs(obs, mask)
-    k, d, r = int(num_states), o.shape[-1], int(num_restarts)
-    if init_params is None:
+    d, r = o.shape[-1], int(num_restarts)
+    k = int(num_states) if padded_states is None else int(padded_states)
+    if init_params is None and padded_states is None:
         init = _random_params_jit(key, k, d, r)
+    elif init_params is None:
+        init = _padded_random_params(key, num_states, k, d, r)
     else:
         if not isinstance(init_params, BernoulliHMMParams):
             raise ValueError("init_params must be a BernoulliHMMParams")
@@ -612,8 +738,13 @@ def fit_em(
         _pseudo(em_a, (k, d), "emission_pseudocount"),
         _pseudo(em_b, (k, d), "emission_pseudocount"),
     )
+    real = None
+    if padded_states is not None:
+        real = state_mask(num_states, k)
+        a_i, a_t, a_e, b_e = prior
+        prior = (a_i * real, a_t * (real[:, None] & real), a_e * real[:, None], b_e * real[:, None])
     num_valid = max(int(np.asarray(m).sum()), 1) if not _is_tracer(m) else 1
     tol_total = -np.inf if tol is None else float(tol) * num_valid
     return _fit_em_jit(
-        init, o, m, prior, np.asarray(tol_total, _float()), int(num_iters), int(unroll)
+        init, o, m, prior, np.asarray(tol_total, _float()), real, int(num_iters), int(unroll)
     )
