@@ -95,3 +95,25 @@ def test_calibrated_predictor_on_the_chair_under_each_count():
     assert calibrated_errors(task, arrays, "threshold", "lenient")["mean"] == pytest.approx(0.0)
     tol = calibrated_errors(task, arrays, "threshold", "tolerant")
     assert tol["mean"] >= 1.0 and tol["mean"] == pytest.approx(13 / 6)
+
+
+def test_counts_are_ordered_lenient_tolerant_strict_on_random_predictions():
+    import jax
+    import jax.numpy as jnp
+
+    from hrcjax.behaviours import candidate_labels, label_matrix
+    from hrcjax.decisions import allowed_leaves, step_errors
+    from hrcjax.htm import sample_trajectories
+    from hrcjax.tasks import get_preferences, get_task
+
+    task = get_task("chair")
+    arrays = compile_preferences(get_preferences("SB"), task)
+    leaves, mask = sample_trajectories(jax.random.key(0), task, 64)
+    labels = label_matrix(arrays, leaves, mask)[:, 1:]
+    allowed = allowed_leaves(task, leaves, mask)
+    cands = candidate_labels(arrays, leaves, mask)
+    chosen = jax.random.bernoulli(jax.random.key(1), 0.3, labels.shape).astype(jnp.float32)
+    e = {m: np.asarray(step_errors(chosen, labels, mask, "threshold", m, allowed, cands)[0])
+         for m in ("strict", "tolerant", "lenient")}
+    assert (e["lenient"] <= e["tolerant"]).all() and (e["tolerant"] <= e["strict"]).all()
+    assert (e["lenient"] < e["tolerant"]).any() and (e["tolerant"] < e["strict"]).any()

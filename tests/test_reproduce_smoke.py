@@ -26,5 +26,8 @@ def test_reproduce_all_quick(tmp_path, capsys):
     point = doc["points"][0]
     assert {"mean", "sd", "ci95_low", "ci95_high", "values"} <= set(point)
     assert len(point["values"]) == doc["config"]["runs"]
+    ref = doc["config"]["calibrated_reference"]  # exact Bayes probabilities, 96 trajectories
+    assert abs(ref["mean"] - 13 / 6) < 1e-9 and ref["lenient"] == 0.0
+    assert any(p["curve"].endswith("lenient count") for p in doc["points"])
     for fig in ("fig4_5", "fig4_6", "fig4_8", "fig4_9", "fig4_12", "fig4_13"):
         assert (ch4 / f"{fig}.png").exists()

@@ -255,7 +255,7 @@ def _run_model(
     forward-backward pass over the test and the labelled trajectories, Eq 4.1 for every label
     count (vectorised, nested subsets as masks), Eq 4.4 and the errors.
 
-    Returns ``errors`` (C,) and ``log_likelihood`` ().
+    Returns ``errors`` (C,), [``errors_lenient`` (C,)] and ``log_likelihood`` ().
     """
     k_fit = jax.random.split(key, 6)[2]
     fit = hmm.fit_em(k_fit, data["train_obs"], data["train_mask"], num_states,
@@ -277,17 +277,44 @@ def _run_model(
     counts = jnp.asarray(cfg.label_counts, jnp.int32)
     allowed, cands = data.get("allowed"), data.get("cands")
 
-    def errors_for(count: jax.Array) -> jax.Array:
+    lenient = _with_lenient(cfg)
+
+    def errors_for(count: jax.Array) -> dict[str, jax.Array]:
         used = lab_rows & (jnp.arange(n_lab) < count)[:, None]  # the first `count` labelled
         pref = fit_preferences(smoothed, data["lab_labels"], used, pseudocount=cfg.pseudocount)
         pred = predict_behaviours(filtered, params.transition, pref, cfg.dt)
         pred, ok = decisions.align_predictions(pred, data["test_mask"], cfg.dt)
         e = decisions.trajectory_errors(pred, data["test_labels"], ok, cfg.rule, cfg.mode,
                                         allowed, cands)
-        return e.mean()
+        out = {"errors": e.mean()}
+        if lenient:
+            out["errors_lenient"] = decisions.trajectory_errors(
+                pred, data["test_labels"], ok, cfg.rule, "lenient", allowed, cands).mean()
+        return out
 
-    return {"errors": jax.vmap(errors_for)(counts),
+    return {**jax.vmap(errors_for)(counts),
             "log_likelihood": fit.final_objective[fit.best_restart]}
+
+
+def _with_lenient(cfg: Ch4Config) -> bool:
+    """Tolerant threshold experiments also report the lenient count (docs/reproduction.md)."""
+    return cfg.rule == "threshold" and cfg.mode == "tolerant"
+
+
+def calibrated_reference(cfg: Ch4Config) -> dict[str, float] | None:
+    """Errors per trajectory of the exact (Bayes) next-step probabilities on ``cfg``'s test
+    task under its rule and mode (:func:`hrcjax.decisions.calibrated_errors`), with the lenient
+    count where it applies; None when the task is too large to enumerate."""
+    task = get_task(cfg.test_task)
+    arrays = compile_preferences(get_preferences(cfg.preferences), task)
+    try:
+        out = {"mean": decisions.calibrated_errors(task, arrays, cfg.rule, cfg.mode)["mean"]}
+        if _with_lenient(cfg):
+            out["lenient"] = decisions.calibrated_errors(task, arrays, cfg.rule,
+                                                         "lenient")["mean"]
+    except ValueError:
+        return None
+    return out
 
 
 def _shape_cfg(cfg: Ch4Config) -> Ch4Config:
@@ -352,8 +379,10 @@ def sweep_states(
         buckets: state padding sizes (default :data:`STATE_BUCKETS`; ``()``: no padding).
 
     Returns:
-        ``errors`` ``(R, len(label_counts))`` mean errors per test trajectory,
-        ``log_likelihood`` ``(R,)`` final EM objective, and ``baseline`` ``(R,)`` if asked for.
+        ``errors`` ``(R, len(label_counts))`` mean errors per test trajectory (for tolerant
+        threshold experiments also ``errors_lenient``, the lenient count of
+        :mod:`hrcjax.decisions`), ``log_likelihood`` ``(R,)`` final EM objective, and
+        ``baseline`` ``(R,)`` if asked for.
     """
     cfg.validate()
     shape_cfg = _shape_cfg(cfg)
@@ -455,6 +484,9 @@ def _rows(cfg: Ch4Config, res: dict[str, Any]) -> list[dict[str, Any]]:
         for j, n in enumerate(cfg.label_counts):
             rows.append({"curve": f"{n} labelled", "states": k, "labels": n,
                          "values": res["errors"][i, :, j]})
+            if "errors_lenient" in res:
+                rows.append({"curve": f"{n} labelled, lenient count", "states": k, "labels": n,
+                             "values": res["errors_lenient"][i, :, j]})
         if "baseline" in res:
             rows.append({"curve": "random baseline", "states": k, "labels": 0,
                          "values": res["baseline"][i]})
@@ -472,6 +504,9 @@ def _plot(path: Path, title: str, curves: list[tuple[str, list[int], np.ndarray,
     all_states = sorted({k for _, ks, _, _ in curves for k in ks})
     pos = {k: i for i, k in enumerate(all_states)}  # equidistant, as in the thesis
     for label, ks, mean, sd in curves:
+        if label.startswith("calibrated"):  # a reference level, not a measured curve
+            ax.plot([pos[k] for k in ks], mean, ls="--", color="0.4", label=label)
+            continue
         ax.errorbar([pos[k] for k in ks], mean, yerr=sd, marker="o", capsize=3, label=label)
     ax.set_xticks(range(len(all_states)), [str(k) for k in all_states])
     ax.set_xlabel("number of hidden states")
@@ -525,11 +560,14 @@ def run(out_dir: Path, quick: bool = False, seed: int = 0, runs: int | None = No
             cfg = dataclasses.replace(cfg, runs=int(runs))
         t0 = time.perf_counter()
         res = sweep(cfg, seed=seed, devices=devices)
-        write_results(out_dir, name, _rows(cfg, res), dataclasses.asdict(cfg), seed)
-        results[name] = (cfg, res)
+        ref = calibrated_reference(cfg)
+        write_results(out_dir, name, _rows(cfg, res),
+                      {**dataclasses.asdict(cfg), "calibrated_reference": ref}, seed)
+        results[name] = (cfg, {**res, "calibrated": ref})
         mean = res["errors"].mean(axis=1)
         summary[name] = {"states": list(cfg.states), "label_counts": list(cfg.label_counts),
-                         "mean": mean.tolist(), "seconds": time.perf_counter() - t0}
+                         "mean": mean.tolist(), "seconds": time.perf_counter() - t0,
+                         "calibrated_reference": ref}
         best = np.unravel_index(np.argmin(mean), mean.shape)
         print(f"  {name}: best mean {mean[best]:.2f} errors at K={cfg.states[best[0]]}, "
               f"{cfg.label_counts[best[1]]} labelled ({summary[name]['seconds']:.1f} s)",
@@ -546,7 +584,12 @@ def run(out_dir: Path, quick: bool = False, seed: int = 0, runs: int | None = No
             if "baseline" in res:
                 curves.append(("random baseline", list(cfg.states), res["baseline"].mean(1),
                                res["baseline"].std(1)))
-        first = results[members[0][0]][0]
+        cfg0, res0 = results[members[0][0]]
+        if res0["calibrated"] is not None:
+            flat = np.full(len(cfg0.states), res0["calibrated"]["mean"])
+            curves.append(("calibrated predictor (exact probabilities)", list(cfg0.states), flat,
+                           np.zeros_like(flat)))
+        first = cfg0
         _plot(out_dir / f"{fig}.png", first.title, curves, ylabel[first.rule])
     # Fig 4.13: SB and SB' at the chosen model (K = 128, 5 labels), human level, random.
     cfg12, res12 = results["fig4_12"]
