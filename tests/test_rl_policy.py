@@ -93,3 +93,18 @@ def test_written_out_threefry_matches_jax_random():
                                       np.asarray(jax.random.uniform(k, (6,))))
         np.testing.assert_array_equal(np.asarray(rng.step_uniforms(kd, jnp.int32(i + 3))),
                                       np.asarray(step_uniforms(k, jnp.int32(i + 3))))
+
+
+def test_option_mismatch_follow_only_skips_states_the_step_reading_tests():
+    from hrcjax.rl.evaluation import evaluate
+
+    cfg = algorithm_config("hmab")
+    env = make_env(cfg)
+    p = env.params()
+    _, lrn = train(jax.random.key(2), env, cfg, [15])
+    ev = jax.jit(evaluate, static_argnums=(1, 2, 5, 6, 7, 8))
+    step = ev(jax.random.key(9), env, "random", p, lrn, 40, "robot", "tried", "step")
+    follow = ev(jax.random.key(9), env, "random", p, lrn, 40, "robot", "tried", "follow")
+    # same paths and tie uniforms: "follow" can only leave out inner states of options
+    assert (np.asarray(follow["errors"]) <= np.asarray(step["errors"])).all()
+    assert int(follow["errors"].sum()) < int(step["errors"].sum())

@@ -91,6 +91,9 @@ class AlgoConfig:
         test_ties: the test-time greedy policy (Sec 5.6 evaluation, greedy episodes):
             ``"tried"`` (among equally valued actions the robot executes one it has tried;
             only matters with ``unvisited="robot"``) or ``"train"`` (ties as in training).
+        option_mismatch: HMAB-RL evaluation when the greedy option is executable but not
+            the test path's: ``"step"`` (the path moves on one step) or ``"follow"`` (to the
+            end of the joint option the path runs there), see :mod:`hrcjax.rl.evaluation`.
         nash: HMAB-RL bootstrap: ``"own"`` (the table being updated, Alg 5) or ``"combined"``
             (max over primitives and options).
         order_preference: ``"legs_first"``, ``"back_first"`` or None (Alg 1).
@@ -114,6 +117,7 @@ class AlgoConfig:
     tie_break: str = "random"
     unvisited: str = "robot"
     test_ties: str = "tried"
+    option_mismatch: str = "step"
     nash: str = "own"
     order_preference: str | None = None
     num_comm: int = 0
@@ -130,6 +134,9 @@ class AlgoConfig:
         check_unvisited(self.unvisited)
         if self.test_ties not in ("tried", "train"):
             raise ValueError(f"test_ties must be 'tried' or 'train', got {self.test_ties!r}")
+        if self.option_mismatch not in ("step", "follow"):
+            raise ValueError("option_mismatch must be 'step' or 'follow', got "
+                             f"{self.option_mismatch!r}")
         if self.nash not in ("own", "combined"):
             raise ValueError(f"nash must be 'own' or 'combined', got {self.nash!r}")
         if self.scheme == "communicative" and self.num_comm < 1:
@@ -592,7 +599,7 @@ def _train_impl(keys, budgets, env: HTMEnv, cfg: AlgoConfig, n_test: int, inner:
     def evaluate_all(learner, b):
         return jax.vmap(lambda k, lrn: evaluation.evaluate(
             jax.random.fold_in(k, b), env, cfg.tie_break, params, lrn, n_test, cfg.unvisited,
-            cfg.test_ties)
+            cfg.test_ties, cfg.option_mismatch)
         )(k_eval, learner)
 
     if inner == "scan":

@@ -15,7 +15,8 @@ human acts as its algorithm's synchronisation scheme says:
   are counted;
 - HMAB-RL: a greedy option whose joint pairs coincide with the path's next pairs runs to its
   termination (no errors, the path advances by its length); any other option is an error
-  unless it is executable from the state (then the path advances by one step).
+  unless it is executable from the state (then the path advances by one step, or with
+  ``option_mismatch="follow"`` to the end of the joint option the path runs from there).
 
 Whatever the robot did, evaluation continues along the test path ("regardless of the next
 state to which the action pair would have led us"). One error per invalid greedy step;
@@ -75,9 +76,11 @@ def test_paths(key: jax.Array, env: HTMEnv, params: EnvParams, n: int):
 def path_errors(
     key: jax.Array, env: HTMEnv, tie_break: str, params: EnvParams, learner: Learner,
     states: jax.Array, pairs: jax.Array, live: jax.Array, unvisited: str = "robot",
-    test_ties: str = "tried",
+    test_ties: str = "tried", option_mismatch: str = "step",
 ) -> tuple[jax.Array, jax.Array]:
     """Errors and asks of the greedy policy along one path (``states (P,)``, ...)."""
+    if option_mismatch not in ("step", "follow"):
+        raise ValueError(f"option_mismatch must be 'step' or 'follow', got {option_mismatch!r}")
     pt = _prefer_tried(test_ties, unvisited)
     P = states.shape[0]
     R, _H = env.R, env.H
@@ -113,10 +116,19 @@ def path_errors(
                 matches = jnp.all(same | ~upto, axis=-1) & params.opt_valid[s, o]
                 matched = jnp.any(matches)
                 n = lens[jnp.argmax(matches)]
-                opt_err = ~matched & ~jnp.any(params.opt_valid[s, o])
+                executable = jnp.any(params.opt_valid[s, o])
+                opt_err = ~matched & ~executable
                 is_opt = a >= R
                 err = jnp.where(is_opt, opt_err, prim_err)
                 new_skip = jnp.where(is_opt & matched, n - 1, 0)
+                if option_mismatch == "follow":
+                    # the path runs some other joint option from here: follow it to its end
+                    same_all = jnp.all(params.opt_pairs == window[None, None], axis=-1)
+                    up_all = jnp.arange(Lo)[None, None, :] < params.opt_len[..., None]
+                    path_opts = jnp.all(same_all | ~up_all, axis=-1) & params.opt_valid[s]
+                    n_path = jnp.max(jnp.where(path_opts, params.opt_len, 0))
+                    follow = is_opt & ~matched & executable & (n_path > 0)
+                    new_skip = jnp.where(follow, n_path - 1, new_skip)
             else:
                 err = prim_err
         counted = lv & (skip == 0)
@@ -134,19 +146,23 @@ def path_errors(
 def evaluate(
     key: jax.Array, env: HTMEnv, tie_break: str, params: EnvParams, learner: Learner,
     n_test: int = 5, unvisited: str = "robot", test_ties: str = "tried",
+    option_mismatch: str = "step",
 ) -> dict[str, jax.Array]:
     """Sec 5.6 evaluation of one learner: ``errors (n_test,)`` and ``asks (n_test,)`` int32
     per test trajectory, and ``order_ok ()`` (the greedy rollout from the start completes the
     preferred root block first; False without an ordering preference). Jittable; ``env``,
     ``tie_break``, ``n_test``, ``unvisited`` and ``test_ties`` are static. ``test_ties``:
     ``"tried"`` (among equally valued actions the robot executes one it has tried) or
-    ``"train"`` (ties broken as in training)."""
+    ``"train"`` (ties broken as in training). ``option_mismatch`` (HMAB-RL, static): when the
+    greedy option is executable but not the path's, ``"step"`` moves the path on by one step
+    (the robot then acts on the option's inner states) and ``"follow"`` follows the path to
+    the end of the joint option it runs from there, if any (its inner states untested)."""
     k_paths, k_err, k_roll = jax.random.split(key, 3)
     states, pairs, live = test_paths(k_paths, env, params, n_test)
     keys = jax.random.split(k_err, n_test)
     errs, asks = jax.vmap(
         lambda k, s, p, lv: path_errors(k, env, tie_break, params, learner, s, p, lv,
-                                        unvisited, test_ties)
+                                        unvisited, test_ties, option_mismatch)
     )(keys, states, pairs, live)
     if env.order_block >= 0:
         trace = greedy_rollout(k_roll, env, tie_break, params, learner, 3 * env.max_path,
