@@ -39,7 +39,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from hrcjax.htm import Task, enabled_mask, enumerate_trajectories
+from hrcjax.behaviours import PreferenceArrays, candidate_labels, label_matrix
+from hrcjax.htm import Task, enabled_mask, enumerate_trajectories, next_leaf_probabilities
 
 __all__ = [
     "Rule",
@@ -212,7 +213,9 @@ def random_choices(key: jax.Array, size_probs: jax.Array, shape: tuple[int, int]
     return (rank < sizes[..., None]).astype(jnp.float32)
 
 
-def exact_next_step_probabilities(task: Task, arrays, limit: int = 20_000):
+def exact_next_step_probabilities(
+    task: Task, arrays: PreferenceArrays, limit: int = 20_000
+) -> tuple[np.ndarray, ...]:
     """Every trajectory of a small task with its sampler probability, labels and the exact
     (Bayes) one-step-ahead behaviour probabilities given the past leaves.
 
@@ -228,9 +231,6 @@ def exact_next_step_probabilities(task: Task, arrays, limit: int = 20_000):
         ``(leaves (N, T) int32 with -1 padding, mask (N, T) bool, weights (N,), labels
         (N, T, B), probs (N, T, B))``.
     """
-    from hrcjax.behaviours import label_matrix
-    from hrcjax.rl.env import next_leaf_probabilities
-
     trajs = enumerate_trajectories(task, limit=limit)
     T = max(len(t) for t in trajs)
     leaves = np.full((len(trajs), T), -1, np.int32)
@@ -253,7 +253,8 @@ def exact_next_step_probabilities(task: Task, arrays, limit: int = 20_000):
     return leaves, mask, weights, labels, probs
 
 
-def calibrated_errors(task: Task, arrays, rule: Rule, mode: Mode = "strict") -> dict[str, float]:
+def calibrated_errors(task: Task, arrays: PreferenceArrays, rule: Rule,
+                      mode: Mode = "strict") -> dict[str, float]:
     """Expected errors per trajectory of the exact one-step-ahead probabilities
     (:func:`exact_next_step_probabilities`) under ``rule`` and ``mode``: the score of a
     perfectly calibrated predictor that knows the past leaves. Under ``"threshold"`` it is the
@@ -265,8 +266,6 @@ def calibrated_errors(task: Task, arrays, rule: Rule, mode: Mode = "strict") -> 
     leaves, mask, w, labels, probs = exact_next_step_probabilities(task, arrays)
     allowed = cands = None
     if mode != "strict":
-        from hrcjax.behaviours import candidate_labels
-
         allowed = allowed_leaves(task, jnp.asarray(leaves), jnp.asarray(mask))
         cands = candidate_labels(arrays, jnp.asarray(leaves), jnp.asarray(mask))
     e = np.asarray(trajectory_errors(jnp.asarray(probs), jnp.asarray(labels),

@@ -50,6 +50,7 @@ __all__ = [
     "sample_trajectories",
     "enabled_mask",
     "enabled_leaves",
+    "next_leaf_probabilities",
     "task_to_dict",
     "task_from_dict",
     "load_task",
@@ -346,6 +347,60 @@ def enumerate_trajectories(task: Task | Node, limit: int = 100_000) -> list[tupl
         )
     index = {name: i for i, name in enumerate(t.leaf_names)}
     return list(_enumerate(t.root, index))
+
+
+# --------------------------------------------------------------------------------------------
+# The sampler's next-leaf distribution (exact, build-time Python)
+
+
+def _status(node: Node, done: frozenset[str]) -> tuple[bool, bool]:
+    """(started, finished) of ``node`` given the completed leaf names."""
+    if isinstance(node, Leaf):
+        d = node.name in done
+        return d, d
+    st = [_status(c, done) for c in node.children]
+    started = any(s for s, _ in st)
+    if isinstance(node, Alternative):
+        finished = any(f for _, f in st)
+    else:
+        finished = all(f for _, f in st)
+    return started, finished
+
+
+def _next_probs(node: Node, done: frozenset[str]) -> dict[str, float]:
+    if isinstance(node, Leaf):
+        return {} if node.name in done else {node.name: 1.0}
+    st = [_status(c, done) for c in node.children]
+    if isinstance(node, Sequential):
+        for child, (_, f) in zip(node.children, st, strict=True):
+            if not f:
+                return _next_probs(child, done)
+        return {}
+    active = [c for c, (s, f) in zip(node.children, st, strict=True) if s and not f]
+    if active:
+        return _next_probs(active[0], done)
+    if isinstance(node, Alternative):
+        if any(s for s, _ in st):  # a finished alternative child
+            return {}
+        weights = list(zip(node.children, node.probabilities, strict=True))
+    else:
+        todo = [c for c, (_, f) in zip(node.children, st, strict=True) if not f]
+        weights = [(c, 1.0 / len(todo)) for c in todo] if todo else []
+    out: dict[str, float] = {}
+    for child, w in weights:
+        if w <= 0:
+            continue
+        for leaf, p in _next_probs(child, done).items():
+            out[leaf] = out.get(leaf, 0.0) + w * p
+    return out
+
+
+def next_leaf_probabilities(task: Task, completed: Sequence[str | int]) -> dict[str, float]:
+    """Probability of each leaf coming next after ``completed`` under the HTM sampler of
+    :func:`hrcjax.htm.sample_trajectories` (uniform order at every parallel node, an
+    alternative's child by its probability), as ``{leaf name: probability}``."""
+    names = frozenset(task.leaf_names[c] if isinstance(c, int) else c for c in completed)
+    return _next_probs(task.root, names)
 
 
 # --------------------------------------------------------------------------------------------

@@ -70,7 +70,14 @@ from hrcjax.behaviours import (
     joint_pair_table,
     label_matrix,
 )
-from hrcjax.htm import Alternative, Leaf, Node, Parallel, Sequential, Task, enabled_leaves
+from hrcjax.htm import (
+    Leaf,
+    Node,
+    Parallel,
+    Task,
+    enabled_leaves,
+    next_leaf_probabilities,
+)
 from hrcjax.observations import object_feature_names, object_model
 
 __all__ = [
@@ -90,60 +97,6 @@ __all__ = [
 
 SCHEMES = ("human_watch", "robot_watch", "communicative")
 OBSERVATIONS = ("objects+last", "objects", "state")
-
-
-# --------------------------------------------------------------------------------------------
-# Human's next-leaf distribution (the HTM sampler's conditional distribution)
-
-
-def _status(node: Node, done: frozenset[str]) -> tuple[bool, bool]:
-    """(started, finished) of ``node`` given the completed leaf names."""
-    if isinstance(node, Leaf):
-        d = node.name in done
-        return d, d
-    st = [_status(c, done) for c in node.children]
-    started = any(s for s, _ in st)
-    if isinstance(node, Alternative):
-        finished = any(f for _, f in st)
-    else:
-        finished = all(f for _, f in st)
-    return started, finished
-
-
-def _next_probs(node: Node, done: frozenset[str]) -> dict[str, float]:
-    if isinstance(node, Leaf):
-        return {} if node.name in done else {node.name: 1.0}
-    st = [_status(c, done) for c in node.children]
-    if isinstance(node, Sequential):
-        for child, (_, f) in zip(node.children, st, strict=True):
-            if not f:
-                return _next_probs(child, done)
-        return {}
-    active = [c for c, (s, f) in zip(node.children, st, strict=True) if s and not f]
-    if active:
-        return _next_probs(active[0], done)
-    if isinstance(node, Alternative):
-        if any(s for s, _ in st):  # a finished alternative child
-            return {}
-        weights = list(zip(node.children, node.probabilities, strict=True))
-    else:
-        todo = [c for c, (_, f) in zip(node.children, st, strict=True) if not f]
-        weights = [(c, 1.0 / len(todo)) for c in todo] if todo else []
-    out: dict[str, float] = {}
-    for child, w in weights:
-        if w <= 0:
-            continue
-        for leaf, p in _next_probs(child, done).items():
-            out[leaf] = out.get(leaf, 0.0) + w * p
-    return out
-
-
-def next_leaf_probabilities(task: Task, completed: Sequence[str | int]) -> dict[str, float]:
-    """Probability of each leaf coming next after ``completed`` under the HTM sampler of
-    :func:`hrcjax.htm.sample_trajectories` (uniform order at every parallel node, an
-    alternative's child by its probability), as ``{leaf name: probability}``."""
-    names = frozenset(task.leaf_names[c] if isinstance(c, int) else c for c in completed)
-    return _next_probs(task.root, names)
 
 
 # --------------------------------------------------------------------------------------------
@@ -390,7 +343,7 @@ def build_env(
 
     # ---- leaf-level hypotheses (D, cur, k): the HTM executed pair by pair
     def enabled_probs(done: frozenset[int]) -> dict[int, float]:
-        probs = _next_probs(task.root, frozenset(task.leaf_names[i] for i in done))
+        probs = next_leaf_probabilities(task, sorted(done))
         return {task.leaf_index(n): p for n, p in probs.items() if p > 0}
 
     hyps: list[tuple] = [(frozenset(), -1, 0)]

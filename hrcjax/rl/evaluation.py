@@ -110,12 +110,13 @@ def path_errors(
             if env.has_options:
                 o = jnp.clip(a - R, 0, env.num_robot_options - 1)
                 window = jax.lax.dynamic_slice(pairs_pad, (t, 0), (Lo, 2))  # (Lo, 2)
-                lens = params.opt_len[o]  # (OH,)
-                same = jnp.all(params.opt_pairs[o] == window[None], axis=-1)  # (OH, Lo)
-                upto = jnp.arange(Lo)[None, :] < lens[:, None]
-                matches = jnp.all(same | ~upto, axis=-1) & params.opt_valid[s, o]
+                # joint options executable here whose pairs coincide with the path's next ones
+                same = jnp.all(params.opt_pairs == window[None, None], axis=-1)  # (OR, OH, Lo)
+                upto = jnp.arange(Lo)[None, None, :] < params.opt_len[..., None]
+                path_opts = jnp.all(same | ~upto, axis=-1) & params.opt_valid[s]  # (OR, OH)
+                matches = path_opts[o]
                 matched = jnp.any(matches)
-                n = lens[jnp.argmax(matches)]
+                n = params.opt_len[o][jnp.argmax(matches)]
                 executable = jnp.any(params.opt_valid[s, o])
                 opt_err = ~matched & ~executable
                 is_opt = a >= R
@@ -123,9 +124,6 @@ def path_errors(
                 new_skip = jnp.where(is_opt & matched, n - 1, 0)
                 if option_mismatch == "follow":
                     # the path runs some other joint option from here: follow it to its end
-                    same_all = jnp.all(params.opt_pairs == window[None, None], axis=-1)
-                    up_all = jnp.arange(Lo)[None, None, :] < params.opt_len[..., None]
-                    path_opts = jnp.all(same_all | ~up_all, axis=-1) & params.opt_valid[s]
                     n_path = jnp.max(jnp.where(path_opts, params.opt_len, 0))
                     follow = is_opt & ~matched & executable & (n_path > 0)
                     new_skip = jnp.where(follow, n_path - 1, new_skip)
