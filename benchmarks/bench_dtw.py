@@ -31,7 +31,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from hrcjax.dtw import dtw_cells, dtw_distance_matrix, dtw_visited_cells
+from hrcjax.primitives.dtw import dtw_cells, dtw_distance_matrix, dtw_visited_cells
 
 
 def uptime() -> str:

@@ -1,21 +1,17 @@
 """hrcjax: learning supportive robot behaviours for human-robot collaboration, in pure JAX.
 
-Modules:
-    htm           hierarchical task models: validation, counting, enumeration, sampling
-    tasks         the thesis's built-in chair tasks, behaviour sets and preference sets
-    behaviours    preference sets (data plus position rules) and label matrices
-    observations  noisy-signature and object-presence observation generators
-    data          one-call dataset builder (trajectories, observations, labels, mask)
-    hmm           Bernoulli HMM engine on an emission-agnostic core (Ch 4)
-    preferences   the personalised supportive-behaviour model (Eqs 4.1, 4.4)
-    decisions     decision rules, strict / parallel-tolerant errors, random baseline
+Subpackages, one idea each (thesis sections in their docstrings):
+    tasks         hierarchical task models, the built-in chairs, preference sets, observations,
+                  datasets (Secs 4.1-4.2, Ch 5)
+    hmm           HMM layer: emission-agnostic core, Bernoulli (Ch 4) and Gaussian (Ch 3) models
+    support       the supportive-behaviour model (Eqs 4.1-4.4), decision rules, error counts,
+                  random baseline, calibrated reference (Ch 4)
     rl            HTM environment and model-free learners (Ch 5)
-    mocap, gaussian_hmm, granularity, dtw, knn, metrics
-                  motion primitives and granularity discovery (Ch 3)
+    primitives    motion-capture simulator, DTW, k-NN, metrics, granularity discovery (Ch 3)
     skills        skill-duration prediction (Appendix A)
-    sharding      runs sharded across devices
-    results       result files with provenance, progress lines
-    experiments   the named reproductions behind ``hrcjax reproduce``
+    experiments   the shared runner, result files and the four reproductions
+Modules:
+    sharding      runs sharded across devices (used by support sweeps and rl)
     cli           the ``hrcjax`` command line
 """
 

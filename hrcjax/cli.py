@@ -26,8 +26,8 @@ __all__ = ["main"]
 
 
 def _cmd_tasks_list(_: argparse.Namespace) -> int:
-    from hrcjax.htm import count_trajectories
     from hrcjax.tasks import DEFAULT_PREFERENCES, TASK_NAMES, get_task
+    from hrcjax.tasks.htm import count_trajectories
 
     print(f"{'name':<24}{'leaves':>7}{'trajectories':>14}  default preferences")
     for name in TASK_NAMES:
@@ -41,14 +41,14 @@ def _cmd_tasks_show(args: argparse.Namespace) -> int:
     import jax
     import numpy as np
 
-    from hrcjax.behaviours import (
+    from hrcjax.tasks import DEFAULT_PREFERENCES, get_preferences, get_task
+    from hrcjax.tasks.htm import count_trajectories, sample_trajectories
+    from hrcjax.tasks.preference_sets import (
         JointPreferenceSet,
         compile_preferences,
         label_matrix,
         labels_to_names,
     )
-    from hrcjax.htm import count_trajectories, sample_trajectories
-    from hrcjax.tasks import DEFAULT_PREFERENCES, get_preferences, get_task
 
     task = get_task(args.name)
     pref_name = args.preferences or DEFAULT_PREFERENCES.get(task.name)
@@ -81,8 +81,8 @@ def _cmd_tasks_show(args: argparse.Namespace) -> int:
 
 
 def _cmd_tasks_export(args: argparse.Namespace) -> int:
-    from hrcjax.htm import save_task
     from hrcjax.tasks import get_task
+    from hrcjax.tasks.htm import save_task
 
     save_task(get_task(args.name), args.file)
     print(f"wrote {args.file}")
@@ -90,8 +90,8 @@ def _cmd_tasks_export(args: argparse.Namespace) -> int:
 
 
 def _cmd_prefs_list(_: argparse.Namespace) -> int:
-    from hrcjax.behaviours import JointPreferenceSet
     from hrcjax.tasks import PREFERENCE_NAMES, get_preferences
+    from hrcjax.tasks.preference_sets import JointPreferenceSet
 
     for name in PREFERENCE_NAMES:
         p = get_preferences(name)
@@ -105,16 +105,16 @@ def _cmd_prefs_list(_: argparse.Namespace) -> int:
 
 
 def _cmd_prefs_show(args: argparse.Namespace) -> int:
-    from hrcjax.behaviours import preferences_to_dict
     from hrcjax.tasks import get_preferences
+    from hrcjax.tasks.preference_sets import preferences_to_dict
 
     print(json.dumps(preferences_to_dict(get_preferences(args.name)), indent=2))
     return 0
 
 
 def _cmd_prefs_export(args: argparse.Namespace) -> int:
-    from hrcjax.behaviours import save_preferences
     from hrcjax.tasks import get_preferences
+    from hrcjax.tasks.preference_sets import save_preferences
 
     save_preferences(get_preferences(args.name), args.file)
     print(f"wrote {args.file}")

@@ -1,7 +1,7 @@
 """Sensitivity of the Appendix A reproduction to the simulator's settings.
 
 Runs ``hrcjax.experiments.appa.run`` (quick grid of training amounts, 10 runs) for a few
-:class:`hrcjax.skills.SimConfig` variants and prints a Markdown table of the final errors
+:class:`hrcjax.skills.AgentSimConfig` variants and prints a Markdown table of the final errors
 (cross-task at 25 training demos per non-target task, extrapolation at 25 demos per task).
 
     PYTHONPATH=. python scripts/appa_sensitivity.py [OUT_DIR]

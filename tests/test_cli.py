@@ -5,8 +5,8 @@ from __future__ import annotations
 import json
 
 from hrcjax.cli import main
-from hrcjax.htm import load_task
 from hrcjax.tasks import get_task
+from hrcjax.tasks.htm import load_task
 
 
 def test_tasks_list(capsys):

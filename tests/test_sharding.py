@@ -6,9 +6,9 @@ import textwrap
 
 import jax
 import numpy as np
-from conftest import run_with_host_devices
+from host_devices import run_with_host_devices
 
-from hrcjax.results import summarise
+from hrcjax.experiments.results import summarise
 from hrcjax.sharding import shard_runs
 
 SCRIPT = textwrap.dedent("""

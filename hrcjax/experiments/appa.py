@@ -15,7 +15,7 @@ Sec. A.5 on each (vmapped over runs), and writes into ``out_dir``:
 Options (``**options``): ``n_runs`` (alias ``runs`` / ``seeds``, as the CLI's ``--runs`` /
 ``--seeds``: independent simulated agent pools; 10, quick 2), ``n_agents`` (20), ``n_demos`` (25),
 ``traces`` / ``skill_table`` (paths to CSVs: evaluate recorded data instead of simulating;
-then ``n_runs`` is 1), and any other :class:`hrcjax.skills.SimConfig` field.
+then ``n_runs`` is 1), and any other :class:`hrcjax.skills.AgentSimConfig` field.
 """
 
 from __future__ import annotations
@@ -133,11 +133,11 @@ def run(out_dir: pathlib.Path, quick: bool = False, seed: int = 0, **options) ->
     n_runs = int(given[0]) if given else (2 if quick else 10)
     if n_runs < 1:
         raise ValueError("n_runs must be >= 1")
-    fields = {f.name for f in dataclasses.fields(sk.SimConfig)}
+    fields = {f.name for f in dataclasses.fields(sk.AgentSimConfig)}
     unknown = set(options) - fields
     if unknown:
         raise ValueError(f"unknown options for appA: {sorted(unknown)}")
-    config = sk.SimConfig(**options)
+    config = sk.AgentSimConfig(**options)
 
     table = sk.load_skill_table_csv(table_path) if table_path else sk.furniture_skills()
     key = jax.random.PRNGKey(seed)

@@ -2,14 +2,17 @@
 
 ``hrcjax reproduce ch3 [--quick] [--out DIR]`` calls :func:`run`, which
 
-1. simulates the motion-capture data set (:mod:`hrcjax.mocap`; thesis size: 28 participants,
+1. simulates the motion-capture data set (:mod:`hrcjax.primitives.mocap`; thesis size: 28
+   participants,
    158 trials of about 1-4 minutes at 80 Hz) and holds out one random trial per participant;
 2. learns RH, LH and Obj primitives with diagonal-Gaussian HMMs on the training trials and
-   decodes every trial with the trained parameters (:func:`hrcjax.granularity.learn_primitives`);
+   decodes every trial with the trained parameters
+   (:func:`hrcjax.primitives.granularity.learn_primitives`);
 3. cuts 400-step windows, z-normalises them, concatenates RH + LH + Obj, computes one DTW
    distance matrix (held-out windows x training windows) and runs k-NN at the five
-   granularity experiments of Table 3.1 (:func:`hrcjax.granularity.classify_levels`);
-4. runs the automated granularity search (:func:`hrcjax.granularity.search_granularity`, with
+   granularity experiments of Table 3.1 (:func:`hrcjax.primitives.granularity.classify_levels`);
+4. runs the automated granularity search (:func:`hrcjax.primitives.granularity.search_granularity`,
+   with
    paired cluster-bootstrap p-values over held-out trials);
 5. classifies the participant of each held-out trial from whole sequences (Sec 3.5.3);
 6. plots the learned primitives over one held-out trial (like Fig 3.4).
@@ -31,9 +34,9 @@ from typing import Any
 import jax
 import numpy as np
 
-from hrcjax import granularity as gr
-from hrcjax import mocap
-from hrcjax.results import write_results
+from hrcjax.experiments.results import write_results
+from hrcjax.primitives import granularity as gr
+from hrcjax.primitives import mocap
 
 __all__ = ["Ch3Config", "THESIS_TABLE_3_2", "quick_config", "pipeline", "run"]
 
@@ -58,7 +61,8 @@ class Ch3Config:
     """Sizes and hyperparameters of the Chapter 3 run (defaults: thesis size).
 
     Attributes:
-        num_participants, total_trials, time_scale: simulator (:class:`hrcjax.mocap.SimConfig`).
+        num_participants, total_trials, time_scale: simulator
+        (:class:`hrcjax.primitives.mocap.MocapSimConfig`).
         num_states: Gaussian-HMM primitives per group. em_iters, em_restarts: EM budget.
         stride: HMM fitting / decoding stride (steps).
         var_floor: variance floor (z-normalised units).

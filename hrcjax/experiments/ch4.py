@@ -8,7 +8,7 @@ signatures), a training set, the labelled subset and the test trajectories (it d
 on ``K`` and is compiled once per experiment shape); the model stage draws the HMM's random
 start, trains the task HMM by EM, fits the preference model (Eq 4.1) on the labelled
 trajectories, predicts the test trajectories' behaviours one step ahead (Eq 4.4) and counts
-errors for every label count at once (:mod:`hrcjax.decisions`). ``K`` sets shapes, so
+errors for every label count at once (:mod:`hrcjax.support.decisions`). ``K`` sets shapes, so
 :func:`sweep` loops over it in Python; ``K`` is padded with inert states to a few compiled
 sizes (:data:`STATE_BUCKETS`) and the compiled functions are cached (and compiled in the
 background while earlier ``K`` run). The runs axis can be sharded over devices
@@ -42,15 +42,16 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from hrcjax import decisions, hmm
-from hrcjax.behaviours import PreferenceArrays, candidate_labels, compile_preferences
-from hrcjax.data import generate_dataset
-from hrcjax.htm import Task
-from hrcjax.observations import ObjectArrays, compile_objects, object_model
-from hrcjax.preferences import fit_preferences, label_mask, predict_behaviours
-from hrcjax.results import progress, summarise, write_results
+from hrcjax import hmm
+from hrcjax.experiments.results import progress, summarise, write_results
 from hrcjax.sharding import shard_runs
+from hrcjax.support import decisions
+from hrcjax.support.preference_model import fit_preferences, label_mask, predict_behaviours
 from hrcjax.tasks import get_preferences, get_task
+from hrcjax.tasks.datasets import generate_dataset
+from hrcjax.tasks.htm import Task
+from hrcjax.tasks.observations import ObjectArrays, compile_objects, object_model
+from hrcjax.tasks.preference_sets import PreferenceArrays, candidate_labels, compile_preferences
 
 __all__ = ["Ch4Config", "EXPERIMENTS", "STATE_BUCKETS", "padded_size", "quick_config", "sweep",
            "sweep_states", "run"]
@@ -74,7 +75,7 @@ class Ch4Config:
         states: numbers of hidden states K (one compiled sweep each).
         runs: independent runs per (K, label count).
         num_test: test trajectories per run.
-        rule, mode: decision rule and error mode (:mod:`hrcjax.decisions`).
+        rule, mode: decision rule and error mode (:mod:`hrcjax.support.decisions`).
         em_iters, restarts: EM budget and random restarts.
         dt: anticipation (Eq 4.2-4.4).
         num_features: signature features n.
@@ -303,7 +304,8 @@ def _with_lenient(cfg: Ch4Config) -> bool:
 
 def calibrated_reference(cfg: Ch4Config) -> dict[str, float] | None:
     """Errors per trajectory of the exact (Bayes) next-step probabilities on ``cfg``'s test
-    task under its rule and mode (:func:`hrcjax.decisions.calibrated_errors`), with the lenient
+    task under its rule and mode (:func:`hrcjax.support.decisions.calibrated_errors`), with the
+    lenient
     count where it applies; None when the task is too large to enumerate."""
     task = get_task(cfg.test_task)
     arrays = compile_preferences(get_preferences(cfg.preferences), task)
@@ -381,7 +383,7 @@ def sweep_states(
     Returns:
         ``errors`` ``(R, len(label_counts))`` mean errors per test trajectory (for tolerant
         threshold experiments also ``errors_lenient``, the lenient count of
-        :mod:`hrcjax.decisions`), ``log_likelihood`` ``(R,)`` final EM objective, and
+        :mod:`hrcjax.support.decisions`), ``log_likelihood`` ``(R,)`` final EM objective, and
         ``baseline`` ``(R,)`` if asked for.
     """
     cfg.validate()

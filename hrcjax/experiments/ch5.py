@@ -11,7 +11,8 @@ Sec 5.6 at every training budget. Two protocols:
   budget (SPEC §5), 5 test trajectories per seed; 95% t-intervals over the seeds' means.
 
 Writes into ``out_dir``: ``fig5_1`` .. ``fig5_4`` result files (JSON + CSV via
-:func:`hrcjax.results.write_results`) and PNG plots for both protocols, ``states_visited``
+:func:`hrcjax.experiments.results.write_results`) and PNG plots for both protocols,
+``states_visited``
 (Fig 5.4 bottom), ``table5_3.txt`` (a greedy episode of the communicative algorithm in the form
 of Table 5.3, also printed) and ``ch5_summary.json`` (the thesis's numbers beside ours).
 
@@ -33,7 +34,7 @@ from typing import Any
 import jax
 import numpy as np
 
-from hrcjax.results import progress, summarise, write_results
+from hrcjax.experiments.results import progress, summarise, write_results
 from hrcjax.rl.algorithms import LABELS, algorithm_config, make_env, train_curves
 from hrcjax.rl.evaluation import greedy_rollout
 

@@ -35,7 +35,7 @@ Who picks first (``scheme``, static)
     human is committed to the announced action on the next step.
 
 Observation
-    ``"objects"``: the object-presence features of :mod:`hrcjax.observations` (19 for the
+    ``"objects"``: the object-presence features of :mod:`hrcjax.tasks.observations` (19 for the
     chair) computed pair by pair: cumulative "more than k of object brought" over every
     "bring X" action of either agent; "hold active" when the last pair held or completed a leaf
     the object model marks as a hold leaf; one "brought at this step" flag per flagged object
@@ -63,14 +63,7 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
-from hrcjax.behaviours import (
-    JointPreferenceSet,
-    PreferenceSet,
-    compile_preferences,
-    joint_pair_table,
-    label_matrix,
-)
-from hrcjax.htm import (
+from hrcjax.tasks.htm import (
     Leaf,
     Node,
     Parallel,
@@ -78,7 +71,14 @@ from hrcjax.htm import (
     enabled_leaves,
     next_leaf_probabilities,
 )
-from hrcjax.observations import object_feature_names, object_model
+from hrcjax.tasks.observations import object_feature_names, object_model
+from hrcjax.tasks.preference_sets import (
+    JointPreferenceSet,
+    PreferenceSet,
+    compile_preferences,
+    joint_pair_table,
+    label_matrix,
+)
 
 __all__ = [
     "SCHEMES",

@@ -1,7 +1,7 @@
 """Evaluation of trained Q tables as in thesis Sec 5.6, jitted.
 
 For each trained table, ``n_test`` random trajectories are drawn from the HTM
-(:func:`hrcjax.htm.sample_trajectories`) and expanded into their pair-level state paths. At
+(:func:`hrcjax.tasks.htm.sample_trajectories`) and expanded into their pair-level state paths. At
 every state of a path the robot acts greedily (by default, among equally valued actions it
 takes one it has tried, ``test_ties="tried"``; ``"train"`` breaks ties as in training) and the
 human acts as its algorithm's synchronisation scheme says:
@@ -30,9 +30,9 @@ import functools
 import jax
 import jax.numpy as jnp
 
-from hrcjax.htm import sample_trajectories
 from hrcjax.rl.env import EnvParams, HTMEnv, reset, step
 from hrcjax.rl.policy import Learner, greedy_action
+from hrcjax.tasks.htm import sample_trajectories
 
 __all__ = ["test_paths", "path_errors", "evaluate", "greedy_rollout"]
 

@@ -1,0 +1,277 @@
+"""Decision rules, error counts and the random baseline of thesis Chapter 4.
+
+Two rules turn predicted behaviour probabilities ``P(U_{t,j} = 1 | y_0..t-1)`` into actions:
+
+- ``"single"`` (Sec 4.1): the robot takes the one most probable behaviour; the step is an
+  error when that behaviour is not labelled 1. A step whose label set is empty is not scored
+  (the robot must name a behaviour, so it could never be right there; SPEC §4).
+- ``"threshold"`` (Sec 4.2): the robot takes every behaviour with probability > 0.5; the step's
+  errors are false positives plus false negatives.
+
+Two modes (SPEC §4):
+
+- ``"strict"``: against the test trajectory's own labels;
+- ``"tolerant"`` (parallel-tolerant, Sec 4.2): at a step whose next leaf is not determined by
+  the past (more than one leaf enabled by the HTM), a prediction counts as correct for any
+  enabled leaf: the step's error is the smallest over the enabled leaves, each with the labels
+  it would carry there (:func:`hrcjax.tasks.preference_sets.candidate_labels`). At determined steps
+  it
+  equals strict.
+- ``"lenient"`` (threshold rule only; a looser reading of Sec 4.2's "either choice the agent
+  performs is correct"): at such a step a behaviour taken is a false positive only if no
+  enabled leaf wants it, and one not taken is a false negative only if every enabled leaf
+  wants it, so hedging at an open choice costs nothing. Not the SPEC's count; reported beside
+  it because the thesis's Sec 4.2 numbers are below what any calibrated predictor reaches
+  under the tolerant count (:func:`calibrated_errors`).
+
+Alignment: observation rows are ``0..T`` (row 0 before the task); the behaviours of leaf row
+``s`` (``1..T``) are predicted from the filtered posterior of row ``s - dt``. Rows ``s < dt``
+are not scored.
+
+Shapes: ``N`` trajectories, ``T`` leaves (``T+1`` rows), ``L`` leaves of the task, ``B``
+behaviours.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from hrcjax.tasks.htm import Task, enabled_mask, enumerate_trajectories, next_leaf_probabilities
+from hrcjax.tasks.preference_sets import PreferenceArrays, candidate_labels, label_matrix
+
+__all__ = [
+    "Rule",
+    "Mode",
+    "align_predictions",
+    "prefix_done",
+    "allowed_leaves",
+    "step_errors",
+    "trajectory_errors",
+    "random_choices",
+    "label_size_distribution",
+    "exact_next_step_probabilities",
+    "calibrated_errors",
+]
+
+Rule = Literal["single", "threshold"]
+Mode = Literal["strict", "tolerant", "lenient"]
+
+
+def align_predictions(predicted: jax.Array, mask: jax.Array, dt: int = 1) -> tuple[jax.Array,
+                                                                                     jax.Array]:
+    """Shifts row-wise predictions so row ``s`` holds the prediction made at row ``s - dt``.
+
+    Args:
+        predicted: ``(N, T+1, B)`` ``P(U_{t+dt} | y_0..t)`` at every row ``t``.
+        mask: ``(N, T+1)`` valid rows.
+        dt: anticipation (static, >= 1).
+
+    Returns:
+        ``(N, T, B)`` predictions for leaf rows ``1..T`` and a ``(N, T)`` mask of the rows that
+        are valid and have a prediction.
+    """
+    if dt < 1:
+        raise ValueError(f"dt must be >= 1 to predict a later step, got {dt}")
+    n, rows, b = predicted.shape
+    shifted = jnp.concatenate(
+        [jnp.zeros((n, dt, b), predicted.dtype), predicted[:, : rows - dt]], axis=1
+    )[:, 1:]
+    ok = mask[:, 1:] & (jnp.arange(1, rows) >= dt)[None, :]
+    return shifted, ok
+
+
+def prefix_done(leaves: jax.Array, mask: jax.Array, num_leaves: int) -> jax.Array:
+    """``done[n, t, l]``: leaf ``l`` is among the first ``t`` leaves of trajectory ``n``.
+
+    Args: leaves int ``(N, T)``, mask bool ``(N, T)``, num_leaves ``L`` (static).
+    Returns: bool ``(N, T, L)``.
+    """
+    onehot = jax.nn.one_hot(jnp.where(mask, leaves, -1), num_leaves, dtype=jnp.int32)
+    before = jnp.cumsum(onehot, axis=1) - onehot  # exclusive prefix sum
+    return before > 0
+
+
+def allowed_leaves(task: Task, leaves: jax.Array, mask: jax.Array) -> jax.Array:
+    """Leaves the HTM allows at each step given the trajectory's past: bool ``(N, T, L)``."""
+    return enabled_mask(task, prefix_done(leaves, mask, task.num_leaves)) & mask[..., None]
+
+
+def _decide(probs: jax.Array, rule: Rule) -> jax.Array:
+    if rule == "single":
+        return jax.nn.one_hot(jnp.argmax(probs, axis=-1), probs.shape[-1], dtype=probs.dtype)
+    return (probs > 0.5).astype(probs.dtype)
+
+
+def _errors_against(chosen: jax.Array, labels: jax.Array, rule: Rule) -> tuple[jax.Array,
+                                                                               jax.Array]:
+    """(errors, scored) of chosen actions against label vectors, broadcasting over leading axes."""
+    labels = labels.astype(chosen.dtype)
+    if rule == "single":
+        hit = (chosen * labels).sum(-1) > 0
+        scored = labels.sum(-1) > 0
+        return jnp.where(scored, (~hit).astype(chosen.dtype), 0.0), scored
+    return jnp.abs(chosen - labels).sum(-1), jnp.ones(labels.shape[:-1], bool)
+
+
+def step_errors(
+    chosen: jax.Array,
+    labels: jax.Array,
+    valid: jax.Array,
+    rule: Rule,
+    mode: Mode = "strict",
+    allowed: jax.Array | None = None,
+    candidates: jax.Array | None = None,
+) -> tuple[jax.Array, jax.Array]:
+    """Errors of chosen actions at every leaf step. Jittable (``rule``, ``mode`` static).
+
+    Args:
+        chosen: ``(N, T, B)`` 0/1 actions taken at leaf rows ``1..T``.
+        labels: ``(N, T, B)`` the trajectory's labels at those rows.
+        valid: ``(N, T)`` rows to score.
+        rule: ``"single"`` or ``"threshold"``.
+        mode: ``"strict"``, ``"tolerant"`` or ``"lenient"``; the last two need ``allowed``
+            ``(N, T, L)`` and ``candidates`` ``(N, T, L, B)``.
+
+    Returns:
+        ``errors`` ``(N, T)`` float and ``scored`` ``(N, T)`` bool.
+    """
+    err, scored = _errors_against(chosen, labels, rule)
+    if mode in ("tolerant", "lenient"):
+        if allowed is None or candidates is None:
+            raise ValueError(f"{mode} mode needs 'allowed' and 'candidates'")
+        ambiguous = allowed.sum(-1) > 1
+        if mode == "lenient":
+            if rule != "threshold":
+                raise ValueError("lenient mode applies to the threshold rule only")
+            cands = candidates.astype(chosen.dtype)
+            union = jnp.max(jnp.where(allowed[..., None], cands, 0.0), axis=-2)
+            inter = jnp.min(jnp.where(allowed[..., None], cands, 1.0), axis=-2)
+            loose = (chosen * (1.0 - union) + (1.0 - chosen) * inter).sum(-1)
+            err = jnp.where(ambiguous, loose, err)
+        else:
+            cand_err, cand_scored = _errors_against(chosen[:, :, None, :], candidates, rule)
+            usable = allowed & cand_scored
+            best = jnp.min(jnp.where(usable, cand_err, jnp.inf), axis=-1)
+            any_usable = usable.any(-1)
+            err = jnp.where(ambiguous & any_usable, best, err)
+            scored = jnp.where(ambiguous, any_usable | scored, scored)
+    elif mode != "strict":
+        raise ValueError(f"mode must be 'strict', 'tolerant' or 'lenient', got {mode!r}")
+    scored = scored & valid
+    return jnp.where(scored, err, 0.0), scored
+
+
+def trajectory_errors(
+    probs: jax.Array,
+    labels: jax.Array,
+    valid: jax.Array,
+    rule: Rule,
+    mode: Mode = "strict",
+    allowed: jax.Array | None = None,
+    candidates: jax.Array | None = None,
+) -> jax.Array:
+    """Errors per trajectory ``(N,)`` of the decision ``rule`` applied to ``probs`` ``(N, T, B)``
+    (arguments as in :func:`step_errors`)."""
+    chosen = _decide(probs, rule)
+    err, _ = step_errors(chosen, labels, valid, rule, mode, allowed, candidates)
+    return err.sum(axis=-1)
+
+
+def label_size_distribution(labels: jax.Array, mask: jax.Array, max_size: int) -> jax.Array:
+    """Empirical distribution of the number of behaviours per labelled step.
+
+    Args: labels ``(N, T, B)``, mask ``(N, T)``, max_size (static).
+    Returns: ``(max_size + 1,)`` probabilities of 0, 1, ..., max_size behaviours.
+    """
+    sizes = jnp.clip(labels.sum(-1).astype(jnp.int32), 0, max_size)
+    counts = (jax.nn.one_hot(sizes, max_size + 1) * mask[..., None]).sum(axis=(0, 1))
+    return counts / jnp.maximum(counts.sum(), 1.0)
+
+
+def random_choices(key: jax.Array, size_probs: jax.Array, shape: tuple[int, int],
+                   num_behaviours: int) -> jax.Array:
+    """The knowledge-informed random baseline of Sec 4.2.
+
+    At every step the number of behaviours is drawn from ``size_probs`` (how often 1, 2, 3 ...
+    behaviours are wanted per step, from the labelled data), then that many distinct
+    behaviours are drawn uniformly without replacement; steps are independent.
+
+    Args:
+        key: PRNG key. size_probs: ``(S,)``. shape: ``(N, T)`` (static).
+        num_behaviours: ``B`` (static).
+
+    Returns:
+        ``(N, T, B)`` 0/1 choices.
+    """
+    k_size, k_pick = jax.random.split(key)
+    sizes = jax.random.choice(k_size, size_probs.shape[0], shape=shape, p=size_probs)
+    scores = jax.random.uniform(k_pick, (*shape, num_behaviours))
+    rank = jnp.argsort(jnp.argsort(scores, axis=-1), axis=-1)  # a uniform random order
+    return (rank < sizes[..., None]).astype(jnp.float32)
+
+
+def exact_next_step_probabilities(
+    task: Task, arrays: PreferenceArrays, limit: int = 20_000
+) -> tuple[np.ndarray, ...]:
+    """Every trajectory of a small task with its sampler probability, labels and the exact
+    (Bayes) one-step-ahead behaviour probabilities given the past leaves.
+
+    The probability of behaviour ``j`` at leaf step ``t`` is the probability-weighted share of
+    the trajectories with the same first ``t`` leaves that want ``j`` at step ``t``: what a
+    predictor that knows the HTM, the preference set and the past leaves exactly would say.
+    Build-time numpy (enumerates the trajectories; refuses tasks with more than ``limit``).
+
+    Args:
+        task: the HTM. arrays: :func:`hrcjax.tasks.preference_sets.compile_preferences` for
+        ``task``.
+
+    Returns:
+        ``(leaves (N, T) int32 with -1 padding, mask (N, T) bool, weights (N,), labels
+        (N, T, B), probs (N, T, B))``.
+    """
+    trajs = enumerate_trajectories(task, limit=limit)
+    T = max(len(t) for t in trajs)
+    leaves = np.full((len(trajs), T), -1, np.int32)
+    for n, tr in enumerate(trajs):
+        leaves[n, : len(tr)] = tr
+    mask = leaves >= 0
+    weights = np.ones(len(trajs))
+    for n, tr in enumerate(trajs):
+        for t, leaf in enumerate(tr):
+            weights[n] *= next_leaf_probabilities(task, tr[:t])[task.leaf_names[leaf]]
+    labels = np.asarray(label_matrix(arrays, jnp.asarray(leaves), jnp.asarray(mask)))[:, 1:]
+    probs = np.zeros_like(labels)
+    for t in range(T):
+        groups: dict[tuple[int, ...], list[int]] = {}
+        for n in np.flatnonzero(mask[:, t]):
+            groups.setdefault(tuple(leaves[n, :t]), []).append(int(n))
+        for idx in groups.values():
+            w = weights[idx] / weights[idx].sum()
+            probs[idx, t] = (w[:, None] * labels[idx, t]).sum(0)
+    return leaves, mask, weights, labels, probs
+
+
+def calibrated_errors(task: Task, arrays: PreferenceArrays, rule: Rule,
+                      mode: Mode = "strict") -> dict[str, float]:
+    """Expected errors per trajectory of the exact one-step-ahead probabilities
+    (:func:`exact_next_step_probabilities`) under ``rule`` and ``mode``: the score of a
+    perfectly calibrated predictor that knows the past leaves. Under ``"threshold"`` it is the
+    best any predictor can do in strict mode, but not in tolerant mode, where committing to
+    one branch of an open parallel choice can beat hedging below 0.5.
+
+    Returns ``{"mean", "sd"}`` over the trajectories, weighted by their probabilities.
+    """
+    leaves, mask, w, labels, probs = exact_next_step_probabilities(task, arrays)
+    allowed = cands = None
+    if mode != "strict":
+        allowed = allowed_leaves(task, jnp.asarray(leaves), jnp.asarray(mask))
+        cands = candidate_labels(arrays, jnp.asarray(leaves), jnp.asarray(mask))
+    e = np.asarray(trajectory_errors(jnp.asarray(probs), jnp.asarray(labels),
+                                     jnp.asarray(mask), rule, mode, allowed, cands), np.float64)
+    w = w / w.sum()
+    mean = float((w * e).sum())
+    return {"mean": mean, "sd": float(np.sqrt((w * (e - mean) ** 2).sum()))}

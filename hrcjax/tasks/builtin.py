@@ -1,0 +1,288 @@
+"""The thesis's built-in tasks, behaviour sets and preference sets (SPEC §1-3).
+
+Tasks (by :func:`get_task`):
+
+==========================  ==========  =============================================  ======
+name                        thesis      structure                                      trajs
+==========================  ==========  =============================================  ======
+``chair_simple`` (task 0)   Fig 4.4     Seq(Par(leg1..leg4), Par(seat, back))          48
+``chair_simple_reversed``   Fig 4.7b    Seq(Par(seat, back), Par(leg1..leg4))          48
+``chair_simple_parallel``   Fig 4.7c    Par(Par(leg1..leg4), Par(seat, back))          96
+``chair``                   Fig 4.11    Par(Seq(Par(legs), seat, assemble seat),       96
+                                        Seq(Par(back left, back right), back top,
+                                        assemble back))
+==========================  ==========  =============================================  ======
+
+In the 12-leaf tasks, leg ``k`` is Seq(gather parts leg k, assemble leg k), seat and back
+likewise. The 10-leaf ``chair`` carries the object model of Sec 4.2 (19 features). The thesis
+text calls the Fig 4.11 root "a sequence", but only a parallel root gives the 96 trajectories it
+reports (SPEC §1), so the root is parallel.
+
+Preference sets (by :func:`get_preferences`): ``user1`` (Table 4.1), ``user2`` (Table 4.2),
+``SB`` and ``SB'`` (Table 4.3, sets 1 and 2; ``SB`` is the main set of Sec 4.2 and Ch 5), and
+``joint`` (the (robot, human) pairs of Table 5.2). All are data plus position rules, saved and
+loaded with :mod:`hrcjax.tasks.preference_sets`.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from hrcjax.tasks.htm import Leaf, Parallel, Sequential, Task, load_task
+from hrcjax.tasks.preference_sets import (
+    JointPreferenceSet,
+    PositionRule,
+    PreferenceSet,
+    load_preferences,
+)
+
+__all__ = [
+    "BEHAVIOURS_SEC41",
+    "BEHAVIOURS_SEC42",
+    "ROBOT_ACTIONS",
+    "HUMAN_ACTIONS",
+    "TASK_NAMES",
+    "PREFERENCE_NAMES",
+    "DEFAULT_PREFERENCES",
+    "get_task",
+    "get_preferences",
+]
+
+BEHAVIOURS_SEC41: tuple[str, ...] = (
+    "bring back brackets",
+    "bring front brackets",
+    "bring dowel",
+    "bring screwdriver",
+    "hold",
+    "bring seat",
+    "bring back",
+)
+"""The 7 supportive behaviours of Sec 4.1 (Tables 4.1, 4.2)."""
+
+BEHAVIOURS_SEC42: tuple[str, ...] = (
+    "bring back bracket",
+    "bring front bracket",
+    "bring top bracket",
+    "bring dowel",
+    "bring long dowel",
+    "bring seat",
+    "bring back",
+    "bring screwdriver",
+    "hold",
+    "no action",
+)
+"""The 10 supportive behaviours of Sec 4.2 (Table 4.3), "no action" included."""
+
+_SHARED_ACTIONS = BEHAVIOURS_SEC42[:8]
+ROBOT_ACTIONS: tuple[str, ...] = (*_SHARED_ACTIONS, "hold", "no action")
+"""Ch 5 robot actions: the 8 shared ones, plus hold and no action (robot only)."""
+HUMAN_ACTIONS: tuple[str, ...] = (*_SHARED_ACTIONS, "no action")
+"""Ch 5 human actions: the 8 shared ones plus no action."""
+
+_LEGS = (1, 2, 3, 4)
+
+
+def _gather(k: int) -> str:
+    return f"gather parts leg {k}"
+
+
+def _simple_parts() -> tuple[list[Sequential], Parallel]:
+    legs = [Sequential((Leaf(_gather(k)), Leaf(f"assemble leg {k}"))) for k in _LEGS]
+    top = Parallel(
+        (
+            Sequential((Leaf("gather parts seat"), Leaf("assemble seat"))),
+            Sequential((Leaf("gather parts back"), Leaf("assemble back"))),
+        )
+    )
+    return legs, top
+
+
+def _chair_simple() -> Task:
+    legs, top = _simple_parts()
+    return Task("chair_simple", Sequential((Parallel(legs), top)))
+
+
+def _chair_simple_reversed() -> Task:
+    legs, top = _simple_parts()
+    return Task("chair_simple_reversed", Sequential((top, Parallel(legs))))
+
+
+def _chair_simple_parallel() -> Task:
+    legs, top = _simple_parts()
+    return Task("chair_simple_parallel", Parallel((Parallel(legs), top)))
+
+
+def _bracket(k: int) -> str:
+    return "front bracket" if k in (1, 2) else "back bracket"
+
+
+_CHAIR_OBJECTS = {
+    "inventory": {
+        "dowel": 6,
+        "front bracket": 2,
+        "back bracket": 2,
+        "top bracket": 2,
+        "long dowel": 1,
+        "seat": 1,
+        "back": 1,
+        "screwdriver": 1,
+    },
+    "needs": {
+        **{_gather(k): {"dowel": 1, _bracket(k): 1} for k in _LEGS},
+        "gather parts seat": {"seat": 1},
+        "gather parts back left": {"dowel": 1, "top bracket": 1},
+        "gather parts back right": {"dowel": 1, "top bracket": 1},
+        "gather parts back top": {"long dowel": 1, "back": 1},
+    },
+    "hold": ["assemble seat", "assemble back"],
+    "step_flags": ["back bracket", "front bracket"],
+}
+
+
+def _chair() -> Task:
+    seat_block = Sequential(
+        (
+            Parallel(tuple(Leaf(_gather(k)) for k in _LEGS)),
+            Leaf("gather parts seat"),
+            Leaf("assemble seat"),
+        )
+    )
+    back_block = Sequential(
+        (
+            Parallel((Leaf("gather parts back left"), Leaf("gather parts back right"))),
+            Leaf("gather parts back top"),
+            Leaf("assemble back"),
+        )
+    )
+    return Task("chair", Parallel((seat_block, back_block)), metadata={"objects": _CHAIR_OBJECTS})
+
+
+_TASK_BUILDERS = {
+    "chair_simple": _chair_simple,
+    "chair_simple_reversed": _chair_simple_reversed,
+    "chair_simple_parallel": _chair_simple_parallel,
+    "chair": _chair,
+}
+TASK_NAMES: tuple[str, ...] = tuple(_TASK_BUILDERS)
+_TASK_ALIASES = {"task0": "chair_simple", "task1": "chair_simple_reversed",
+                 "task2": "chair_simple_parallel"}
+
+
+def get_task(name: str) -> Task:
+    """A built-in task by name (see the module docstring), or a task file's path."""
+    key = _TASK_ALIASES.get(name, name)
+    if key in _TASK_BUILDERS:
+        return _TASK_BUILDERS[key]()
+    if Path(name).suffix.lower() in (".json", ".yaml", ".yml") and Path(name).exists():
+        return load_task(name)
+    raise KeyError(f"unknown task {name!r}; built-in tasks: {', '.join(TASK_NAMES)}")
+
+
+# --------------------------------------------------------------------------------------------
+# Preference sets
+
+_GATHERS = tuple(_gather(k) for k in _LEGS)
+
+
+def _user1() -> PreferenceSet:
+    labels: dict[str, tuple[str, ...]] = {}
+    for k in _LEGS:
+        labels[_gather(k)] = (f"bring {_bracket(k)}s", "bring dowel")
+        labels[f"assemble leg {k}"] = ("hold",)
+    labels.update({"gather parts seat": ("bring seat",), "gather parts back": ("bring back",),
+                   "assemble seat": (), "assemble back": ()})
+    rules = (PositionRule(("bring screwdriver",), _GATHERS, _GATHERS, rank=1),)
+    return PreferenceSet("user1", BEHAVIOURS_SEC41, labels, rules)
+
+
+def _user2() -> PreferenceSet:
+    labels: dict[str, tuple[str, ...]] = {
+        _gather(1): ("bring front brackets", "bring dowel"),
+        _gather(2): (),
+        _gather(3): ("bring dowel",),
+        _gather(4): ("bring back brackets", "bring dowel"),
+        **{f"assemble leg {k}": ("hold",) for k in _LEGS},
+        "gather parts seat": ("bring seat",),
+        "gather parts back": ("bring back",),
+        "assemble seat": (),
+        "assemble back": (),
+    }
+    rules = (
+        PositionRule(("bring screwdriver",), _GATHERS, _GATHERS, rank=3),
+        PositionRule(("bring back brackets",), ("assemble leg 4",), _GATHERS, rank=2,
+                     ref=_gather(4)),
+    )
+    return PreferenceSet("user2", BEHAVIOURS_SEC41, labels, rules)
+
+
+def _sb_base() -> dict[str, tuple[str, ...]]:
+    return {
+        **{_gather(k): (f"bring {_bracket(k)}", "bring dowel") for k in _LEGS},
+        "gather parts seat": ("bring seat",),
+        "assemble seat": ("hold",),
+        "gather parts back left": ("bring top bracket", "bring dowel"),
+        "gather parts back right": ("bring top bracket", "bring dowel"),
+        "gather parts back top": ("bring back", "bring long dowel"),
+        "assemble back": ("hold",),
+    }
+
+
+def _sb() -> PreferenceSet:
+    rules = (PositionRule(("bring screwdriver",), _GATHERS, _GATHERS, rank=3),)
+    return PreferenceSet("SB", BEHAVIOURS_SEC42, _sb_base(), rules, no_action="no action")
+
+
+def _sb_prime() -> PreferenceSet:
+    labels = _sb_base()
+    labels.update({"gather parts back top": ("bring back", "bring long dowel", "hold"),
+                   "assemble seat": (), "assemble back": ()})
+    rules = (
+        PositionRule(("bring screwdriver",), _GATHERS, _GATHERS, rank=1),
+        PositionRule(("hold",), _GATHERS, _GATHERS, rank=4),
+    )
+    return PreferenceSet("SB'", BEHAVIOURS_SEC42, labels, rules, no_action="no action")
+
+
+def _joint() -> JointPreferenceSet:
+    none = "no action"
+    pairs = {
+        _gather(1): (("bring front bracket", "bring dowel"),),
+        _gather(2): (("bring front bracket", "bring dowel"),),
+        _gather(3): (("bring dowel", none), (none, "bring screwdriver"),
+                     ("bring back bracket", none)),
+        _gather(4): (("bring dowel", none), ("bring back bracket", none)),
+        "gather parts seat": (("bring seat", none),),
+        "assemble seat": (("hold", none),),
+        "gather parts back right": (("bring dowel", "bring top bracket"),),
+        "gather parts back left": (("bring top bracket", "bring dowel"),),
+        "gather parts back top": (("bring long dowel", "bring back"),),
+        "assemble back": ((none, none),),
+    }
+    return JointPreferenceSet("joint", ROBOT_ACTIONS, HUMAN_ACTIONS, pairs)
+
+
+_PREF_BUILDERS = {"user1": _user1, "user2": _user2, "SB": _sb, "SB'": _sb_prime,
+                  "joint": _joint}
+PREFERENCE_NAMES: tuple[str, ...] = tuple(_PREF_BUILDERS)
+_PREF_ALIASES = {"user 1": "user1", "user 2": "user2", "sb": "SB", "sb'": "SB'",
+                 "SB_prime": "SB'", "sb_prime": "SB'", "table5.2": "joint"}
+
+DEFAULT_PREFERENCES: dict[str, str] = {
+    "chair_simple": "user1",
+    "chair_simple_reversed": "user1",
+    "chair_simple_parallel": "user1",
+    "chair": "SB",
+}
+"""The preference set each built-in task is used with by default."""
+
+
+def get_preferences(name: str) -> PreferenceSet | JointPreferenceSet:
+    """A built-in preference set by name (see the module docstring), or a file's path."""
+    key = _PREF_ALIASES.get(name, name)
+    if key in _PREF_BUILDERS:
+        return _PREF_BUILDERS[key]()
+    if Path(name).suffix.lower() in (".json", ".yaml", ".yml") and Path(name).exists():
+        return load_preferences(name)
+    raise KeyError(
+        f"unknown preference set {name!r}; built-in sets: {', '.join(PREFERENCE_NAMES)}"
+    )

@@ -1,0 +1,687 @@
+"""Hierarchical task models (HTMs): trees of subtasks, their trajectories, and sampling.
+
+An HTM is a tree. A :class:`Leaf` is an atomic subtask. A :class:`Sequential` node runs its
+children in the given order; a :class:`Parallel` node runs every child to completion in any order
+(children are never interleaved, so ``n`` children give ``n!`` orders); an :class:`Alternative`
+node runs exactly one child, chosen with the given probabilities. A *trajectory* is the sequence
+of leaves of one execution of the task.
+
+Leaves are numbered ``0 .. L-1`` in depth-first order of the tree (``Task.leaf_names``); every
+array in hrcjax that holds leaves holds these indices, with ``-1`` as padding.
+
+Public functions:
+
+- :func:`count_trajectories` -- exact closed-form count (Python int, no enumeration);
+- :func:`enumerate_trajectories` -- every trajectory of a small task, refusing above a limit;
+- :func:`sample_trajectories` -- jittable sampler of leaf indices ``(n, T_max)`` plus a mask,
+  needing no enumeration (uniform order at each parallel node, a child by its probability at
+  each alternative node);
+- :func:`enabled_mask` / :func:`enabled_leaves` -- which leaves may come next after a set of
+  completed leaves;
+- :func:`task_to_dict`, :func:`task_from_dict`, :func:`load_task`, :func:`save_task` -- the JSON
+  and YAML file format, documented in the README.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import itertools
+import json
+import math
+from collections.abc import Iterable, Iterator, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+__all__ = [
+    "Leaf",
+    "Sequential",
+    "Parallel",
+    "Alternative",
+    "Node",
+    "Task",
+    "HTMError",
+    "count_trajectories",
+    "enumerate_trajectories",
+    "sample_trajectories",
+    "enabled_mask",
+    "enabled_leaves",
+    "next_leaf_probabilities",
+    "task_to_dict",
+    "task_from_dict",
+    "load_task",
+    "save_task",
+]
+
+_PROB_TOL = 1e-6
+
+
+class HTMError(ValueError):
+    """Raised for an invalid task tree or task file."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Leaf:
+    """An atomic subtask.
+
+    Attributes:
+        name: unique name within the task (e.g. ``"gather parts leg 1"``).
+        type: the activity type, used to give leaves that look alike the same observation
+            signature; defaults to ``name``.
+    """
+
+    name: str
+    type: str | None = None
+
+    @property
+    def kind(self) -> str:
+        return "leaf"
+
+
+@dataclasses.dataclass(frozen=True)
+class Sequential:
+    """Runs ``children`` in the given order."""
+
+    children: tuple[Node, ...]
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "children", tuple(self.children))
+
+    @property
+    def kind(self) -> str:
+        return "sequential"
+
+
+@dataclasses.dataclass(frozen=True)
+class Parallel:
+    """Runs every child to completion, in any order, without interleaving."""
+
+    children: tuple[Node, ...]
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "children", tuple(self.children))
+
+    @property
+    def kind(self) -> str:
+        return "parallel"
+
+
+@dataclasses.dataclass(frozen=True)
+class Alternative:
+    """Runs exactly one child; child ``i`` with probability ``probabilities[i]``.
+
+    ``probabilities`` defaults to uniform.
+    """
+
+    children: tuple[Node, ...]
+    probabilities: tuple[float, ...] | None = None
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "children", tuple(self.children))
+        if self.probabilities is None and self.children:
+            n = len(self.children)
+            object.__setattr__(self, "probabilities", tuple([1.0 / n] * n))
+        elif self.probabilities is not None:
+            object.__setattr__(
+                self, "probabilities", tuple(float(p) for p in self.probabilities)
+            )
+
+    @property
+    def kind(self) -> str:
+        return "alternative"
+
+
+Node = Leaf | Sequential | Parallel | Alternative
+_COMPOSITES = (Sequential, Parallel, Alternative)
+
+
+def _validate(node: Node, path: str, names: dict[str, str]) -> None:
+    if isinstance(node, Leaf):
+        if not isinstance(node.name, str) or not node.name:
+            raise HTMError(f"leaf at {path} has an empty or non-string name: {node.name!r}")
+        if node.name in names:
+            raise HTMError(
+                f"duplicate leaf name {node.name!r} (at {names[node.name]} and at {path})"
+            )
+        names[node.name] = path
+        return
+    if not isinstance(node, _COMPOSITES):
+        raise HTMError(f"node at {path} is not an HTM node: {node!r}")
+    if len(node.children) == 0:
+        raise HTMError(f"empty {node.kind} node at {path}: a composite needs >= 1 child")
+    if isinstance(node, Alternative):
+        probs = node.probabilities
+        if len(probs) != len(node.children):
+            raise HTMError(
+                f"alternative node at {path} has {len(node.children)} children but "
+                f"{len(probs)} probabilities"
+            )
+        if any(not math.isfinite(p) for p in probs):
+            raise HTMError(f"alternative node at {path} has a non-finite probability: {probs}")
+        if any(p < 0 or p > 1 for p in probs):
+            raise HTMError(
+                f"alternative node at {path} has a probability outside [0, 1]: {probs}"
+            )
+        if abs(sum(probs) - 1.0) > _PROB_TOL:
+            raise HTMError(
+                f"alternative node at {path} has probabilities summing to {sum(probs):.6g}, "
+                "not 1"
+            )
+    for i, child in enumerate(node.children):
+        _validate(child, f"{path}/{node.kind}[{i}]", names)
+
+
+def _leaves(node: Node) -> Iterator[Leaf]:
+    if isinstance(node, Leaf):
+        yield node
+    else:
+        for child in node.children:
+            yield from _leaves(child)
+
+
+@dataclasses.dataclass(frozen=True)
+class Task:
+    """A named, validated HTM.
+
+    Attributes:
+        name: the task's name.
+        root: the root node.
+        leaf_names: ``(L,)`` leaf names in depth-first order; leaf ``i`` of every array is
+            ``leaf_names[i]``.
+        leaf_types: ``(L,)`` each leaf's activity type (its name unless given).
+        metadata: free-form extra data kept by the file format (e.g. the objects each leaf
+            brings into the workspace, see :mod:`hrcjax.tasks.observations`).
+
+    Tasks are immutable and hashable, so they can be static arguments of jitted functions.
+    """
+
+    name: str
+    root: Node
+    leaf_names: tuple[str, ...] = dataclasses.field(init=False)
+    leaf_types: tuple[str, ...] = dataclasses.field(init=False)
+    metadata: Mapping[str, Any] = dataclasses.field(default_factory=dict, compare=False)
+
+    def __post_init__(self) -> None:
+        _validate(self.root, "root", {})
+        leaves = list(_leaves(self.root))
+        object.__setattr__(self, "leaf_names", tuple(leaf.name for leaf in leaves))
+        object.__setattr__(
+            self, "leaf_types", tuple(leaf.type or leaf.name for leaf in leaves)
+        )
+
+    def __hash__(self) -> int:
+        return hash((self.name, self.root))
+
+    @property
+    def num_leaves(self) -> int:
+        return len(self.leaf_names)
+
+    @property
+    def max_length(self) -> int:
+        """The longest trajectory's number of leaves (``T_max``)."""
+        return _max_len(self.root)
+
+    @property
+    def min_length(self) -> int:
+        return _min_len(self.root)
+
+    def leaf_index(self, name: str) -> int:
+        try:
+            return self.leaf_names.index(name)
+        except ValueError:
+            raise KeyError(f"task {self.name!r} has no leaf {name!r}") from None
+
+    def pretty(self) -> str:
+        """The tree as indented text (``->`` sequential, ``||`` parallel, ``|`` alternative)."""
+        lines: list[str] = [f"{self.name}"]
+        _pretty(self.root, "", True, lines, self)
+        return "\n".join(lines)
+
+
+_SYMBOL = {"sequential": "-> sequential", "parallel": "|| parallel", "alternative": "| alternative"}
+
+
+def _pretty(
+    node: Node, prefix: str, last: bool, lines: list[str], task: Task, note: str = ""
+) -> None:
+    branch = ("`-- " if last else "|-- ") + note
+    if isinstance(node, Leaf):
+        lines.append(f"{prefix}{branch}[{task.leaf_index(node.name)}] {node.name}")
+        return
+    lines.append(f"{prefix}{branch}{_SYMBOL[node.kind]}")
+    child_prefix = prefix + ("    " if last else "|   ")
+    for i, child in enumerate(node.children):
+        child_note = f"(p={node.probabilities[i]:.3g}) " if isinstance(node, Alternative) else ""
+        _pretty(child, child_prefix, i == len(node.children) - 1, lines, task, child_note)
+
+
+def _max_len(node: Node) -> int:
+    if isinstance(node, Leaf):
+        return 1
+    if isinstance(node, Alternative):
+        return max(_max_len(c) for c in node.children)
+    return sum(_max_len(c) for c in node.children)
+
+
+def _min_len(node: Node) -> int:
+    if isinstance(node, Leaf):
+        return 1
+    if isinstance(node, Alternative):
+        return min(_min_len(c) for c in node.children)
+    return sum(_min_len(c) for c in node.children)
+
+
+def _as_task(task: Task | Node) -> Task:
+    if isinstance(task, Task):
+        return task
+    return Task("task", task)
+
+
+# --------------------------------------------------------------------------------------------
+# Counting and enumeration
+
+
+def _count(node: Node) -> int:
+    if isinstance(node, Leaf):
+        return 1
+    counts = [_count(c) for c in node.children]
+    if isinstance(node, Alternative):
+        # Alternatives whose probability is 0 can never run.
+        return sum(c for c, p in zip(counts, node.probabilities, strict=True) if p > 0)
+    product = math.prod(counts)
+    if isinstance(node, Parallel):
+        return math.factorial(len(node.children)) * product
+    return product
+
+
+def count_trajectories(task: Task | Node) -> int:
+    """Number of distinct trajectories, in closed form (exact Python integer).
+
+    Leaf: 1; sequential: product of the children's counts; parallel: ``n!`` times that product;
+    alternative: sum over children with non-zero probability. Leaf names are unique, so
+    different choices always give different leaf sequences and nothing is double counted.
+    """
+    return _count(_as_task(task).root)
+
+
+def _enumerate(node: Node, index: Mapping[str, int]) -> Iterator[tuple[int, ...]]:
+    if isinstance(node, Leaf):
+        yield (index[node.name],)
+        return
+    if isinstance(node, Alternative):
+        for child, p in zip(node.children, node.probabilities, strict=True):
+            if p > 0:
+                yield from _enumerate(child, index)
+        return
+    orders: Iterable[tuple[Node, ...]]
+    if isinstance(node, Parallel):
+        orders = itertools.permutations(node.children)
+    else:
+        orders = [node.children]
+    for order in orders:
+        for parts in itertools.product(*[list(_enumerate(c, index)) for c in order]):
+            yield tuple(itertools.chain.from_iterable(parts))
+
+
+def enumerate_trajectories(task: Task | Node, limit: int = 100_000) -> list[tuple[int, ...]]:
+    """Every trajectory of a small task, as tuples of leaf indices.
+
+    Args:
+        task: the task (or a bare root node).
+        limit: refuse (``ValueError``) when the task has more trajectories than this.
+
+    Returns:
+        A list of ``count_trajectories(task)`` distinct tuples (lengths may differ when the task
+        has alternative nodes).
+    """
+    t = _as_task(task)
+    n = count_trajectories(t)
+    if n > limit:
+        raise ValueError(
+            f"task {t.name!r} has {n} trajectories, more than limit={limit}; "
+            "use sample_trajectories, or raise the limit"
+        )
+    index = {name: i for i, name in enumerate(t.leaf_names)}
+    return list(_enumerate(t.root, index))
+
+
+# --------------------------------------------------------------------------------------------
+# The sampler's next-leaf distribution (exact, build-time Python)
+
+
+def _status(node: Node, done: frozenset[str]) -> tuple[bool, bool]:
+    """(started, finished) of ``node`` given the completed leaf names."""
+    if isinstance(node, Leaf):
+        d = node.name in done
+        return d, d
+    st = [_status(c, done) for c in node.children]
+    started = any(s for s, _ in st)
+    if isinstance(node, Alternative):
+        finished = any(f for _, f in st)
+    else:
+        finished = all(f for _, f in st)
+    return started, finished
+
+
+def _next_probs(node: Node, done: frozenset[str]) -> dict[str, float]:
+    if isinstance(node, Leaf):
+        return {} if node.name in done else {node.name: 1.0}
+    st = [_status(c, done) for c in node.children]
+    if isinstance(node, Sequential):
+        for child, (_, f) in zip(node.children, st, strict=True):
+            if not f:
+                return _next_probs(child, done)
+        return {}
+    active = [c for c, (s, f) in zip(node.children, st, strict=True) if s and not f]
+    if active:
+        return _next_probs(active[0], done)
+    if isinstance(node, Alternative):
+        if any(s for s, _ in st):  # a finished alternative child
+            return {}
+        weights = list(zip(node.children, node.probabilities, strict=True))
+    else:
+        todo = [c for c, (_, f) in zip(node.children, st, strict=True) if not f]
+        weights = [(c, 1.0 / len(todo)) for c in todo] if todo else []
+    out: dict[str, float] = {}
+    for child, w in weights:
+        if w <= 0:
+            continue
+        for leaf, p in _next_probs(child, done).items():
+            out[leaf] = out.get(leaf, 0.0) + w * p
+    return out
+
+
+def next_leaf_probabilities(task: Task, completed: Sequence[str | int]) -> dict[str, float]:
+    """Probability of each leaf coming next after ``completed`` under the HTM sampler of
+    :func:`hrcjax.tasks.htm.sample_trajectories` (uniform order at every parallel node, an
+    alternative's child by its probability), as ``{leaf name: probability}``."""
+    names = frozenset(task.leaf_names[c] if isinstance(c, int) else c for c in completed)
+    return _next_probs(task.root, names)
+
+
+# --------------------------------------------------------------------------------------------
+# Sampling
+
+
+def _place(
+    seqs: Sequence[jax.Array], lens: Sequence[jax.Array], offsets: Sequence[jax.Array], size: int
+) -> jax.Array:
+    """Writes each padded child sequence at its offset in an array of ``size`` (-1 padded)."""
+    out = jnp.full((size,), -1, dtype=jnp.int32)
+    for seq, n, off in zip(seqs, lens, offsets, strict=True):
+        pos = jnp.arange(seq.shape[0])
+        target = jnp.where(pos < n, off + pos, size)  # out-of-range targets are dropped
+        out = out.at[target].set(seq, mode="drop")
+    return out
+
+
+def _num_draws(node: Node) -> int:
+    """Uniform draws the sampler needs: one per child of every parallel / alternative node."""
+    if isinstance(node, Leaf):
+        return 0
+    own = len(node.children) if isinstance(node, Parallel | Alternative) else 0
+    return own + sum(_num_draws(c) for c in node.children)
+
+
+def _sample_node(
+    u: jax.Array, offset: list[int], node: Node, index: Mapping[str, int]
+) -> tuple[jax.Array, jax.Array]:
+    """Returns (leaf indices padded to the node's max length, number of valid entries).
+
+    ``u`` holds all the uniform draws of one trajectory; ``offset`` is a static cursor into it.
+    One threefry call per trajectory keeps the compiled sampler small.
+    """
+    if isinstance(node, Leaf):
+        return jnp.array([index[node.name]], dtype=jnp.int32), jnp.int32(1)
+    n = len(node.children)
+    draws = None
+    if isinstance(node, Parallel | Alternative):
+        draws = u[offset[0] : offset[0] + n]
+        offset[0] += n
+    parts = [_sample_node(u, offset, c, index) for c in node.children]
+    seqs = [p[0] for p in parts]
+    lens = jnp.stack([p[1] for p in parts])
+    size = _max_len(node)
+    if isinstance(node, Alternative):
+        edges = jnp.asarray(np.cumsum(node.probabilities)[:-1], dtype=draws.dtype)
+        choice = jnp.sum(draws[0] >= edges)  # child i with probability p_i
+        padded = jnp.stack([jnp.pad(s, (0, size - s.shape[0]), constant_values=-1) for s in seqs])
+        return padded[choice], lens[choice]
+    if isinstance(node, Parallel):
+        # A uniform random order: sort uniform draws (ties have probability ~0).
+        order = jnp.argsort(draws)
+        fixed = {(_min_len(c), _max_len(c)) for c in node.children}
+        if len(fixed) == 1 and next(iter(fixed))[0] == next(iter(fixed))[1]:
+            # Children of one fixed length: the trajectory is a gather of the stacked blocks.
+            return jnp.stack(seqs)[order].reshape(-1), lens.sum()
+        rank = jnp.argsort(order)  # rank[i]: position of child i
+        before = rank[None, :] < rank[:, None]  # before[i, j]: child j runs before child i
+        offsets = (before * lens[None, :]).sum(axis=1)
+    else:
+        offsets = jnp.concatenate([jnp.zeros(1, jnp.int32), jnp.cumsum(lens)[:-1]])
+    return _place(seqs, list(lens), list(offsets), size), lens.sum()
+
+
+@functools.partial(jax.jit, static_argnames=("task", "n"))
+def _sample_jit(key: jax.Array, task: Task, n: int) -> tuple[jax.Array, jax.Array]:
+    index = {name: i for i, name in enumerate(task.leaf_names)}
+    u = jax.random.uniform(key, (n, max(1, _num_draws(task.root))))
+    seqs, lens = jax.vmap(lambda row: _sample_node(row, [0], task.root, index))(u)
+    mask = jnp.arange(task.max_length)[None, :] < lens[:, None]
+    return seqs, mask
+
+
+def sample_trajectories(key: jax.Array, task: Task | Node, n: int) -> tuple[jax.Array, jax.Array]:
+    """Samples ``n`` trajectories without enumerating them.
+
+    At every parallel node the order of the children is a uniform random permutation; at every
+    alternative node one child is drawn by its probability. Without alternative nodes every
+    trajectory is equally likely.
+
+    Args:
+        key: a ``jax.random`` key.
+        task: the task; static (hashable), so one compilation per task and ``n``.
+        n: number of trajectories; static.
+
+    Returns:
+        ``leaves``: int32 ``(n, T_max)`` leaf indices, ``-1`` after the end of a trajectory;
+        ``mask``: bool ``(n, T_max)``, True on the valid (leading) entries.
+        ``T_max = task.max_length``; every mask row is all True when the task has no
+        alternative nodes.
+    """
+    if not isinstance(n, int | np.integer) or n < 1:
+        raise ValueError(f"n must be a positive integer, got {n!r}")
+    return _sample_jit(key, _as_task(task), int(n))
+
+
+# --------------------------------------------------------------------------------------------
+# Enabled leaves
+
+
+def _enabled(node: Node, done: jax.Array, index: Mapping[str, int]):
+    """Returns (enabled (..., L), finished (...), started (...)) for ``node``."""
+    if isinstance(node, Leaf):
+        i = index[node.name]
+        d = done[..., i]
+        enabled = jnp.zeros_like(done).at[..., i].set(~d)
+        return enabled, d, d
+    parts = [_enabled(c, done, index) for c in node.children]
+    en = [p[0] for p in parts]
+    fin = [p[1] for p in parts]
+    st = [p[2] for p in parts]
+    started = functools.reduce(jnp.logical_or, st)
+    if isinstance(node, Sequential):
+        # The first unfinished child is the one that may proceed.
+        enabled = jnp.zeros_like(done)
+        all_before = jnp.ones_like(fin[0])
+        for e, f in zip(en, fin, strict=True):
+            enabled = enabled | (e & (all_before & ~f)[..., None])
+            all_before = all_before & f
+        return enabled, all_before, started
+    active = [s & ~f for s, f in zip(st, fin, strict=True)]
+    any_active = functools.reduce(jnp.logical_or, active)
+    if isinstance(node, Parallel):
+        # A started, unfinished child must finish first (no interleaving); otherwise any
+        # unfinished child may start.
+        finished = functools.reduce(jnp.logical_and, fin)
+        enabled = jnp.zeros_like(done)
+        for e, a, f in zip(en, active, fin, strict=True):
+            allowed = jnp.where(any_active, a, ~f)
+            enabled = enabled | (e & allowed[..., None])
+        return enabled, finished, started
+    # Alternative: once a child has started it is the only one; otherwise any child with p > 0.
+    finished = functools.reduce(jnp.logical_or, fin)
+    enabled = jnp.zeros_like(done)
+    for e, s, p in zip(en, st, node.probabilities, strict=True):
+        allowed = jnp.where(started, s, p > 0)
+        enabled = enabled | (e & allowed[..., None])
+    return enabled, finished, started
+
+
+@functools.partial(jax.jit, static_argnames=("task",))
+def _enabled_jit(task: Task, done: jax.Array) -> jax.Array:
+    index = {name: i for i, name in enumerate(task.leaf_names)}
+    enabled, finished, _ = _enabled(task.root, done, index)
+    return enabled & ~finished[..., None]
+
+
+def enabled_mask(task: Task, done: jax.Array) -> jax.Array:
+    """Which leaves may come next, given which are completed. Jittable and vmappable.
+
+    Args:
+        task: the task (static).
+        done: bool ``(..., L)``; ``done[..., i]`` is True when leaf ``i`` is completed. It must
+            be the leaf set of a valid prefix of some trajectory.
+
+    Returns:
+        bool ``(..., L)``: the leaves that may be executed next (all False once the task is
+        finished).
+    """
+    done = jnp.asarray(done, dtype=bool)
+    if done.shape[-1:] != (task.num_leaves,):
+        raise ValueError(
+            f"done must have shape (..., {task.num_leaves}) for task {task.name!r}, "
+            f"got {done.shape}"
+        )
+    return _enabled_jit(task, done)
+
+
+def enabled_leaves(task: Task, completed: Iterable[str | int]) -> frozenset[str]:
+    """Names of the leaves that may come next after the leaves in ``completed``.
+
+    ``completed`` holds leaf names or indices (in any order: for an HTM without interleaving,
+    the set of completed leaves fixes which subtasks are under way).
+    """
+    done = np.zeros(task.num_leaves, dtype=bool)
+    for c in completed:
+        done[task.leaf_index(c) if isinstance(c, str) else int(c)] = True
+    mask = np.asarray(enabled_mask(task, done))
+    return frozenset(name for name, m in zip(task.leaf_names, mask, strict=True) if m)
+
+
+# --------------------------------------------------------------------------------------------
+# Files
+
+_KIND_ALIASES = {
+    "leaf": "leaf",
+    "sequential": "sequential",
+    "seq": "sequential",
+    "sequence": "sequential",
+    "parallel": "parallel",
+    "par": "parallel",
+    "alternative": "alternative",
+    "alt": "alternative",
+    "choice": "alternative",
+}
+
+
+def _node_to_dict(node: Node) -> dict[str, Any]:
+    if isinstance(node, Leaf):
+        d: dict[str, Any] = {"kind": "leaf", "name": node.name}
+        if node.type is not None:
+            d["type"] = node.type
+        return d
+    d = {"kind": node.kind, "children": [_node_to_dict(c) for c in node.children]}
+    if isinstance(node, Alternative):
+        d["probabilities"] = list(node.probabilities)
+    return d
+
+
+def _node_from_dict(d: Any, path: str) -> Node:
+    if not isinstance(d, Mapping):
+        raise HTMError(f"node at {path} must be a mapping, got {type(d).__name__}")
+    if "kind" not in d:
+        raise HTMError(f"node at {path} has no 'kind' (one of leaf, sequential, parallel, "
+                       "alternative)")
+    kind = _KIND_ALIASES.get(str(d["kind"]).lower())
+    if kind is None:
+        raise HTMError(
+            f"unknown node kind {d['kind']!r} at {path}; expected one of "
+            "leaf, sequential, parallel, alternative"
+        )
+    if kind == "leaf":
+        if "name" not in d:
+            raise HTMError(f"leaf at {path} has no 'name'")
+        return Leaf(str(d["name"]), d.get("type"))
+    children = d.get("children")
+    if not isinstance(children, list):
+        raise HTMError(f"{kind} node at {path} needs a list 'children'")
+    nodes = tuple(_node_from_dict(c, f"{path}/{kind}[{i}]") for i, c in enumerate(children))
+    if kind == "sequential":
+        return Sequential(nodes)
+    if kind == "parallel":
+        return Parallel(nodes)
+    probs = d.get("probabilities")
+    return Alternative(nodes, None if probs is None else tuple(float(p) for p in probs))
+
+
+def task_to_dict(task: Task) -> dict[str, Any]:
+    """The task as plain data: ``{"name", "root", ["metadata"]}`` (see the README)."""
+    d: dict[str, Any] = {"name": task.name, "root": _node_to_dict(task.root)}
+    if task.metadata:
+        d["metadata"] = dict(task.metadata)
+    return d
+
+
+def task_from_dict(d: Mapping[str, Any]) -> Task:
+    """Builds and validates a task from :func:`task_to_dict`'s layout."""
+    if not isinstance(d, Mapping) or "root" not in d:
+        raise HTMError("a task file must be a mapping with a 'root' node (and a 'name')")
+    root = _node_from_dict(d["root"], "root")
+    return Task(str(d.get("name", "task")), root, metadata=dict(d.get("metadata") or {}))
+
+
+def _is_yaml(path: Path) -> bool:
+    return path.suffix.lower() in (".yaml", ".yml")
+
+
+def load_task(path: str | Path) -> Task:
+    """Loads a task from a ``.json`` or ``.yaml``/``.yml`` file."""
+    path = Path(path)
+    text = path.read_text()
+    if _is_yaml(path):
+        import yaml
+
+        data = yaml.safe_load(text)
+    else:
+        try:
+            data = json.loads(text)
+        except json.JSONDecodeError as e:
+            raise HTMError(f"{path}: not valid JSON ({e})") from e
+    return task_from_dict(data)
+
+
+def save_task(task: Task, path: str | Path) -> None:
+    """Saves a task as JSON, or YAML when the file name ends in ``.yaml``/``.yml``."""
+    path = Path(path)
+    data = task_to_dict(task)
+    if _is_yaml(path):
+        import yaml
+
+        path.write_text(yaml.safe_dump(data, sort_keys=False))
+    else:
+        path.write_text(json.dumps(data, indent=2) + "\n")

@@ -1,0 +1,179 @@
+"""DTW distance matrices against an independent float64 dynamic-programming reference."""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from hrcjax.primitives.dtw import (
+    dtw_cells,
+    dtw_distance,
+    dtw_distance_matrix,
+    dtw_nearest_neighbours,
+    lb_keogh,
+)
+
+
+def in_band(i: int, j: int, L1: int, L2: int, radius: int | None) -> bool:
+    """Sakoe-Chiba band written the way tslearn builds its mask (row/column loops)."""
+    if radius is None:
+        return True
+    if L1 <= L2:  # row i allows columns max(0, i - r) .. i + (L2 - L1) + r
+        return max(0, i - radius) <= j <= i + (L2 - L1) + radius
+    return max(0, j - radius) <= i <= j + (L1 - L2) + radius
+
+
+def ref_dtw(a: np.ndarray, b: np.ndarray, radius: int | None, cost: str) -> float:
+    """Plain float64 DP: D[i, j] = c(a_i, b_j) + min(D[i-1, j], D[i, j-1], D[i-1, j-1])."""
+    a = np.asarray(a, np.float64).reshape(len(a), -1)
+    b = np.asarray(b, np.float64).reshape(len(b), -1)
+    L1, L2 = len(a), len(b)
+    D = np.full((L1 + 1, L2 + 1), np.inf)
+    D[0, 0] = 0.0
+    for i in range(L1):
+        for j in range(L2):
+            if not in_band(i, j, L1, L2, radius):
+                continue
+            d = a[i] - b[j]
+            c = np.sum(np.abs(d)) if cost == "abs" else np.sum(d * d)
+            D[i + 1, j + 1] = c + min(D[i, j + 1], D[i + 1, j], D[i, j])
+    return float(D[L1, L2] if cost == "abs" else np.sqrt(D[L1, L2]))
+
+
+def ref_matrix(x, y, radius, cost):
+    return np.array([[ref_dtw(a, b, radius, cost) for b in y] for a in x])
+
+
+CASES = [
+    # (M, N, L1, L2, C, radius, cost); C None = univariate (M, L) input
+    (3, 4, 9, 9, None, None, "squared"),  # no band
+    (3, 4, 9, 9, None, None, "abs"),
+    (4, 3, 9, 9, 2, 2, "squared"),  # multivariate, band
+    (4, 3, 10, 10, 3, 3, "abs"),
+    (3, 5, 7, 12, None, None, "abs"),  # unequal, shorter first
+    (5, 3, 12, 7, 3, None, "squared"),  # unequal, longer first (internally swapped)
+    (3, 4, 11, 6, None, 1, "squared"),  # unequal with band
+    (4, 3, 6, 11, 2, 0, "abs"),  # unequal, radius 0 (band = length difference)
+    (2, 3, 1, 5, None, None, "squared"),  # length-1 series
+    (3, 2, 5, 1, 2, 0, "abs"),
+]
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_matches_reference_dp(case):
+    M, N, L1, L2, C, radius, cost = case
+    rng = np.random.default_rng(CASES.index(case))
+    shape_x = (M, L1) if C is None else (M, L1, C)
+    shape_y = (N, L2) if C is None else (N, L2, C)
+    x, y = rng.standard_normal(shape_x), rng.standard_normal(shape_y)
+    with jax.enable_x64(True):
+        got = np.asarray(dtw_distance_matrix(x, y, radius=radius, cost=cost))
+        assert got.dtype == np.float64
+    np.testing.assert_allclose(got, ref_matrix(x, y, radius, cost), rtol=1e-10, atol=1e-12)
+
+
+@pytest.mark.parametrize("radius", [None, 2])
+def test_tiling_does_not_change_result(radius):
+    """Blocks that do not divide M, N (padding pairs, pipelined block periods)."""
+    rng = np.random.default_rng(7)
+    x, y = rng.standard_normal((7, 10)), rng.standard_normal((5, 10))
+    want = ref_matrix(x, y, radius, "squared")
+    with jax.enable_x64(True):
+        for block in [(1, 1), (3, 2)]:
+            got = np.asarray(dtw_distance_matrix(x, y, radius=radius, block=block))
+            np.testing.assert_allclose(got, want, rtol=1e-10)
+
+
+def test_symmetric_with_zero_self_distance():
+    rng = np.random.default_rng(3)
+    x = rng.standard_normal((6, 10, 2))
+    with jax.enable_x64(True):
+        for radius in [None, 2]:
+            D = np.asarray(dtw_distance_matrix(x, radius=radius))
+            np.testing.assert_allclose(D, D.T, rtol=1e-12)
+            np.testing.assert_allclose(np.diag(D), 0.0, atol=1e-12)
+            assert (D[~np.eye(6, dtype=bool)] > 0).all()
+
+
+def test_radius_zero_is_euclidean_and_manhattan():
+    rng = np.random.default_rng(4)
+    x, y = rng.standard_normal((4, 10, 3)), rng.standard_normal((5, 10, 3))
+    diff = x[:, None] - y[None]
+    with jax.enable_x64(True):
+        sq = np.asarray(dtw_distance_matrix(x, y, radius=0, cost="squared"))
+        ab = np.asarray(dtw_distance_matrix(x, y, radius=0, cost="abs"))
+    np.testing.assert_allclose(sq, np.sqrt((diff**2).sum(axis=(2, 3))), rtol=1e-12)
+    np.testing.assert_allclose(ab, np.abs(diff).sum(axis=(2, 3)), rtol=1e-12)
+
+
+def test_wide_band_equals_no_band_and_float32():
+    rng = np.random.default_rng(5)
+    x, y = rng.standard_normal((3, 9)), rng.standard_normal((4, 9))
+    want = ref_matrix(x, y, None, "squared")
+    with jax.enable_x64(True):
+        wide = np.asarray(dtw_distance_matrix(x, y, radius=50))
+    np.testing.assert_allclose(wide, want, rtol=1e-10)
+    got32 = dtw_distance_matrix(x.astype(np.float32), y.astype(np.float32))
+    assert got32.dtype == jnp.float32
+    np.testing.assert_allclose(np.asarray(got32), want, rtol=1e-5)
+
+
+def test_single_pair_and_inside_jit():
+    rng = np.random.default_rng(6)
+    a, b = rng.standard_normal(8), rng.standard_normal(6)
+    with jax.enable_x64(True):
+        np.testing.assert_allclose(
+            float(dtw_distance(a, b, radius=1, cost="abs")), ref_dtw(a, b, 1, "abs"), rtol=1e-12
+        )
+    x, y = rng.standard_normal((2, 8)), rng.standard_normal((3, 8))
+    f = jax.jit(lambda u, v: dtw_distance_matrix(u, v, radius=2, block=(1, 1)))
+    np.testing.assert_allclose(
+        np.asarray(f(x.astype(np.float32), y.astype(np.float32))),
+        ref_matrix(x, y, 2, "squared"),
+        rtol=1e-5,
+    )
+
+
+def test_cell_counts():
+    for L1, L2, r in [(10, 10, None), (10, 10, 0), (10, 10, 2), (7, 12, 1), (12, 7, 3)]:
+        brute = sum(in_band(i, j, L1, L2, r) for i in range(L1) for j in range(L2))
+        assert dtw_cells(L1, L2, r) == brute
+    assert dtw_cells(400, 400, 40) * 4 < dtw_cells(400, 400)
+
+
+def test_lb_keogh_bounds_and_pruned_search_is_exact():
+    rng = np.random.default_rng(8)
+    base = rng.standard_normal((4, 16)).cumsum(axis=1)
+    y = base[rng.integers(0, 4, 30)] + 0.3 * rng.standard_normal((30, 16))
+    x = base[rng.integers(0, 4, 5)] + 0.3 * rng.standard_normal((5, 16))
+    with jax.enable_x64(True):
+        for cost in ["squared", "abs"]:
+            D = np.asarray(dtw_distance_matrix(x, y, radius=2, cost=cost))
+            lb = np.asarray(lb_keogh(x, y, radius=2, cost=cost))
+            assert (lb <= D + 1e-12).all()
+            idx, dist, n_dtw = dtw_nearest_neighbours(x, y, k=3, radius=2, cost=cost, chunk=4)
+            order = np.lexsort((np.broadcast_to(np.arange(30), D.shape), D), axis=1)[:, :3]
+            np.testing.assert_array_equal(idx, order)
+            np.testing.assert_allclose(dist, np.take_along_axis(D, order, 1), rtol=1e-12)
+            assert n_dtw < 5 * 30  # clustered data: the bound prunes
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(x=np.zeros((2, 3, 4, 1)), y=np.zeros((2, 3))), "ndim"),
+        (dict(x=np.zeros(5), y=np.zeros((2, 5))), "ndim"),
+        (dict(x=np.zeros((2, 5, 2)), y=np.zeros((2, 5, 3))), "channel"),
+        (dict(x=np.array([[0.0, np.nan]]), y=np.zeros((1, 2))), "NaN"),
+        (dict(x=np.zeros((1, 2)), y=np.array([[np.inf, 0.0]])), "NaN"),
+        (dict(x=np.zeros((1, 2)), y=np.zeros((1, 2)), radius=-1), "radius"),
+        (dict(x=np.zeros((1, 2)), y=np.zeros((1, 2)), radius=1.5), "radius"),
+        (dict(x=np.zeros((1, 2)), y=np.zeros((1, 2)), cost="l2"), "cost"),
+        (dict(x=np.zeros((1, 0)), y=np.zeros((1, 2))), "length"),
+    ],
+)
+def test_bad_input_raises(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        dtw_distance_matrix(**kwargs)
