@@ -45,7 +45,7 @@ import numpy as np
 from hrcjax import hmm
 from hrcjax.experiments.results import progress, summarise, write_results
 from hrcjax.sharding import shard_runs
-from hrcjax.support import decisions
+from hrcjax.support import baseline, calibrated, decisions
 from hrcjax.support.preference_model import fit_preferences, label_mask, predict_behaviours
 from hrcjax.tasks import get_preferences, get_task
 from hrcjax.tasks.datasets import generate_dataset
@@ -227,9 +227,9 @@ def _run_data(
         cands = out["cands"] = candidate_labels(prefs_test, test.leaves, leaf_mask)
     if cfg.baseline:
         lab_mask = label_mask(train.mask[idx])[:, 1:]
-        sizes = decisions.label_size_distribution(train.labels[idx, 1:], lab_mask,
+        sizes = baseline.label_size_distribution(train.labels[idx, 1:], lab_mask,
                                                   train.labels.shape[-1])
-        chosen = decisions.random_choices(k_rand, sizes, leaf_mask.shape, test_labels.shape[-1])
+        chosen = baseline.random_choices(k_rand, sizes, leaf_mask.shape, test_labels.shape[-1])
         _, ok = decisions.align_predictions(test.labels, test.mask, cfg.dt)
         err, _ = decisions.step_errors(chosen, test_labels, ok, cfg.rule, cfg.mode, allowed,
                                        cands)
@@ -304,15 +304,15 @@ def _with_lenient(cfg: Ch4Config) -> bool:
 
 def calibrated_reference(cfg: Ch4Config) -> dict[str, float] | None:
     """Errors per trajectory of the exact (Bayes) next-step probabilities on ``cfg``'s test
-    task under its rule and mode (:func:`hrcjax.support.decisions.calibrated_errors`), with the
+    task under its rule and mode (:func:`hrcjax.support.calibrated.calibrated_errors`), with the
     lenient
     count where it applies; None when the task is too large to enumerate."""
     task = get_task(cfg.test_task)
     arrays = compile_preferences(get_preferences(cfg.preferences), task)
     try:
-        out = {"mean": decisions.calibrated_errors(task, arrays, cfg.rule, cfg.mode)["mean"]}
+        out = {"mean": calibrated.calibrated_errors(task, arrays, cfg.rule, cfg.mode)["mean"]}
         if _with_lenient(cfg):
-            out["lenient"] = decisions.calibrated_errors(task, arrays, cfg.rule,
+            out["lenient"] = calibrated.calibrated_errors(task, arrays, cfg.rule,
                                                          "lenient")["mean"]
     except ValueError:
         return None

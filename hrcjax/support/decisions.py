@@ -1,4 +1,7 @@
-"""Decision rules, error counts and the random baseline of thesis Chapter 4.
+"""Decision rules and error counts of thesis Chapter 4 (Secs 4.1, 4.2).
+
+The random baseline is :mod:`hrcjax.support.baseline`, the calibrated (Bayes) reference
+:mod:`hrcjax.support.calibrated`.
 
 Two rules turn predicted behaviour probabilities ``P(U_{t,j} = 1 | y_0..t-1)`` into actions:
 
@@ -22,7 +25,7 @@ Two modes (SPEC §4):
   enabled leaf wants it, and one not taken is a false negative only if every enabled leaf
   wants it, so hedging at an open choice costs nothing. Not the SPEC's count; reported beside
   it because the thesis's Sec 4.2 numbers are below what any calibrated predictor reaches
-  under the tolerant count (:func:`calibrated_errors`).
+  under the tolerant count (:func:`hrcjax.support.calibrated.calibrated_errors`).
 
 Alignment: observation rows are ``0..T`` (row 0 before the task); the behaviours of leaf row
 ``s`` (``1..T``) are predicted from the filtered posterior of row ``s - dt``. Rows ``s < dt``
@@ -38,10 +41,8 @@ from typing import Literal
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 
-from hrcjax.tasks.htm import Task, enabled_mask, enumerate_trajectories, next_leaf_probabilities
-from hrcjax.tasks.preference_sets import PreferenceArrays, candidate_labels, label_matrix
+from hrcjax.tasks.htm import Task, enabled_mask
 
 __all__ = [
     "Rule",
@@ -51,10 +52,6 @@ __all__ = [
     "allowed_leaves",
     "step_errors",
     "trajectory_errors",
-    "random_choices",
-    "label_size_distribution",
-    "exact_next_step_probabilities",
-    "calibrated_errors",
 ]
 
 Rule = Literal["single", "threshold"]
@@ -179,99 +176,3 @@ def trajectory_errors(
     chosen = _decide(probs, rule)
     err, _ = step_errors(chosen, labels, valid, rule, mode, allowed, candidates)
     return err.sum(axis=-1)
-
-
-def label_size_distribution(labels: jax.Array, mask: jax.Array, max_size: int) -> jax.Array:
-    """Empirical distribution of the number of behaviours per labelled step.
-
-    Args: labels ``(N, T, B)``, mask ``(N, T)``, max_size (static).
-    Returns: ``(max_size + 1,)`` probabilities of 0, 1, ..., max_size behaviours.
-    """
-    sizes = jnp.clip(labels.sum(-1).astype(jnp.int32), 0, max_size)
-    counts = (jax.nn.one_hot(sizes, max_size + 1) * mask[..., None]).sum(axis=(0, 1))
-    return counts / jnp.maximum(counts.sum(), 1.0)
-
-
-def random_choices(key: jax.Array, size_probs: jax.Array, shape: tuple[int, int],
-                   num_behaviours: int) -> jax.Array:
-    """The knowledge-informed random baseline of Sec 4.2.
-
-    At every step the number of behaviours is drawn from ``size_probs`` (how often 1, 2, 3 ...
-    behaviours are wanted per step, from the labelled data), then that many distinct
-    behaviours are drawn uniformly without replacement; steps are independent.
-
-    Args:
-        key: PRNG key. size_probs: ``(S,)``. shape: ``(N, T)`` (static).
-        num_behaviours: ``B`` (static).
-
-    Returns:
-        ``(N, T, B)`` 0/1 choices.
-    """
-    k_size, k_pick = jax.random.split(key)
-    sizes = jax.random.choice(k_size, size_probs.shape[0], shape=shape, p=size_probs)
-    scores = jax.random.uniform(k_pick, (*shape, num_behaviours))
-    rank = jnp.argsort(jnp.argsort(scores, axis=-1), axis=-1)  # a uniform random order
-    return (rank < sizes[..., None]).astype(jnp.float32)
-
-
-def exact_next_step_probabilities(
-    task: Task, arrays: PreferenceArrays, limit: int = 20_000
-) -> tuple[np.ndarray, ...]:
-    """Every trajectory of a small task with its sampler probability, labels and the exact
-    (Bayes) one-step-ahead behaviour probabilities given the past leaves.
-
-    The probability of behaviour ``j`` at leaf step ``t`` is the probability-weighted share of
-    the trajectories with the same first ``t`` leaves that want ``j`` at step ``t``: what a
-    predictor that knows the HTM, the preference set and the past leaves exactly would say.
-    Build-time numpy (enumerates the trajectories; refuses tasks with more than ``limit``).
-
-    Args:
-        task: the HTM. arrays: :func:`hrcjax.tasks.preference_sets.compile_preferences` for
-        ``task``.
-
-    Returns:
-        ``(leaves (N, T) int32 with -1 padding, mask (N, T) bool, weights (N,), labels
-        (N, T, B), probs (N, T, B))``.
-    """
-    trajs = enumerate_trajectories(task, limit=limit)
-    T = max(len(t) for t in trajs)
-    leaves = np.full((len(trajs), T), -1, np.int32)
-    for n, tr in enumerate(trajs):
-        leaves[n, : len(tr)] = tr
-    mask = leaves >= 0
-    weights = np.ones(len(trajs))
-    for n, tr in enumerate(trajs):
-        for t, leaf in enumerate(tr):
-            weights[n] *= next_leaf_probabilities(task, tr[:t])[task.leaf_names[leaf]]
-    labels = np.asarray(label_matrix(arrays, jnp.asarray(leaves), jnp.asarray(mask)))[:, 1:]
-    probs = np.zeros_like(labels)
-    for t in range(T):
-        groups: dict[tuple[int, ...], list[int]] = {}
-        for n in np.flatnonzero(mask[:, t]):
-            groups.setdefault(tuple(leaves[n, :t]), []).append(int(n))
-        for idx in groups.values():
-            w = weights[idx] / weights[idx].sum()
-            probs[idx, t] = (w[:, None] * labels[idx, t]).sum(0)
-    return leaves, mask, weights, labels, probs
-
-
-def calibrated_errors(task: Task, arrays: PreferenceArrays, rule: Rule,
-                      mode: Mode = "strict") -> dict[str, float]:
-    """Expected errors per trajectory of the exact one-step-ahead probabilities
-    (:func:`exact_next_step_probabilities`) under ``rule`` and ``mode``: the score of a
-    perfectly calibrated predictor that knows the past leaves. Under ``"threshold"`` it is the
-    best any predictor can do in strict mode, but not in tolerant mode, where committing to
-    one branch of an open parallel choice can beat hedging below 0.5.
-
-    Returns ``{"mean", "sd"}`` over the trajectories, weighted by their probabilities.
-    """
-    leaves, mask, w, labels, probs = exact_next_step_probabilities(task, arrays)
-    allowed = cands = None
-    if mode != "strict":
-        allowed = allowed_leaves(task, jnp.asarray(leaves), jnp.asarray(mask))
-        cands = candidate_labels(arrays, jnp.asarray(leaves), jnp.asarray(mask))
-    e = np.asarray(trajectory_errors(jnp.asarray(probs), jnp.asarray(labels),
-                                     jnp.asarray(mask), rule, mode, allowed, cands), np.float64)
-    w = w / w.sum()
-    mean = float((w * e).sum())
-    return {"mean": mean, "sd": float(np.sqrt((w * (e - mean) ** 2).sum()))}

@@ -12,7 +12,7 @@ import pytest
 from host_devices import run_with_host_devices
 
 from hrcjax import hmm
-from hrcjax.support import decisions
+from hrcjax.support import baseline, decisions
 from hrcjax.support.preference_model import fit_preferences, label_mask, predict_behaviours
 from hrcjax.tasks.htm import Leaf, Parallel, Sequential, Task
 from hrcjax.tasks.preference_sets import PreferenceSet, compile_preferences, label_matrix
@@ -142,7 +142,7 @@ def test_random_baseline_matches_closed_form():
     size_probs = jnp.array([0.0, 0.3, 0.6, 0.1])  # P(1, 2, 3 behaviours)
     n, t = 4000, 10
     labels = jnp.zeros((n, t, b)).at[:, :, :2].set(1.0)  # every step wants 2 behaviours
-    chosen = decisions.random_choices(jax.random.key(0), size_probs, (n, t), b)
+    chosen = baseline.random_choices(jax.random.key(0), size_probs, (n, t), b)
     counts = np.asarray(chosen.sum(-1))
     np.testing.assert_allclose(np.bincount(counts.ravel().astype(int), minlength=4) / (n * t),
                                size_probs, atol=0.01)
@@ -151,7 +151,7 @@ def test_random_baseline_matches_closed_form():
     s = 2
     expected = t * (mean_c + s - 2 * mean_c * s / b)  # E[FP + FN] per trajectory = 29.52
     assert abs(float(err.sum(-1).mean()) - expected) < 0.15
-    sizes = decisions.label_size_distribution(labels, jnp.ones((n, t), bool), 3)
+    sizes = baseline.label_size_distribution(labels, jnp.ones((n, t), bool), 3)
     np.testing.assert_allclose(sizes, [0, 0, 1, 0])
 
 

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hrcjax.support.decisions import calibrated_errors, exact_next_step_probabilities
+from hrcjax.support.calibrated import calibrated_errors, exact_next_step_probabilities
 from hrcjax.tasks.htm import Alternative, Leaf, Parallel, Sequential, Task
 from hrcjax.tasks.preference_sets import PreferenceSet, compile_preferences
 
