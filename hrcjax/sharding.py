@@ -1,5 +1,8 @@
 """Sharding a batched computation's leading (runs / seeds) axis across devices.
 
+Infrastructure shared by the Ch 4 sweeps (:mod:`hrcjax.experiments.ch4`) and the Ch 5 learners
+(:mod:`hrcjax.rl`); it implements no thesis section itself.
+
 Sweeps in hrcjax are functions vmapped over a leading axis of independent runs (one PRNG key
 per run). :func:`shard_runs` runs such a function with that axis split across a list of devices
 (or a 1-D mesh): it pads the axis to a multiple of the device count by repeating the last run,

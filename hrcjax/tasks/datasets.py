@@ -1,5 +1,8 @@
 """One call that builds an experiment's dataset: trajectories, observations, labels, mask.
 
+The training and test sets of thesis Ch 4 (Sec 4.1: 350 unlabelled trajectories, a few labelled
+ones; Sec 4.2 likewise on the Fig 4.11 chair) come from here.
+
 :func:`make_dataset` samples ``N`` trajectories of a task, generates their observations (noisy
 signatures or object presence, :mod:`hrcjax.tasks.observations`) and the label matrices of a
 preference set (:mod:`hrcjax.tasks.preference_sets`), all in one jitted call.

@@ -1,5 +1,8 @@
 """Hierarchical task models (HTMs): trees of subtasks, their trajectories, and sampling.
 
+The thesis's tasks (Figs 4.4, 4.7, 4.11; the Ch 5 environment) are HTMs; SPEC §1 fixes their
+reading (parallel children never interleave; alternative nodes are beyond the thesis).
+
 An HTM is a tree. A :class:`Leaf` is an atomic subtask. A :class:`Sequential` node runs its
 children in the given order; a :class:`Parallel` node runs every child to completion in any order
 (children are never interleaved, so ``n`` children give ``n!`` orders); an :class:`Alternative`
