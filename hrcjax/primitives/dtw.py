@@ -445,8 +445,7 @@ def _default_block(
     return bm, bn
 
 
-@partial(jax.jit, static_argnames=("radius", "cost", "block", "unroll", "nseg", "swap"))
-def _matrix_jit(
+def _matrix_impl(
     x: jax.Array,
     y: jax.Array,
     one: jax.Array,
@@ -473,6 +472,13 @@ def _matrix_jit(
     acc = acc[:M, :N]
     out = jnp.sqrt(acc) if cost == "squared" else acc
     return out.T if swap else out
+
+
+# The jitted kernels are module attributes built from pure ``_*_impl`` functions so that a test
+# can rebuild one around ``chex.assert_max_traces`` (``jax.jit(chex.assert_max_traces(impl),
+# static_argnames=_*_STATIC)``) and check that it compiles once per shape.
+_MATRIX_STATIC = ("radius", "cost", "block", "unroll", "nseg", "swap")
+_matrix_jit = jax.jit(_matrix_impl, static_argnames=_MATRIX_STATIC)
 
 
 def _resolve_blocks(
@@ -546,6 +552,10 @@ def dtw_distance_matrix(
     Returns:
       ``(M, N)`` array of distances in the inputs' float dtype.
 
+    Works eagerly and inside ``jax.jit`` / ``jax.vmap`` with every keyword argument static
+    (they fix the kernel's shapes and schedule); the NaN/inf check runs on concrete inputs
+    only. Eagerly, one compilation per (shapes, dtype, static arguments).
+
     Raises:
       ValueError: wrong ndim, channel mismatch, NaN/inf input, negative radius, bad cost.
     """
@@ -584,7 +594,10 @@ def dtw_distance(
     radius: int | None = None,
     cost: Cost = "squared",
 ) -> jax.Array:
-    """DTW distance of two single series ``a`` (L1,) or (L1, C) and ``b`` (L2,) or (L2, C)."""
+    """DTW distance of two single series ``a`` (L1,) or (L1, C) and ``b`` (L2,) or (L2, C).
+
+    ``radius`` and ``cost`` are static (as in :func:`dtw_distance_matrix`); jittable.
+    """
     a, b = jnp.asarray(a), jnp.asarray(b)
     if a.ndim not in (1, 2) or b.ndim not in (1, 2) or a.ndim != b.ndim:
         raise ValueError(f"expected two series of ndim 1 or 2; got {a.shape} and {b.shape}")
@@ -607,14 +620,17 @@ def _envelope(y: jax.Array, radius: int) -> tuple[jax.Array, jax.Array]:
     return upper, lower
 
 
-@partial(jax.jit, static_argnames=("radius", "cost"))
-def _lb_keogh_jit(x: jax.Array, y: jax.Array, radius: int, cost: str) -> jax.Array:
+def _lb_keogh_impl(x: jax.Array, y: jax.Array, radius: int, cost: str) -> jax.Array:
     upper, lower = _envelope(y, radius)  # (N, L, C)
     xe = x[:, None]  # (M, 1, L, C)
     excess = jnp.maximum(xe - upper[None], 0.0) + jnp.maximum(lower[None] - xe, 0.0)
     if cost == "abs":
         return jnp.sum(excess, axis=(2, 3))
     return jnp.sqrt(jnp.sum(excess * excess, axis=(2, 3)))
+
+
+_LB_STATIC = ("radius", "cost")
+_lb_keogh_jit = jax.jit(_lb_keogh_impl, static_argnames=_LB_STATIC)
 
 
 def lb_keogh(
@@ -632,6 +648,7 @@ def lb_keogh(
     ``e_i = max(x_i - U_i, 0) + max(L_i - x_i, 0)`` per channel.
     Every warping path of the band visits each row ``i`` at a column within ``r`` of ``i``, so
     the bound never exceeds ``dtw_distance_matrix(x, y, radius=r, cost=cost)``. Returns (M, N).
+    ``radius`` and ``cost`` are static; jittable (the NaN/inf check runs on concrete inputs only).
     """
     _check_args(radius, cost)
     if radius is None:
@@ -660,13 +677,22 @@ def dtw_nearest_neighbours(
     per query; a query stops once its k-th best exact distance is <= the next lower bound, so
     the result equals sorting a full :func:`dtw_distance_matrix` row by (distance, index)
     (pruning needs equal lengths and an integer radius; otherwise every pair is computed).
-    The rounds are a host-side loop over jitted calls.
+    The rounds are a host-side loop over jitted calls, so this function is host-only: it needs
+    concrete ``x`` and ``y`` and cannot run inside ``jax.jit`` (use :func:`dtw_distance_matrix`
+    there). Its paired DTW calls are padded to a power of two >= 256 pairs, so a search compiles
+    at most a few shapes.
 
     Returns:
       ``(indices (M, k), distances (M, k), n_dtw)`` with neighbours sorted by (distance,
       train index) and ``n_dtw`` the number of full DTW evaluations performed.
     """
     _check_args(radius, cost)
+    for name, arr in (("x", x), ("y", y)):
+        if isinstance(arr, jax.core.Tracer):
+            raise TypeError(
+                f"dtw_nearest_neighbours is host-only and needs a concrete {name}; got a traced "
+                "value (inside jit use dtw_distance_matrix)"
+            )
     xa, ya = _as_batch(x, "x"), _as_batch(y, "y")
     M, N = xa.shape[0], ya.shape[0]
     if not 1 <= k <= N:
@@ -718,10 +744,9 @@ def _paired(a: np.ndarray, b: np.ndarray, radius: int | None, cost: str) -> np.n
     return np.asarray(out)[:P]
 
 
-@partial(jax.jit, static_argnames=("radius", "cost", "chunk"))
-def _paired_jit(
+def _paired_impl(
     a: jax.Array, b: jax.Array, one: jax.Array, radius: int | None, cost: str, chunk: int
-):
+) -> jax.Array:
     """DTW of a[p] (L1, C) vs b[p] (L2, C), p < P (a multiple of chunk) -> (P,)."""
     P, L1, C = a.shape
     L2 = b.shape[1]
@@ -734,3 +759,7 @@ def _paired_jit(
 
     acc = jax.lax.map(one_chunk, jnp.arange(P // chunk)).reshape(-1)
     return jnp.sqrt(acc) if cost == "squared" else acc
+
+
+_PAIRED_STATIC = ("radius", "cost", "chunk")
+_paired_jit = jax.jit(_paired_impl, static_argnames=_PAIRED_STATIC)

@@ -19,8 +19,6 @@ Labels are integers in ``[0, n_classes)``.
 
 from __future__ import annotations
 
-from functools import partial
-
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -38,7 +36,9 @@ def default_k(n_classes: int) -> int:
 
 
 def neighbour_order(distances: jax.Array) -> jax.Array:
-    """Train indices sorted by (distance, index) for each row of ``distances`` (M, N)."""
+    """Train indices sorted by (distance, index) for each row of ``distances`` (M, N).
+
+    Jittable (a stable argsort; NaN ranks last)."""
     return jnp.argsort(distances, axis=-1, stable=True)
 
 
@@ -61,19 +61,28 @@ def _vote_one(row: jax.Array, labels: jax.Array, n_classes: int, k: int):
     return _vote_sorted(labels[nearest], n_classes)
 
 
-@partial(jax.jit, static_argnames=("n_classes", "k"))
-def _knn_jit(distances: jax.Array, labels: jax.Array, n_classes: int, k: int):
+def _knn_impl(distances: jax.Array, labels: jax.Array, n_classes: int, k: int):
     return jax.vmap(_vote_one, in_axes=(0, None, None, None))(distances, labels, n_classes, k)
 
 
-@partial(jax.jit, static_argnames=("n_classes",))
-def _vote_jit(nearest_labels: jax.Array, n_classes: int):
+def _vote_impl(nearest_labels: jax.Array, n_classes: int):
     return jax.vmap(_vote_sorted, in_axes=(0, None))(nearest_labels, n_classes)
+
+
+# Jitted kernels built from the pure ``_*_impl`` functions, so that a test can rebuild one
+# around ``chex.assert_max_traces`` with the same static arguments.
+_KNN_STATIC = ("n_classes", "k")
+_VOTE_STATIC = ("n_classes",)
+_knn_jit = jax.jit(_knn_impl, static_argnames=_KNN_STATIC)
+_vote_jit = jax.jit(_vote_impl, static_argnames=_VOTE_STATIC)
 
 
 def knn_vote(nearest_labels: jax.Array | np.ndarray, n_classes: int) -> tuple[jax.Array, jax.Array]:
     """Vote with tie-breaking by decreasing k on the labels of each test item's k nearest
-    train items, nearest first: (M, k) int -> (predictions (M,), k used (M,))."""
+    train items, nearest first: (M, k) int -> (predictions (M,), k used (M,)).
+
+    ``n_classes`` is static; jittable, one compilation per (M, k, n_classes).
+    """
     lab = jnp.asarray(nearest_labels)
     if lab.ndim != 2 or lab.shape[1] < 1:
         raise ValueError(f"nearest_labels must have shape (M, k >= 1); got {lab.shape}")
@@ -101,6 +110,10 @@ def knn_predict(
 
     Returns:
       (M,) int32 predicted labels (and the k used when ``return_k``).
+
+    Jittable with ``n_classes``, ``k`` and ``return_k`` static; under ``jit`` ``n_classes`` must
+    be given (it cannot be read from traced labels) and the label range is checked only on
+    concrete labels. One compilation per (M, N, n_classes, k).
     """
     dist = jnp.asarray(distances)
     labels = jnp.asarray(train_labels)
@@ -143,23 +156,33 @@ def dtw_knn_classify(
     radius: int | None = None,
     cost: Cost = "squared",
     prune: bool = False,
-) -> tuple[jax.Array, np.ndarray]:
+) -> tuple[jax.Array, jax.Array | np.ndarray]:
     """DTW k-NN: shapes as :func:`hrcjax.primitives.dtw.dtw_distance_matrix`.
 
     With ``prune=False`` returns ``(labels (M,), distances (M, N))``. With ``prune=True``
     (needs an integer ``radius`` and equal lengths to prune) the k nearest are found exactly
     with LB_Keogh pruning (:func:`hrcjax.primitives.dtw.dtw_nearest_neighbours`) and the second
-    value is
-    the (M, k) distances of those neighbours. Both give the same labels.
+    value is the (M, k) distances of those neighbours (NumPy). Both give the same labels.
+
+    ``n_classes``, ``k``, ``radius``, ``cost`` and ``prune`` are static. With ``prune=False`` it
+    is jittable (under ``jit`` ``n_classes`` must be given); ``prune=True`` is host-only (a
+    host-side search loop) and needs concrete inputs.
     """
-    lab = np.asarray(train_labels)
-    if lab.ndim != 1 or not np.issubdtype(lab.dtype, np.integer):
+    lab = jnp.asarray(train_labels)
+    if lab.ndim != 1 or not jnp.issubdtype(lab.dtype, jnp.integer):
         raise ValueError(f"train_labels must be 1-D integers; got {lab.shape} {lab.dtype}")
+    traced = isinstance(lab, jax.core.Tracer)
     if n_classes is None:
-        n_classes = int(lab.max()) + 1
+        if traced:
+            raise ValueError("n_classes is required when train_labels are traced (inside jit)")
+        n_classes = int(np.max(np.asarray(lab))) + 1
     if not prune:
         dist = dtw_distance_matrix(x_test, x_train, radius=radius, cost=cost)
         return knn_predict(dist, lab, n_classes=n_classes, k=k), dist
+    if traced:
+        raise TypeError("dtw_knn_classify(prune=True) is host-only and needs concrete "
+                        "train_labels; got a traced value (use prune=False inside jit)")
+    lab = np.asarray(lab)
     if k is None:
         k = min(default_k(n_classes), lab.shape[0])
     idx, dist, _ = dtw_nearest_neighbours(x_test, x_train, k=k, radius=radius, cost=cost)

@@ -16,8 +16,6 @@ integers in ``[0, n_classes)``; the functions are jittable with ``n_classes`` st
 
 from __future__ import annotations
 
-from functools import partial
-
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -42,17 +40,25 @@ def _check_labels(y: jax.Array, name: str, n_classes: int) -> None:
         raise ValueError(f"{name} must lie in [0, {n_classes}); got [{a.min()}, {a.max()}]")
 
 
-@partial(jax.jit, static_argnames=("n_classes",))
-def _confusion_jit(y_true: jax.Array, y_pred: jax.Array, n_classes: int) -> jax.Array:
+def _confusion_impl(y_true: jax.Array, y_pred: jax.Array, n_classes: int) -> jax.Array:
     idx = y_true.astype(jnp.int32) * n_classes + y_pred.astype(jnp.int32)
     counts = jnp.zeros(n_classes * n_classes, jnp.int32).at[idx].add(1)
     return counts.reshape(n_classes, n_classes)
 
 
+# built from the pure ``_confusion_impl`` so that a test can rebuild it around
+# ``chex.assert_max_traces`` with the same static argument
+_CONFUSION_STATIC = ("n_classes",)
+_confusion_jit = jax.jit(_confusion_impl, static_argnames=_CONFUSION_STATIC)
+
+
 def confusion_matrix(
     y_true: jax.Array | np.ndarray, y_pred: jax.Array | np.ndarray, n_classes: int
 ) -> jax.Array:
-    """(n_classes, n_classes) int32 counts; ``cm[t, p]`` = items of class t predicted p."""
+    """(n_classes, n_classes) int32 counts; ``cm[t, p]`` = items of class t predicted p.
+
+    ``n_classes`` is static; jittable (the label range is checked on concrete labels only).
+    """
     if n_classes < 1:
         raise ValueError(f"n_classes must be >= 1; got {n_classes}")
     yt, yp = jnp.asarray(y_true), jnp.asarray(y_pred)
@@ -72,7 +78,7 @@ def _safe_div(num: jax.Array, den: jax.Array) -> jax.Array:
 def precision_recall_f1(cm: jax.Array | np.ndarray) -> tuple[jax.Array, jax.Array, jax.Array]:
     """Per-class precision, recall and F1 from a confusion matrix (rows true, cols predicted).
 
-    Returns three (n_classes,) float arrays; 0/0 is reported as 0.
+    Returns three (n_classes,) float arrays; 0/0 is reported as 0. Jittable.
     """
     cm = jnp.asarray(cm)
     if cm.ndim != 2 or cm.shape[0] != cm.shape[1]:
@@ -85,7 +91,7 @@ def precision_recall_f1(cm: jax.Array | np.ndarray) -> tuple[jax.Array, jax.Arra
 
 
 def macro_average(values: jax.Array) -> jax.Array:
-    """Unweighted mean over classes (the last axis)."""
+    """Unweighted mean over classes (the last axis). Jittable."""
     return jnp.mean(jnp.asarray(values), axis=-1)
 
 
@@ -96,6 +102,8 @@ def classification_report(
 
     Returns a dict of NumPy values: ``confusion`` (n, n), ``precision``, ``recall``, ``f1``,
     ``support`` (n,), ``macro_precision``, ``macro_recall``, ``macro_f1``, ``accuracy``.
+    Host-only (it returns Python floats); inside ``jit`` use :func:`confusion_matrix` and
+    :func:`precision_recall_f1`.
     """
     cm = confusion_matrix(y_true, y_pred, n_classes)
     p, r, f = precision_recall_f1(cm)

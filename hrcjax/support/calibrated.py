@@ -1,6 +1,10 @@
 """The calibrated (Bayes) reference of thesis Chapter 4: exact next-step behaviour probabilities
 of a small task, found by enumerating its trajectories, and the errors a perfectly calibrated
 predictor makes under the Sec 4.1 / 4.2 decision rules (the floor beside the Ch 4 figures).
+
+Host-only: both functions enumerate the task's trajectories in NumPy (build-time reference
+values), so they are not meant for ``jax.jit``; the error counts they call are the jittable
+:func:`hrcjax.support.decisions.trajectory_errors`.
 """
 
 from __future__ import annotations

@@ -41,6 +41,7 @@ from typing import Literal
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from hrcjax.tasks.htm import Task, enabled_mask
 
@@ -57,6 +58,20 @@ __all__ = [
 Rule = Literal["single", "threshold"]
 Mode = Literal["strict", "tolerant", "lenient"]
 
+_RULES = ("single", "threshold")
+_MODES = ("strict", "tolerant", "lenient")
+
+
+def _is_static_int(v: object) -> bool:
+    return not isinstance(v, bool | jax.core.Tracer) and isinstance(v, int | np.integer)
+
+
+def _check_rule_mode(rule: str, mode: str) -> None:
+    if rule not in _RULES:
+        raise ValueError(f"rule must be 'single' or 'threshold', got {rule!r}")
+    if mode not in _MODES:
+        raise ValueError(f"mode must be 'strict', 'tolerant' or 'lenient', got {mode!r}")
+
 
 def align_predictions(predicted: jax.Array, mask: jax.Array, dt: int = 1) -> tuple[jax.Array,
                                                                                      jax.Array]:
@@ -65,18 +80,26 @@ def align_predictions(predicted: jax.Array, mask: jax.Array, dt: int = 1) -> tup
     Args:
         predicted: ``(N, T+1, B)`` ``P(U_{t+dt} | y_0..t)`` at every row ``t``.
         mask: ``(N, T+1)`` valid rows.
-        dt: anticipation (static, >= 1).
+        dt: anticipation (static Python int >= 1: it sets the shift; mark it static under
+            ``jit``).
 
     Returns:
         ``(N, T, B)`` predictions for leaf rows ``1..T`` and a ``(N, T)`` mask of the rows that
-        are valid and have a prediction.
+        are valid and have a prediction (all False when ``dt > T``).
     """
+    if not _is_static_int(dt):
+        raise TypeError(f"dt must be a static Python int (mark it static under jit), got {dt!r}")
     if dt < 1:
         raise ValueError(f"dt must be >= 1 to predict a later step, got {dt}")
+    if predicted.ndim != 3 or mask.shape != predicted.shape[:2]:
+        raise ValueError(
+            f"expected predicted (N, T+1, B) and mask (N, T+1); got {predicted.shape}, "
+            f"{mask.shape}"
+        )
     n, rows, b = predicted.shape
     shifted = jnp.concatenate(
-        [jnp.zeros((n, dt, b), predicted.dtype), predicted[:, : rows - dt]], axis=1
-    )[:, 1:]
+        [jnp.zeros((n, dt, b), predicted.dtype), predicted[:, : max(rows - dt, 0)]], axis=1
+    )[:, 1:rows]
     ok = mask[:, 1:] & (jnp.arange(1, rows) >= dt)[None, :]
     return shifted, ok
 
@@ -85,15 +108,23 @@ def prefix_done(leaves: jax.Array, mask: jax.Array, num_leaves: int) -> jax.Arra
     """``done[n, t, l]``: leaf ``l`` is among the first ``t`` leaves of trajectory ``n``.
 
     Args: leaves int ``(N, T)``, mask bool ``(N, T)``, num_leaves ``L`` (static).
-    Returns: bool ``(N, T, L)``.
+    Returns: bool ``(N, T, L)``. Jittable.
     """
+    if leaves.ndim != 2 or mask.shape != leaves.shape:
+        raise ValueError(
+            f"expected leaves (N, T) and mask (N, T); got {leaves.shape}, {mask.shape}"
+        )
     onehot = jax.nn.one_hot(jnp.where(mask, leaves, -1), num_leaves, dtype=jnp.int32)
     before = jnp.cumsum(onehot, axis=1) - onehot  # exclusive prefix sum
     return before > 0
 
 
 def allowed_leaves(task: Task, leaves: jax.Array, mask: jax.Array) -> jax.Array:
-    """Leaves the HTM allows at each step given the trajectory's past: bool ``(N, T, L)``."""
+    """Leaves the HTM allows at each step given the trajectory's past: bool ``(N, T, L)``.
+
+    ``leaves`` and ``mask`` as in :func:`prefix_done`. ``task`` is a static structure: under
+    ``jit`` close over it (or pass it as a static argument); one compilation per (task, N, T).
+    """
     return enabled_mask(task, prefix_done(leaves, mask, task.num_leaves)) & mask[..., None]
 
 
@@ -131,15 +162,27 @@ def step_errors(
         valid: ``(N, T)`` rows to score.
         rule: ``"single"`` or ``"threshold"``.
         mode: ``"strict"``, ``"tolerant"`` or ``"lenient"``; the last two need ``allowed``
-            ``(N, T, L)`` and ``candidates`` ``(N, T, L, B)``.
+            ``(N, T, L)`` and ``candidates`` ``(N, T, L, B)`` (ignored in strict mode).
 
     Returns:
         ``errors`` ``(N, T)`` float and ``scored`` ``(N, T)`` bool.
     """
+    _check_rule_mode(rule, mode)
+    if chosen.ndim != 3 or labels.shape != chosen.shape or valid.shape != chosen.shape[:2]:
+        raise ValueError(
+            "expected chosen (N, T, B), labels (N, T, B) and valid (N, T); got "
+            f"{chosen.shape}, {labels.shape}, {valid.shape}"
+        )
     err, scored = _errors_against(chosen, labels, rule)
     if mode in ("tolerant", "lenient"):
         if allowed is None or candidates is None:
             raise ValueError(f"{mode} mode needs 'allowed' and 'candidates'")
+        if (allowed.ndim != 3 or allowed.shape[:2] != chosen.shape[:2]
+                or candidates.shape != (*allowed.shape, chosen.shape[-1])):
+            raise ValueError(
+                "expected allowed (N, T, L) and candidates (N, T, L, B) with chosen "
+                f"{chosen.shape}; got allowed {allowed.shape}, candidates {candidates.shape}"
+            )
         ambiguous = allowed.sum(-1) > 1
         if mode == "lenient":
             if rule != "threshold":
@@ -156,8 +199,6 @@ def step_errors(
             any_usable = usable.any(-1)
             err = jnp.where(ambiguous & any_usable, best, err)
             scored = jnp.where(ambiguous, any_usable | scored, scored)
-    elif mode != "strict":
-        raise ValueError(f"mode must be 'strict', 'tolerant' or 'lenient', got {mode!r}")
     scored = scored & valid
     return jnp.where(scored, err, 0.0), scored
 
@@ -172,7 +213,8 @@ def trajectory_errors(
     candidates: jax.Array | None = None,
 ) -> jax.Array:
     """Errors per trajectory ``(N,)`` of the decision ``rule`` applied to ``probs`` ``(N, T, B)``
-    (arguments as in :func:`step_errors`)."""
+    (arguments as in :func:`step_errors`; ``rule`` and ``mode`` static). Jittable."""
+    _check_rule_mode(rule, mode)
     chosen = _decide(probs, rule)
     err, _ = step_errors(chosen, labels, valid, rule, mode, allowed, candidates)
     return err.sum(axis=-1)

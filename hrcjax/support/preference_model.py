@@ -22,6 +22,7 @@ from typing import Literal
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from hrcjax.hmm import core as hmm_core
 
@@ -33,7 +34,11 @@ _EMPTY = 1e-8  # a state's total posterior mass below this counts as "no mass"
 
 
 def label_mask(mask: jax.Array) -> jax.Array:
-    """The labelled rows of an observation mask ``(N, T+1)``: every valid row but row 0."""
+    """The labelled rows of an observation mask ``(N, T+1)``: every valid row but row 0.
+
+    Jittable."""
+    if mask.ndim != 2:
+        raise ValueError(f"mask must have shape (N, T+1); got {mask.shape}")
     return mask.at[:, 0].set(False)
 
 
@@ -51,15 +56,21 @@ def fit_preferences(
         smoothed: ``(N, T, K)`` smoothed posteriors of the labelled trajectories.
         labels: ``(N, T, B)`` 0/1 labels.
         mask: ``(N, T)`` bool, True on labelled rows (use :func:`label_mask` to drop row 0).
-        pseudocount: Beta pseudo-count towards the marginal label frequency (>= 0).
+        pseudocount: Beta pseudo-count towards the marginal label frequency (>= 0; may be
+            traced, checked only when concrete).
         fallback: what a state with no posterior mass gets (static): ``"marginal"`` or
             ``"zero"``.
 
     Returns:
-        ``(K, B)`` probabilities in [0, 1].
+        ``(K, B)`` probabilities in [0, 1]. Under ``jit`` (``fallback`` static) one compilation
+        per (N, T, K, B) and dtypes.
     """
     if fallback not in ("marginal", "zero"):
         raise ValueError(f"fallback must be 'marginal' or 'zero', got {fallback!r}")
+    if not isinstance(pseudocount, jax.core.Tracer):
+        pc = np.asarray(pseudocount)
+        if pc.ndim != 0 or not bool(pc >= 0):
+            raise ValueError(f"pseudocount must be a scalar >= 0, got {pseudocount!r}")
     if smoothed.ndim != 3 or labels.ndim != 3 or mask.ndim != 2:
         raise ValueError(
             "expected smoothed (N, T, K), labels (N, T, B), mask (N, T); got "
@@ -91,10 +102,17 @@ def predict_behaviours(
         filtered: ``(..., K)`` filtered posteriors ``P(H_t | y_0..t)``.
         transition: ``(K, K)`` HMM transition matrix.
         preference_probs: ``(K, B)`` from :func:`fit_preferences`.
-        dt: anticipation, integer >= 0 (may be traced).
+        dt: anticipation, integer >= 0 (may be traced: one compilation serves every ``dt``).
 
     Returns:
         ``(..., B)`` behaviour probabilities.
     """
+    K = transition.shape[-1]
+    if (transition.shape != (K, K) or filtered.shape[-1:] != (K,)
+            or preference_probs.shape[:1] != (K,) or preference_probs.ndim != 2):
+        raise ValueError(
+            "expected filtered (..., K), transition (K, K), preference_probs (K, B); got "
+            f"{filtered.shape}, {transition.shape}, {preference_probs.shape}"
+        )
     ahead = hmm_core.predict_states(filtered, transition.astype(filtered.dtype), dt)
     return ahead @ preference_probs.astype(filtered.dtype)

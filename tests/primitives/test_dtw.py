@@ -1,12 +1,16 @@
-"""DTW distance matrices against an independent float64 dynamic-programming reference."""
+"""DTW distance matrices against an independent float64 dynamic-programming reference,
+eagerly and under jit (``chex.variants``), compiled once per shape (``chex.assert_max_traces``)."""
 
 from __future__ import annotations
 
+import chex
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from absl.testing import parameterized
 
+from hrcjax.primitives import dtw
 from hrcjax.primitives.dtw import (
     dtw_cells,
     dtw_distance,
@@ -120,20 +124,14 @@ def test_wide_band_equals_no_band_and_float32():
     np.testing.assert_allclose(np.asarray(got32), want, rtol=1e-5)
 
 
-def test_single_pair_and_inside_jit():
+def test_single_pair():
+    """(inside jit: DtwVariantsTest)"""
     rng = np.random.default_rng(6)
     a, b = rng.standard_normal(8), rng.standard_normal(6)
     with jax.enable_x64(True):
         np.testing.assert_allclose(
             float(dtw_distance(a, b, radius=1, cost="abs")), ref_dtw(a, b, 1, "abs"), rtol=1e-12
         )
-    x, y = rng.standard_normal((2, 8)), rng.standard_normal((3, 8))
-    f = jax.jit(lambda u, v: dtw_distance_matrix(u, v, radius=2, block=(1, 1)))
-    np.testing.assert_allclose(
-        np.asarray(f(x.astype(np.float32), y.astype(np.float32))),
-        ref_matrix(x, y, 2, "squared"),
-        rtol=1e-5,
-    )
 
 
 def test_cell_counts():
@@ -177,3 +175,100 @@ def test_lb_keogh_bounds_and_pruned_search_is_exact():
 def test_bad_input_raises(kwargs, match):
     with pytest.raises(ValueError, match=match):
         dtw_distance_matrix(**kwargs)
+
+
+def ref_lb_keogh(x, y, radius, cost):
+    """LB_Keogh by loops: envelope of y over [j - r, j + r], excess of x outside it."""
+    x = np.asarray(x, np.float64).reshape(len(x), x.shape[1], -1)
+    y = np.asarray(y, np.float64).reshape(len(y), y.shape[1], -1)
+    L = x.shape[1]
+    out = np.zeros((len(x), len(y)))
+    for m in range(len(x)):
+        for n in range(len(y)):
+            tot = 0.0
+            for i in range(L):
+                win = y[n, max(0, i - radius): i + radius + 1]
+                e = np.maximum(x[m, i] - win.max(0), 0) + np.maximum(win.min(0) - x[m, i], 0)
+                tot += np.sum(e) if cost == "abs" else np.sum(e * e)
+            out[m, n] = tot if cost == "abs" else np.sqrt(tot)
+    return out
+
+
+class DtwVariantsTest(chex.TestCase):
+    """The public entry points give the reference DP's values eagerly and inside jit."""
+
+    @chex.variants(with_jit=True, without_jit=True)
+    @parameterized.parameters(
+        (8, 5, None, None, "squared"),  # no band, longer first (pipelined kernel, swapped)
+        (8, 5, 2, 2, "abs"),  # unequal lengths, band, two channels
+    )
+    def test_distance_matrix(self, L1, L2, C, radius, cost):
+        rng = np.random.default_rng(L1 * 10 + L2)
+        x = rng.standard_normal((3, L1) if C is None else (3, L1, C))
+        y = rng.standard_normal((2, L2) if C is None else (2, L2, C))
+        f = self.variant(dtw_distance_matrix, static_argnames=("radius", "cost", "block"))
+        with jax.enable_x64(True):
+            got = np.asarray(f(jnp.asarray(x), jnp.asarray(y), radius=radius, cost=cost,
+                               block=(2, 1)))
+        assert got.dtype == np.float64
+        np.testing.assert_allclose(got, ref_matrix(x, y, radius, cost), rtol=1e-10, atol=1e-12)
+
+    @chex.variants(with_jit=True, without_jit=True)
+    def test_single_pair_and_lb_keogh(self):
+        rng = np.random.default_rng(11)
+        a, b = rng.standard_normal(6), rng.standard_normal(9)
+        x, y = rng.standard_normal((2, 8, 2)), rng.standard_normal((3, 8, 2))
+        pair = self.variant(dtw_distance, static_argnames=("radius", "cost"))
+        lb = self.variant(lb_keogh, static_argnames=("radius", "cost"))
+        with jax.enable_x64(True):
+            d = pair(jnp.asarray(a), jnp.asarray(b), radius=1, cost="squared")
+            chex.assert_shape(d, ())
+            np.testing.assert_allclose(d, ref_dtw(a, b, 1, "squared"), rtol=1e-10)
+            for cost in ("squared", "abs"):
+                got = np.asarray(lb(jnp.asarray(x), jnp.asarray(y), radius=2, cost=cost))
+                np.testing.assert_allclose(got, ref_lb_keogh(x, y, 2, cost), rtol=1e-10)
+                assert (got <= ref_matrix(x, y, 2, cost) + 1e-12).all()
+
+
+def _traced_once(monkeypatch, name: str, impl, static) -> None:
+    """Replaces the module's jitted kernel ``name`` by one that fails on a second trace."""
+    monkeypatch.setattr(dtw, name, jax.jit(chex.assert_max_traces(impl, n=1),
+                                           static_argnames=static))
+
+
+def test_kernels_compile_once_per_shape(monkeypatch):
+    chex.clear_trace_counter()
+    _traced_once(monkeypatch, "_matrix_jit", dtw._matrix_impl, dtw._MATRIX_STATIC)
+    _traced_once(monkeypatch, "_lb_keogh_jit", dtw._lb_keogh_impl, dtw._LB_STATIC)
+    rng = np.random.default_rng(12)
+    for _ in range(2):  # new values, same shapes and static arguments
+        x, y = rng.standard_normal((3, 6)), rng.standard_normal((4, 6))
+        dtw_distance_matrix(x.astype(np.float32), y.astype(np.float32), radius=1)
+        lb_keogh(x.astype(np.float32), y.astype(np.float32), radius=1)
+    with pytest.raises(AssertionError, match="traced > 1"):  # a new shape does trace again
+        dtw_distance_matrix(x[:2].astype(np.float32), y.astype(np.float32), radius=1)
+    chex.clear_trace_counter()
+
+
+def test_pruned_search_compiles_one_paired_shape(monkeypatch):
+    """Rounds of different sizes (30 then fewer active pairs) pad to one shape of 256 pairs."""
+    chex.clear_trace_counter()
+    _traced_once(monkeypatch, "_paired_jit", dtw._paired_impl, dtw._PAIRED_STATIC)
+    rng = np.random.default_rng(13)
+    base = rng.standard_normal((2, 10)).cumsum(axis=1)
+    y = base[rng.integers(0, 2, 20)] + 0.2 * rng.standard_normal((20, 10))
+    x = base[[0, 1, 0]] + 0.2 * rng.standard_normal((3, 10))
+    with jax.enable_x64(True):
+        idx, dist, n_dtw = dtw_nearest_neighbours(x, y, k=2, radius=1, chunk=5)
+        want = ref_matrix(x, y, 1, "squared")
+    order = np.lexsort((np.broadcast_to(np.arange(20), want.shape), want), axis=1)[:, :2]
+    np.testing.assert_array_equal(idx, order)
+    np.testing.assert_allclose(dist, np.take_along_axis(want, order, 1), rtol=1e-10)
+    assert n_dtw > 15  # more than one round ran
+    chex.clear_trace_counter()
+
+
+def test_nearest_neighbours_is_host_only():
+    with pytest.raises(TypeError, match="host-only"):
+        jax.jit(lambda u, v: dtw_nearest_neighbours(u, v, k=1, radius=1)[1])(
+            jnp.zeros((1, 4)), jnp.zeros((2, 4)))

@@ -1,11 +1,17 @@
-"""k-NN voting with tie-breaking by decreasing k, and precision/recall/F1 by hand."""
+"""k-NN voting with tie-breaking by decreasing k, and precision/recall/F1 by hand; eagerly and
+under jit (``chex.variants``) against plain-Python references, compiled once per shape
+(``chex.assert_max_traces``)."""
 
 from __future__ import annotations
 
+import chex
 import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
+from absl.testing import parameterized
 
+from hrcjax.primitives import knn, metrics
 from hrcjax.primitives.knn import (
     default_k,
     dtw_knn_classify,
@@ -82,10 +88,11 @@ def test_dtw_knn_end_to_end():
     train = protos[lab] + 0.1 * rng.standard_normal((12, 20))
     test = protos + 0.1 * rng.standard_normal((3, 20))
     pred, dist = dtw_knn_classify(test, train, lab, radius=3)
-    assert dist.shape == (3, 12)
+    chex.assert_shape(dist, (3, 12))
     np.testing.assert_array_equal(np.asarray(pred), [0, 1, 2])
     pred_p, dist_p = dtw_knn_classify(test, train, lab, radius=3, prune=True)
     np.testing.assert_array_equal(np.asarray(pred_p), [0, 1, 2])
+    chex.assert_shape(dist_p, (3, 5))
     np.testing.assert_allclose(dist_p, np.sort(np.asarray(dist), axis=1)[:, :5], rtol=1e-5)
 
 
@@ -160,3 +167,133 @@ def test_metrics_bad_input():
         confusion_matrix(np.array([0, 1]), np.array([0, 1, 1]), 3)
     with pytest.raises(ValueError, match="square"):
         precision_recall_f1(np.zeros((2, 3)))
+
+
+# ------------------------------------------------------------------ plain-Python references
+
+
+def ref_order(row):
+    """Train indices by (distance, index)."""
+    return sorted(range(len(row)), key=lambda j: (row[j], j))
+
+
+def ref_knn(row, labels, n_classes, k):
+    """Sec 3.4.3: majority of the k nearest; on a tie decrease k until no tie is present."""
+    order = ref_order(row)
+    for kk in range(k, 0, -1):
+        votes = [0] * n_classes
+        for j in order[:kk]:
+            votes[labels[j]] += 1
+        if votes.count(max(votes)) == 1:
+            return votes.index(max(votes)), kk
+    raise AssertionError("k = 1 cannot tie")
+
+
+def ref_dtw_abs(a, b):
+    """Unbanded DTW with |x_i - y_j| local cost, by a double loop."""
+    D = np.full((len(a) + 1, len(b) + 1), np.inf)
+    D[0, 0] = 0.0
+    for i in range(len(a)):
+        for j in range(len(b)):
+            D[i + 1, j + 1] = abs(a[i] - b[j]) + min(D[i, j + 1], D[i + 1, j], D[i, j])
+    return D[-1, -1]
+
+
+def ref_scores(y_true, y_pred, n):
+    cm = [[sum(1 for t, p in zip(y_true, y_pred, strict=True) if t == a and p == b)
+           for b in range(n)] for a in range(n)]
+    prec, rec, f1 = [], [], []
+    for c in range(n):
+        tp, col, row = cm[c][c], sum(cm[a][c] for a in range(n)), sum(cm[c])
+        p = tp / col if col else 0.0
+        r = tp / row if row else 0.0
+        prec.append(p)
+        rec.append(r)
+        f1.append(2 * p * r / (p + r) if p + r else 0.0)
+    return np.array(cm), np.array(prec), np.array(rec), np.array(f1)
+
+
+class KnnMetricsVariantsTest(chex.TestCase):
+    @chex.variants(with_jit=True, without_jit=True)
+    @parameterized.parameters((2, 4), (3, 5), (3, 4))
+    def test_knn_predict_matches_sorted_list_knn(self, n_classes, k):
+        rng = np.random.default_rng(n_classes * 10 + k)
+        d = rng.integers(0, 4, (12, 9)).astype(np.float32)  # many equal distances
+        labels = rng.integers(0, n_classes, 9)
+        f = self.variant(knn_predict, static_argnames=("n_classes", "k", "return_k"))
+        got = f(jnp.asarray(d), jnp.asarray(labels), n_classes=n_classes, k=k, return_k=True)
+        want = np.array([ref_knn(row, labels, n_classes, k) for row in d]).T
+        chex.assert_trees_all_equal(got, (want[0].astype(np.int32), want[1].astype(np.int32)))
+        assert (want[1] < k).any()  # some ties were broken
+
+    @chex.variants(with_jit=True, without_jit=True)
+    def test_vote_and_neighbour_order(self):
+        rng = np.random.default_rng(5)
+        d = rng.integers(0, 3, (10, 7)).astype(np.float32)
+        chex.assert_trees_all_equal(self.variant(neighbour_order)(jnp.asarray(d)),
+                                    np.array([ref_order(r) for r in d], np.int32))
+        nearest = rng.integers(0, 3, (10, 5))
+        got = self.variant(knn_vote, static_argnames=("n_classes",))(
+            jnp.asarray(nearest), n_classes=3)
+        want = []
+        for row in nearest:  # the labels are already nearest first: distances 0, 1, 2 ...
+            want.append(ref_knn(np.arange(5.0), row, 3, 5))
+        want = np.array(want, np.int32).T
+        chex.assert_trees_all_equal(got, (want[0], want[1]))
+
+    @chex.variants(with_jit=True, without_jit=True)
+    def test_dtw_knn_classify(self):
+        rng = np.random.default_rng(6)
+        train = rng.standard_normal((6, 7))
+        test = rng.standard_normal((3, 5))
+        lab = np.array([0, 1, 1, 0, 1, 0])
+        f = self.variant(dtw_knn_classify,
+                         static_argnames=("n_classes", "k", "radius", "cost", "prune"))
+        with jax.enable_x64(True):
+            pred, dist = f(jnp.asarray(test), jnp.asarray(train), jnp.asarray(lab), n_classes=2,
+                           k=3, cost="abs")
+        want_d = np.array([[ref_dtw_abs(a, b) for b in train] for a in test])
+        np.testing.assert_allclose(dist, want_d, rtol=1e-10)
+        np.testing.assert_array_equal(pred, [ref_knn(r, lab, 2, 3)[0] for r in want_d])
+
+    @chex.variants(with_jit=True, without_jit=True)
+    def test_confusion_and_scores(self):
+        rng = np.random.default_rng(7)
+        y_true, y_pred = rng.integers(0, 4, 30), rng.integers(0, 3, 30)  # class 3 never predicted
+        cm = self.variant(confusion_matrix, static_argnames=("n_classes",))(
+            jnp.asarray(y_true), jnp.asarray(y_pred), n_classes=4)
+        want_cm, p, r, f1 = ref_scores(list(y_true), list(y_pred), 4)
+        chex.assert_trees_all_equal(cm, want_cm.astype(np.int32))
+        got = self.variant(precision_recall_f1)(cm)
+        chex.assert_trees_all_close(got, (p, r, f1), rtol=1e-6)
+        np.testing.assert_allclose(self.variant(macro_average)(got[2]), np.mean(f1), rtol=1e-6)
+
+
+def test_knn_and_confusion_compile_once_per_shape(monkeypatch):
+    chex.clear_trace_counter()
+    monkeypatch.setattr(knn, "_knn_jit", jax.jit(chex.assert_max_traces(knn._knn_impl, n=1),
+                                                 static_argnames=knn._KNN_STATIC))
+    monkeypatch.setattr(knn, "_vote_jit", jax.jit(chex.assert_max_traces(knn._vote_impl, n=1),
+                                                  static_argnames=knn._VOTE_STATIC))
+    monkeypatch.setattr(metrics, "_confusion_jit",
+                        jax.jit(chex.assert_max_traces(metrics._confusion_impl, n=1),
+                                static_argnames=metrics._CONFUSION_STATIC))
+    rng = np.random.default_rng(8)
+    for _ in range(2):  # new values of the same shapes
+        d, lab = rng.random((4, 6)).astype(np.float32), rng.integers(0, 3, 6)
+        knn_predict(d, lab, n_classes=3, k=3)
+        knn_vote(rng.integers(0, 3, (4, 3)), 3)
+        confusion_matrix(rng.integers(0, 3, 8), rng.integers(0, 3, 8), 3)
+    with pytest.raises(AssertionError, match="traced > 1"):
+        knn_predict(d, lab, n_classes=3, k=5)  # a new static k compiles again
+    chex.clear_trace_counter()
+
+
+def test_pruned_classify_is_host_only():
+    with pytest.raises(TypeError, match="host-only"):
+        jax.jit(lambda u, v, lab: dtw_knn_classify(u, v, lab, n_classes=2, k=1, radius=1,
+                                                   prune=True)[0])(
+            jnp.zeros((1, 4)), jnp.zeros((2, 4)), jnp.array([0, 1]))
+    with pytest.raises(ValueError, match="n_classes"):
+        jax.jit(lambda u, v, lab: dtw_knn_classify(u, v, lab)[0])(
+            jnp.zeros((1, 4)), jnp.zeros((2, 4)), jnp.array([0, 1]))

@@ -3,6 +3,7 @@ against hand computation on tiny tasks."""
 
 from __future__ import annotations
 
+import chex
 import numpy as np
 import pytest
 
@@ -21,7 +22,8 @@ def _par_task():
 def test_exact_probabilities_on_a_parallel_pair():
     task, arrays = _par_task()
     leaves, mask, w, labels, probs = exact_next_step_probabilities(task, arrays)
-    assert leaves.shape == (2, 3) and mask.all()
+    chex.assert_shape([leaves, mask, labels[..., 0], probs[..., 0]], (2, 3))
+    assert mask.all()
     np.testing.assert_allclose(w, [0.5, 0.5])
     np.testing.assert_allclose(probs[:, 0], [[0.5, 0.5, 0.0]] * 2)  # a or b first
     for n in range(2):  # after the first leaf the rest is determined
