@@ -4,7 +4,7 @@ Measures, side by side in one run:
 
 * environment steps per second (decision epochs) at 1, 16 and 256 seeds: the plain loop (one
   seed after the other, NumPy tables, Python control flow -- the way the thesis's code would
-  run) and hrcjax (:func:`hrcjax.rl.algorithms.train_curves`, compile excluded);
+  run) and hrcjax (:func:`hrcjax.rl.train_curves`, compile excluded);
 * compile time of each algorithm (first call minus a second identical call);
 * the wall time of the 100-seed Fig 5.1 sweep (5 algorithms, budgets up to 5000, checkpoint
   protocol, compilation included).
@@ -25,7 +25,7 @@ import time
 import jax
 import numpy as np
 
-from hrcjax.rl.algorithms import algorithm_config, make_env, train_curves
+from hrcjax.rl import algorithm_config, make_env, train_curves
 
 FIG51 = ("single", "human_watch", "robot_watch", "communicative", "hmab")
 BUDGETS = (1, 2, 5, 10, 20, 30, 40, 50, 100, 200, 500, 1000, 2000, 5000)

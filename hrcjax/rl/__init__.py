@@ -1,31 +1,34 @@
-"""Model-free learning of supportive behaviours (thesis Ch 5).
+"""Model-free learning of supportive behaviours (thesis Ch 5), one idea per module:
 
-- :mod:`hrcjax.rl.env` -- the vectorised HTM environment (build-time tables, gymnax-style
-  ``reset`` / ``step``);
-- :mod:`hrcjax.rl.options` -- the options of Tables 5.4-5.5 (HMAB-RL);
-- :mod:`hrcjax.rl.policy` -- Q tables and the greedy / epsilon-greedy robot;
-- :mod:`hrcjax.rl.algorithms` -- Q-learning (Alg 1), MAB-RL (Algs 2-4), HMAB-RL (Alg 5) and the
-  jitted training sweeps (:func:`train_curves`);
+- :mod:`hrcjax.rl.env` -- the vectorised HTM environment's state types and its jittable,
+  gymnax-style ``reset`` / ``step`` (Secs 5.3-5.5, SPEC §5);
+- :mod:`hrcjax.rl.builder` -- :func:`build_env`: the reachable task states and dynamics
+  tables, built once per task and preference set (Table 5.2);
+- :mod:`hrcjax.rl.options` -- the options of Tables 5.4-5.5 (HMAB-RL, Alg 5);
+- :mod:`hrcjax.rl.policy` -- Q tables and the greedy robot (Algs 1-5);
+- :mod:`hrcjax.rl.configs` -- the algorithms as configurations: Q-learning (Alg 1), MAB-RL
+  (Algs 2-4), HMAB-RL (Alg 5) (:class:`AlgoConfig`, :data:`ALGORITHMS`, :func:`make_env`);
+- :mod:`hrcjax.rl.steps` -- one learning step (epsilon-greedy choice, step, the Q update of
+  Eqs 5.3-5.4), as a reference step and as the equal cached fast step;
+- :mod:`hrcjax.rl.rng` -- the training key stream and the written-out threefry;
+- :mod:`hrcjax.rl.training` -- the jitted training sweeps through checkpoint budgets
+  (:func:`train`, :func:`train_curves`);
 - :mod:`hrcjax.rl.evaluation` -- the Sec 5.6 evaluation and greedy rollouts.
 
 Semantics: ``docs/rl_environment.md``.
 """
 
-from hrcjax.rl.algorithms import (
-    ALGORITHMS,
-    AlgoConfig,
-    algorithm_config,
-    make_env,
-    train,
-    train_curves,
-)
-from hrcjax.rl.env import EnvParams, EnvState, HTMEnv, build_env, reset, step
+from hrcjax.rl.builder import build_env
+from hrcjax.rl.configs import ALGORITHMS, LABELS, AlgoConfig, algorithm_config, make_env
+from hrcjax.rl.env import EnvParams, EnvState, HTMEnv, reset, step
 from hrcjax.rl.evaluation import evaluate, greedy_rollout
 from hrcjax.rl.options import OptionSet, chair_options
 from hrcjax.rl.policy import Learner, init_learner
+from hrcjax.rl.training import train, train_curves
 
 __all__ = [
     "ALGORITHMS",
+    "LABELS",
     "AlgoConfig",
     "EnvParams",
     "EnvState",

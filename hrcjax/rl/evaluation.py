@@ -1,4 +1,4 @@
-"""Evaluation of trained Q tables as in thesis Sec 5.6, jitted.
+"""Evaluation of trained Q tables as in thesis Sec 5.6 (Algs 1-5), jitted.
 
 For each trained table, ``n_test`` random trajectories are drawn from the HTM
 (:func:`hrcjax.tasks.htm.sample_trajectories`) and expanded into their pair-level state paths. At
@@ -30,6 +30,7 @@ import functools
 import jax
 import jax.numpy as jnp
 
+from hrcjax.rl.configs import AlgoConfig
 from hrcjax.rl.env import EnvParams, HTMEnv, reset, step
 from hrcjax.rl.policy import Learner, greedy_action
 from hrcjax.tasks.htm import sample_trajectories
@@ -74,14 +75,14 @@ def test_paths(key: jax.Array, env: HTMEnv, params: EnvParams, n: int):
 
 
 def path_errors(
-    key: jax.Array, env: HTMEnv, tie_break: str, params: EnvParams, learner: Learner,
-    states: jax.Array, pairs: jax.Array, live: jax.Array, unvisited: str = "robot",
-    test_ties: str = "tried", option_mismatch: str = "step",
+    key: jax.Array, env: HTMEnv, cfg: AlgoConfig, params: EnvParams, learner: Learner,
+    states: jax.Array, pairs: jax.Array, live: jax.Array,
 ) -> tuple[jax.Array, jax.Array]:
-    """Errors and asks of the greedy policy along one path (``states (P,)``, ...)."""
-    if option_mismatch not in ("step", "follow"):
-        raise ValueError(f"option_mismatch must be 'step' or 'follow', got {option_mismatch!r}")
-    pt = _prefer_tried(test_ties, unvisited)
+    """Errors and asks of the greedy policy along one path (``states (P,)``, ...); the greedy
+    policy and the HMAB-RL reading are ``cfg``'s (``tie_break``, ``unvisited``,
+    ``test_ties``, ``option_mismatch``)."""
+    policy = dict(tie_break=cfg.tie_break, unvisited=cfg.unvisited,
+                  prefer_tried=_prefer_tried(cfg.test_ties, cfg.unvisited))
     P = states.shape[0]
     R, _H = env.R, env.H
     us = jax.random.uniform(key, (P, 2))
@@ -95,17 +96,17 @@ def path_errors(
         x = params.obs[s]
         asks = jnp.int32(0)
         if env.scheme == "robot_watch":
-            a = greedy_action(env, learner, x, ph, us[t, 0], tie_break, unvisited, pt)
+            a = greedy_action(env, learner, x, ph, us[t, 0], **policy)
             err = ~params.valid[s, a, ph]
         elif env.scheme == "communicative":
-            a = greedy_action(env, learner, x, jnp.int32(-1), us[t, 0], tie_break, unvisited, pt)
+            a = greedy_action(env, learner, x, jnp.int32(-1), us[t, 0], **policy)
             asked = a >= R
-            a2 = greedy_action(env, learner, x, ph, us[t, 1], tie_break, unvisited, pt)
+            a2 = greedy_action(env, learner, x, ph, us[t, 1], **policy)
             final = jnp.where(asked, a2, a)
             err = (final >= R) | ~params.valid[s, jnp.minimum(final, R - 1), ph]
             asks = asked.astype(jnp.int32)
         else:
-            a = greedy_action(env, learner, x, jnp.int32(-1), us[t, 0], tie_break, unvisited, pt)
+            a = greedy_action(env, learner, x, jnp.int32(-1), us[t, 0], **policy)
             prim_err = ~params.robot_valid[s, jnp.minimum(a, R - 1)]
             if env.has_options:
                 o = jnp.clip(a - R, 0, env.num_robot_options - 1)
@@ -122,7 +123,7 @@ def path_errors(
                 is_opt = a >= R
                 err = jnp.where(is_opt, opt_err, prim_err)
                 new_skip = jnp.where(is_opt & matched, n - 1, 0)
-                if option_mismatch == "follow":
+                if cfg.option_mismatch == "follow":
                     # the path runs some other joint option from here: follow it to its end
                     n_path = jnp.max(jnp.where(path_opts, params.opt_len, 0))
                     follow = is_opt & ~matched & executable & (n_path > 0)
@@ -142,29 +143,30 @@ def path_errors(
 
 
 def evaluate(
-    key: jax.Array, env: HTMEnv, tie_break: str, params: EnvParams, learner: Learner,
-    n_test: int = 5, unvisited: str = "robot", test_ties: str = "tried",
-    option_mismatch: str = "step",
+    key: jax.Array, env: HTMEnv, cfg: AlgoConfig, params: EnvParams, learner: Learner, *,
+    n_test: int = 5,
 ) -> dict[str, jax.Array]:
     """Sec 5.6 evaluation of one learner: ``errors (n_test,)`` and ``asks (n_test,)`` int32
     per test trajectory, and ``order_ok ()`` (the greedy rollout from the start completes the
     preferred root block first; False without an ordering preference). Jittable; ``env``,
-    ``tie_break``, ``n_test``, ``unvisited`` and ``test_ties`` are static. ``test_ties``:
-    ``"tried"`` (among equally valued actions the robot executes one it has tried) or
-    ``"train"`` (ties broken as in training). ``option_mismatch`` (HMAB-RL, static): when the
-    greedy option is executable but not the path's, ``"step"`` moves the path on by one step
-    (the robot then acts on the option's inner states) and ``"follow"`` follows the path to
-    the end of the joint option it runs from there, if any (its inner states untested)."""
+    ``cfg`` and ``n_test`` are static.
+
+    The greedy policy and readings come from ``cfg``: ``tie_break`` and ``unvisited`` (as in
+    training); ``test_ties``: ``"tried"`` (among equally valued actions the robot executes one
+    it has tried) or ``"train"`` (ties broken as in training); ``option_mismatch`` (HMAB-RL):
+    when the greedy option is executable but not the path's, ``"step"`` moves the path on by
+    one step (the robot then acts on the option's inner states) and ``"follow"`` follows the
+    path to the end of the joint option it runs from there, if any (its inner states
+    untested)."""
     k_paths, k_err, k_roll = jax.random.split(key, 3)
     states, pairs, live = test_paths(k_paths, env, params, n_test)
     keys = jax.random.split(k_err, n_test)
     errs, asks = jax.vmap(
-        lambda k, s, p, lv: path_errors(k, env, tie_break, params, learner, s, p, lv,
-                                        unvisited, test_ties, option_mismatch)
+        lambda k, s, p, lv: path_errors(k, env, cfg, params, learner, s, p, lv)
     )(keys, states, pairs, live)
     if env.order_block >= 0:
-        trace = greedy_rollout(k_roll, env, tie_break, params, learner, 3 * env.max_path,
-                               unvisited, test_ties)
+        trace = greedy_rollout(k_roll, env, cfg.tie_break, params, learner, 3 * env.max_path,
+                               cfg.unvisited, cfg.test_ties)
         order_ok = jnp.any(trace["bonus"] > 0)
     else:
         order_ok = jnp.bool_(False)
@@ -187,8 +189,9 @@ def greedy_rollout(
         obs, st, done = c
         k = jax.random.fold_in(k_steps, t)
         k_tie, k_env = jax.random.split(k)
-        a = greedy_action(env, learner, obs.x, obs.human, jax.random.uniform(k_tie), tie_break,
-                          unvisited, _prefer_tried(test_ties, unvisited))
+        a = greedy_action(env, learner, obs.x, obs.human, jax.random.uniform(k_tie),
+                          tie_break=tie_break, unvisited=unvisited,
+                          prefer_tried=_prefer_tried(test_ties, unvisited))
         obs2, st2, done2, info = step(k_env, env, st, a, params)
         rec = {"s": st.s, "x": obs.x, "human": obs.human, "action": a, "h": info.h,
                "valid": info.valid, "communicated": info.communicated,

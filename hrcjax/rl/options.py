@@ -83,8 +83,8 @@ def tabulate_options(
     nexts: list,
     terminal: np.ndarray,
 ) -> dict:
-    """Option tables for :func:`hrcjax.rl.env.build_env` (see :class:`~hrcjax.rl.env.EnvParams`).
-    """
+    """Option tables for :func:`hrcjax.rl.builder.build_env` (see
+    :class:`~hrcjax.rl.env.EnvParams`)."""
     ri = {a: i for i, a in enumerate(robot_actions)}
     hi = {a: i for i, a in enumerate(human_actions)}
     for side, names, what in ((options.robot, ri, "robot"), (options.human, hi, "human")):

@@ -62,7 +62,7 @@ def check_unvisited(unvisited: str) -> None:
         raise ValueError(f"unvisited must be one of {UNVISITED}, got {unvisited!r}")
 
 
-def init_learner(env: HTMEnv, unvisited: str = "robot") -> Learner:
+def init_learner(env: HTMEnv, *, unvisited: str = "robot") -> Learner:
     """Initial tables for ``env`` (the thesis initialises "arbitrarily"): NaN ("not yet
     experienced") with ``unvisited="robot"`` or ``"exclude"``, 0 with ``"zero"``."""
     check_unvisited(unvisited)
@@ -88,7 +88,7 @@ def robot_values(values: jax.Array) -> jax.Array:
     return jnp.where(jnp.isfinite(m), m, 0.0)
 
 
-def nash_value(values: jax.Array, unvisited: str = "robot", joint: bool = False) -> jax.Array:
+def nash_value(values: jax.Array, unvisited: str = "robot", *, joint: bool = False) -> jax.Array:
     """Friend Nash value of a row ``values (A, H)``: the max over its joint actions.
 
     ``unvisited="robot"``: over the robot actions' values (:func:`robot_values`), or with
@@ -121,7 +121,7 @@ def _hash_noise(n: int, u: jax.Array) -> jax.Array:
     return h ^ (h >> 16)
 
 
-def argmax_tie(values: jax.Array, u: jax.Array, tie_break: str,
+def argmax_tie(values: jax.Array, u: jax.Array, tie_break: str, *,
                prefer: jax.Array | None = None) -> jax.Array:
     """Argmax of a 1-D array; ties broken at random by the uniform ``u`` (``"random"``: the
     tied entry with the largest hash noise) or by the first index (``"first"``). With a bool
@@ -141,7 +141,7 @@ def _tried(values: jax.Array) -> jax.Array:
 
 
 def greedy_action(
-    env: HTMEnv, learner: Learner, x: jax.Array, human: jax.Array, u: jax.Array,
+    env: HTMEnv, learner: Learner, x: jax.Array, human: jax.Array, u: jax.Array, *,
     tie_break: str = "random", unvisited: str = "robot", prefer_tried: bool = False,
 ) -> jax.Array:
     """The greedy robot action (int32) for observation ``x``; ``human`` is the observed human
@@ -154,21 +154,21 @@ def greedy_action(
         if env.scheme == "robot_watch":
             col = learner.q[x, :, human]
             pref = ~jnp.isnan(col) if prefer_tried else None
-            return argmax_tie(jnp.nan_to_num(col, nan=0.0), u, tie_break, pref)
+            return argmax_tie(jnp.nan_to_num(col, nan=0.0), u, tie_break, prefer=pref)
         if env.scheme == "communicative":
             row = learner.q[row_index(env, x, human)]
             col = row[:, jnp.maximum(human, 0)]
             joint = argmax_tie(robot_values(row), u, tie_break,
-                               _tried(row) if prefer_tried else None)
+                               prefer=_tried(row) if prefer_tried else None)
             restricted = argmax_tie(jnp.nan_to_num(col, nan=0.0), u, tie_break,
-                                    ~jnp.isnan(col) if prefer_tried else None)
+                                    prefer=~jnp.isnan(col) if prefer_tried else None)
             return jnp.where(human >= 0, restricted, joint)
         v = robot_values(learner.q[x])
         tried = _tried(learner.q[x])
         if env.has_options:
             v = jnp.concatenate([v, robot_values(learner.q_opt[x])])
             tried = jnp.concatenate([tried, _tried(learner.q_opt[x])])
-        return argmax_tie(v, u, tie_break, tried if prefer_tried else None)
+        return argmax_tie(v, u, tie_break, prefer=tried if prefer_tried else None)
     if env.scheme == "robot_watch":
         return argmax_tie(masked(learner.q[x, :, human]), u, tie_break)
     if env.scheme == "communicative":

@@ -11,18 +11,14 @@ import numpy as np
 import pytest
 from host_devices import run_with_host_devices
 
-from hrcjax.rl.algorithms import (
-    _episode_start,
-    algorithm_config,
-    make_env,
-    step_uniforms,
-    train,
-    train_curves,
-    update,
-)
-from hrcjax.rl.env import EnvState, Obs, StepInfo, build_env
+from hrcjax.rl.builder import build_env
+from hrcjax.rl.configs import algorithm_config, make_env
+from hrcjax.rl.env import EnvState, Obs, StepInfo
 from hrcjax.rl.evaluation import evaluate
 from hrcjax.rl.policy import init_learner
+from hrcjax.rl.rng import episode_start, step_uniforms
+from hrcjax.rl.steps import update
+from hrcjax.rl.training import train, train_curves
 from hrcjax.tasks.htm import Leaf, Sequential, Task
 from hrcjax.tasks.preference_sets import JointPreferenceSet
 
@@ -65,7 +61,7 @@ def test_q_update_against_hand_computation():
     np.testing.assert_allclose(float(new.q[x, 3, 2]), 0.8 * 0.5 + 0.2 * (-1.0 + 0.9 * 2.0))
     # inactive (episode over): nothing changes
     new, _ = update(env, cfg, p, lrn, Obs(jnp.int32(x), jnp.int32(-1)), jnp.int32(3), info,
-                    Obs(jnp.int32(x2), jnp.int32(-1)), False)
+                    Obs(jnp.int32(x2), jnp.int32(-1)), active=False)
     np.testing.assert_array_equal(np.asarray(new.q), np.asarray(lrn.q))  # NaNs equal too
 
 
@@ -123,7 +119,7 @@ def _reference_human_watch(key, env, cfg, n_episodes):
     p = env.params()
     decisions = 0
     for e in range(n_episodes):
-        _, _, ek = _episode_start(env, p, k_train, e)
+        _, _, ek = episode_start(env, p, k_train, e)
         s, t = 0, 0
         while True:
             u = np.asarray(step_uniforms(ek, t))
@@ -204,9 +200,9 @@ def test_optimal_policy_on_tiny_sequential_task_makes_no_errors():
             wrong = 1.0 - valid
         good = lrn.replace(q=jnp.asarray(valid))
         bad = lrn.replace(q=jnp.asarray(wrong))
-        ev = jax.jit(evaluate, static_argnums=(1, 2, 5))
-        ev_good = ev(jax.random.key(0), env, "random", p, good, 5)
-        ev_bad = ev(jax.random.key(0), env, "random", p, bad, 5)
+        ev = jax.jit(evaluate, static_argnames=("env", "cfg", "n_test"))
+        ev_good = ev(jax.random.key(0), env, cfg, p, good, n_test=5)
+        ev_bad = ev(jax.random.key(0), env, cfg, p, bad, n_test=5)
         assert int(ev_good["errors"].sum()) == 0
         assert int(ev_bad["errors"].min()) == env.max_path  # every step wrong
         if scheme == "robot_watch":  # and the learner gets there
@@ -233,10 +229,9 @@ def test_hyperparameter_and_budget_validation():
 
 SHARD_SCRIPT = textwrap.dedent("""
     import jax, numpy as np
-    from hrcjax.rl.algorithms import algorithm_config, make_env, train_curves
+    from hrcjax.rl import algorithm_config, build_env, make_env, train_curves
     from hrcjax.tasks.preference_sets import JointPreferenceSet
     from hrcjax.tasks.htm import Leaf, Sequential, Task, Parallel
-    from hrcjax.rl.env import build_env
     assert len(jax.devices()) == 4
     task = Task("t", Sequential((Parallel((Leaf("a"), Leaf("b"))), Leaf("c"))))
     prefs = JointPreferenceSet("p", ("x", "y", "no action"), ("u", "no action"),

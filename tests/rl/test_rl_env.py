@@ -6,7 +6,8 @@ import jax
 import numpy as np
 import pytest
 
-from hrcjax.rl.env import build_env, next_leaf_probabilities, step
+from hrcjax.rl.builder import build_env
+from hrcjax.rl.env import step
 from hrcjax.rl.options import chair_options
 from hrcjax.tasks import get_preferences, get_task
 from hrcjax.tasks.htm import (
@@ -16,6 +17,7 @@ from hrcjax.tasks.htm import (
     Task,
     enabled_leaves,
     enumerate_trajectories,
+    next_leaf_probabilities,
 )
 from hrcjax.tasks.preference_sets import JointPreferenceSet, joint_pair_table
 

@@ -3,12 +3,14 @@ thesis's remark (Sec 5.5.1) that one training episode already yields a valid gre
 
 from __future__ import annotations
 
+import dataclasses
+
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from hrcjax.rl.algorithms import algorithm_config, make_env, train
+from hrcjax.rl import algorithm_config, make_env, train
 from hrcjax.rl.evaluation import greedy_rollout
 from hrcjax.rl.policy import argmax_tie, greedy_action, init_learner, nash_value, robot_values
 
@@ -31,9 +33,10 @@ def test_argmax_tie_prefers_the_mask_only_among_ties():
     v = jnp.array([0.0, 0.0, 0.0, -1.0])
     prefer = jnp.array([False, True, False, True])
     for u in np.linspace(0.01, 0.99, 25):
-        assert int(argmax_tie(v, jnp.float32(u), "random", prefer)) == 1
+        assert int(argmax_tie(v, jnp.float32(u), "random", prefer=prefer)) == 1
     # a preferred entry that is not among the maxima does not win
-    assert int(argmax_tie(v, jnp.float32(0.3), "first", jnp.array([False] * 3 + [True]))) == 0
+    last = jnp.array([False] * 3 + [True])
+    assert int(argmax_tie(v, jnp.float32(0.3), "first", prefer=last)) == 0
     # random ties without a preference reach every tied index
     seen = {int(argmax_tie(v, jnp.float32(u), "random")) for u in np.linspace(0.01, 0.99, 64)}
     assert seen == {0, 1, 2}
@@ -78,11 +81,11 @@ def test_one_training_episode_yields_a_valid_greedy_path(name):
 
 
 def test_written_out_threefry_matches_jax_random():
-    from hrcjax.rl.algorithms import _raw_threefry, _RawRNG, step_uniforms
+    from hrcjax.rl.rng import RawRNG, step_uniforms, uses_threefry
 
     keys = jax.random.split(jax.random.key(42), 8)
-    assert _raw_threefry(keys)
-    rng = _RawRNG(None)
+    assert uses_threefry(keys)
+    rng = RawRNG(None)
     for i, k in enumerate(keys):
         kd = jax.random.key_data(k)
         for d in (0, 1, 7, 12345, 2**31 + 5):
@@ -102,9 +105,10 @@ def test_option_mismatch_follow_only_skips_states_the_step_reading_tests():
     env = make_env(cfg)
     p = env.params()
     _, lrn = train(jax.random.key(2), env, cfg, [15])
-    ev = jax.jit(evaluate, static_argnums=(1, 2, 5, 6, 7, 8))
-    step = ev(jax.random.key(9), env, "random", p, lrn, 40, "robot", "tried", "step")
-    follow = ev(jax.random.key(9), env, "random", p, lrn, 40, "robot", "tried", "follow")
+    ev = jax.jit(evaluate, static_argnames=("env", "cfg", "n_test"))
+    step = ev(jax.random.key(9), env, cfg, p, lrn, n_test=40)  # cfg.option_mismatch == "step"
+    follow = ev(jax.random.key(9), env, dataclasses.replace(cfg, option_mismatch="follow"), p,
+                lrn, n_test=40)
     # same paths and tie uniforms: "follow" can only leave out inner states of options
     assert (np.asarray(follow["errors"]) <= np.asarray(step["errors"])).all()
     assert int(follow["errors"].sum()) < int(step["errors"].sum())

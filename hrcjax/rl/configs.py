@@ -1,0 +1,164 @@
+"""The algorithms of thesis Ch 5 as configurations: Q-learning (Alg 1), MAB-RL Human Watch /
+Robot Watch / Communicative (Algs 2-4) and HMAB-RL Human Watch (Alg 5).
+
+:class:`AlgoConfig` holds every hyperparameter of one algorithm (rewards, ``alpha``,
+``gamma``, the exploration rate and the readings of Sec 5.6 where the thesis leaves a choice);
+:data:`ALGORITHMS` the values printed in Algorithms 1-5; :func:`algorithm_config` one of them
+with overrides; :func:`make_env` the environment an algorithm runs on. The learning rule is in
+:mod:`hrcjax.rl.steps`, the training loops in :mod:`hrcjax.rl.training`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+from typing import Any
+
+from hrcjax.rl.builder import build_env
+from hrcjax.rl.env import HTMEnv
+from hrcjax.rl.options import OptionSet, chair_options
+from hrcjax.rl.policy import check_unvisited
+from hrcjax.tasks import get_preferences, get_task
+from hrcjax.tasks.htm import Task
+
+__all__ = ["ALGORITHMS", "LABELS", "AlgoConfig", "algorithm_config", "make_env"]
+
+
+@dataclasses.dataclass(frozen=True)
+class AlgoConfig:
+    """Hyperparameters of one algorithm (hashable: a static argument).
+
+    Attributes:
+        name: algorithm name (a key of :data:`ALGORITHMS`).
+        scheme: ``human_watch`` / ``robot_watch`` / ``communicative``.
+        alpha, gamma: learning rate and discount, in [0, 1].
+        greedy: probability of the greedy action (0.7); otherwise a uniformly random robot
+            action (primitives, communicative actions and robot options alike).
+        r_final, r_invalid, r_step: reward of the step completing the task, of an invalid joint
+            action, of any other valid step.
+        r_pref: ordering-preference bonus (Alg 1, once per episode).
+        r_option: reward of a valid non-final option (Alg 5).
+        r_comm_uncertain, r_comm_certain: reward of a communicative action when the reply's
+            relative frequency in that state is < 1 / = 1 (Alg 4).
+        tie_break: ``"random"`` or ``"first"``.
+        unvisited: how never-experienced entries count: ``"robot"`` (a robot action never
+            tried in a row is worth 0, a tried one its best experienced value), ``"exclude"``
+            (greedy choice and Nash value over experienced joint entries only) or ``"zero"``
+            (all joint entries start at 0), see :mod:`hrcjax.rl.policy`.
+        test_ties: the test-time greedy policy (Sec 5.6 evaluation, greedy episodes):
+            ``"tried"`` (among equally valued actions the robot executes one it has tried;
+            only matters with ``unvisited="robot"``) or ``"train"`` (ties as in training).
+        option_mismatch: HMAB-RL evaluation when the greedy option is executable but not
+            the test path's: ``"step"`` (the path moves on one step) or ``"follow"`` (to the
+            end of the joint option the path runs there), see :mod:`hrcjax.rl.evaluation`.
+        nash: HMAB-RL bootstrap: ``"own"`` (the table being updated, Alg 5) or ``"combined"``
+            (max over primitives and options).
+        order_preference: ``"legs_first"``, ``"back_first"`` or None (Alg 1).
+        num_comm: communicative robot actions (Alg 4).
+        options: use the options of Tables 5.4-5.5 (Alg 5).
+        preferences: ``"joint"`` (Table 5.2) or ``"SB"`` (single agent).
+    """
+
+    name: str
+    scheme: str = "human_watch"
+    alpha: float = 0.2
+    gamma: float = 0.9
+    greedy: float = 0.7
+    r_final: float = 10.0
+    r_invalid: float = -1.0
+    r_step: float = 0.0
+    r_pref: float = 0.0
+    r_option: float = 0.0
+    r_comm_uncertain: float = 15.0
+    r_comm_certain: float = -0.002
+    tie_break: str = "random"
+    unvisited: str = "robot"
+    test_ties: str = "tried"
+    option_mismatch: str = "step"
+    nash: str = "own"
+    order_preference: str | None = None
+    num_comm: int = 0
+    options: bool = False
+    preferences: str = "joint"
+
+    def __post_init__(self) -> None:
+        for f in ("alpha", "gamma", "greedy"):
+            v = getattr(self, f)
+            if not (isinstance(v, int | float) and 0.0 <= v <= 1.0):
+                raise ValueError(f"{f} must be in [0, 1], got {v!r}")
+        if self.tie_break not in ("random", "first"):
+            raise ValueError(f"tie_break must be 'random' or 'first', got {self.tie_break!r}")
+        check_unvisited(self.unvisited)
+        if self.test_ties not in ("tried", "train"):
+            raise ValueError(f"test_ties must be 'tried' or 'train', got {self.test_ties!r}")
+        if self.option_mismatch not in ("step", "follow"):
+            raise ValueError("option_mismatch must be 'step' or 'follow', got "
+                             f"{self.option_mismatch!r}")
+        if self.nash not in ("own", "combined"):
+            raise ValueError(f"nash must be 'own' or 'combined', got {self.nash!r}")
+        if self.scheme == "communicative" and self.num_comm < 1:
+            raise ValueError("the communicative algorithm needs num_comm >= 1")
+
+
+ALGORITHMS: dict[str, dict[str, Any]] = {
+    # Alg 1: alpha = 1 (deterministic single agent), final 10, invalid -1, else 0.
+    "single": dict(scheme="human_watch", alpha=1.0, r_final=10.0, r_invalid=-1.0, r_step=0.0,
+                   preferences="SB"),
+    "single_pref": dict(scheme="human_watch", alpha=1.0, r_final=10.0, r_invalid=-1.0,
+                        r_step=0.0, r_pref=5.0, order_preference="legs_first",
+                        preferences="SB"),
+    # Algs 2, 3: alpha 0.2, final 10, invalid -1, else 0.
+    "human_watch": dict(scheme="human_watch", r_final=10.0, r_invalid=-1.0, r_step=0.0),
+    "robot_watch": dict(scheme="robot_watch", r_final=10.0, r_invalid=-1.0, r_step=0.0),
+    # Alg 4: final 10, invalid -100, else 1; communicative 15 / -0.002.
+    "communicative": dict(scheme="communicative", r_final=10.0, r_invalid=-100.0, r_step=1.0,
+                          num_comm=1),
+    # Alg 5: final 20, invalid -100, option 5, else 1.
+    "hmab": dict(scheme="human_watch", r_final=20.0, r_invalid=-100.0, r_step=1.0,
+                 r_option=5.0, options=True),
+}
+"""Thesis defaults of each algorithm (fields of :class:`AlgoConfig`)."""
+
+LABELS = {
+    "single": "Single-agent Q-learning",
+    "single_pref": "Single-agent Q-learning + ordering preference",
+    "human_watch": "MAB-RL Human Watch",
+    "robot_watch": "MAB-RL Robot Watch",
+    "communicative": "MAB-RL Robot Communicative Actions",
+    "hmab": "HMAB-RL Human Watch",
+}
+
+
+def algorithm_config(name: str, **overrides: Any) -> AlgoConfig:
+    """The thesis configuration of algorithm ``name`` with ``overrides`` applied."""
+    if name not in ALGORITHMS:
+        raise ValueError(f"unknown algorithm {name!r}; expected one of {tuple(ALGORITHMS)}")
+    fields = {f.name for f in dataclasses.fields(AlgoConfig)}
+    bad = set(overrides) - fields
+    if bad:
+        raise ValueError(f"unknown hyperparameters {sorted(bad)}; known: {sorted(fields)}")
+    return AlgoConfig(name=name, **{**ALGORITHMS[name], **overrides})
+
+
+@functools.lru_cache(maxsize=32)
+def _cached_env(cfg: AlgoConfig, task_name: str, max_steps: int | None) -> HTMEnv:
+    return build_env(
+        get_task(task_name), get_preferences(cfg.preferences), cfg.scheme,
+        num_comm=cfg.num_comm, options=chair_options() if cfg.options else None,
+        order_preference=cfg.order_preference, max_steps=max_steps,
+    )
+
+
+def make_env(cfg: AlgoConfig, task: Task | str = "chair", prefs: Any = None, *,
+             options: OptionSet | None = None, max_steps: int | None = None) -> HTMEnv:
+    """The environment of algorithm ``cfg``: its scheme, preference set (``cfg.preferences``
+    unless ``prefs``), options (Tables 5.4-5.5 when ``cfg.options``, unless ``options``),
+    communicative actions and ordering preference, on ``task`` (a built-in task by name, the
+    chair by default; cached by name)."""
+    if isinstance(task, str) and prefs is None and options is None:
+        return _cached_env(cfg, task, max_steps)
+    t = get_task(task) if isinstance(task, str) else task
+    p = get_preferences(cfg.preferences) if prefs is None else prefs
+    opts = options if options is not None else (chair_options() if cfg.options else None)
+    return build_env(t, p, cfg.scheme, num_comm=cfg.num_comm, options=opts,
+                     order_preference=cfg.order_preference, max_steps=max_steps)

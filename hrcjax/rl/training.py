@@ -1,0 +1,307 @@
+"""Training of the Ch 5 algorithms (Algs 1-5) as one jitted call per batch of seeds, with the
+Sec 5.6 evaluation at every checkpoint budget.
+
+Training is ``lax.scan`` over checkpoint budgets and, between checkpoints, either
+
+- ``inner="while"`` (default): one flat bounded ``while_loop`` of decision epochs in which
+  every seed runs its own episodes back to back (auto-reset) until it has completed the
+  segment's episodes; with ``unvisited="robot"`` each epoch is
+  :func:`hrcjax.rl.steps.cached_step` and the uniforms come from the written-out threefry
+  (:class:`hrcjax.rl.rng.RawRNG`), otherwise :func:`hrcjax.rl.steps.reference_step`; or
+- ``inner="scan"``: a ``fori_loop`` over the episodes, each one :func:`run_episodes` call (a
+  fixed-length, done-masked ``lax.scan`` of ``env.max_steps`` decision epochs of
+  :func:`hrcjax.rl.steps.reference_step`).
+
+All give bit-identical results (same keys per episode and step, :mod:`hrcjax.rl.rng`; masked
+steps change nothing). :func:`train_curves` vmaps over seeds and shards them across devices.
+The Q tables are evaluated (:mod:`hrcjax.rl.evaluation`) at every budget of one long run;
+``protocol="independent"`` trains a fresh run per budget instead (the thesis's protocol).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from hrcjax.rl import evaluation
+from hrcjax.rl.configs import AlgoConfig
+from hrcjax.rl.env import EnvParams, HTMEnv, reset
+from hrcjax.rl.policy import Learner, init_learner
+from hrcjax.rl.rng import RawRNG, step_uniforms, uses_threefry
+from hrcjax.rl.steps import cached_step, init_row_values, reference_step
+
+__all__ = ["EpisodeStats", "run_episode", "run_episodes", "train", "train_curves"]
+
+
+class EpisodeStats(NamedTuple):
+    """Per-episode counts (int32): decision epochs, primitive steps, invalid actions, whether
+    the task was completed; and the return (float32)."""
+
+    decisions: jax.Array
+    primitive_steps: jax.Array
+    invalid: jax.Array
+    completed: jax.Array
+    ret: jax.Array
+
+
+def _masked(done, new, old):
+    """Per seed: ``old`` where ``done (N,)``, else ``new`` (pytrees with leading axis N)."""
+    return jax.tree.map(
+        lambda n, o: jnp.where(done.reshape(done.shape + (1,) * (n.ndim - done.ndim)), o, n),
+        new, old)
+
+
+def _batch_step(env: HTMEnv, cfg: AlgoConfig, params: EnvParams, carry, t, ep_keys):
+    """One decision epoch of :func:`run_episodes` (leading axis ``N`` on every carry leaf)."""
+    obs, st, learner, stats, done = carry
+    u = jax.vmap(lambda k: step_uniforms(k, t))(ep_keys)
+    learner2, obs2, st2, done2, info, reward = reference_step(env, cfg, params, learner, obs,
+                                                              st, u, ~done)
+    live = (~done).astype(jnp.int32)
+    stats2 = EpisodeStats(
+        decisions=stats.decisions + live,
+        primitive_steps=stats.primitive_steps + live * info.primitive_steps,
+        invalid=stats.invalid + live * (~info.valid).astype(jnp.int32),
+        completed=stats.completed | (live * info.final.astype(jnp.int32)),
+        ret=stats.ret + jnp.where(done, 0.0, reward),
+    )
+    obs2, st2 = _masked(done, (obs2, st2), (obs, st))
+    return (obs2, st2, learner2, stats2, done | done2)
+
+
+def run_episodes(
+    keys: jax.Array, env: HTMEnv, cfg: AlgoConfig, params: EnvParams, learner: Learner, *,
+    inner: str = "while",
+) -> tuple[Learner, EpisodeStats]:
+    """One training episode for each of ``N`` seeds (``keys (N,)``, ``learner`` with leading
+    axis ``N``), at most ``env.max_steps`` decision epochs each.
+
+    ``env``, ``cfg`` and ``inner`` are static. ``inner="while"`` stops when every seed's
+    episode has ended, ``"scan"`` always runs ``max_steps`` steps; steps after a seed's
+    episode ended are masked out (only the touched table entries are masked, never whole
+    tables), so both give identical results.
+    """
+    N = keys.shape[0]
+    ep_keys = keys
+    obs, st = jax.vmap(lambda k: reset(k, env, params))(keys)
+    zero = jnp.zeros(N, jnp.int32)
+    stats = EpisodeStats(zero, zero, zero, zero, jnp.zeros(N, jnp.float32))
+    carry = (obs, st, learner, stats, jnp.zeros(N, bool))
+    if inner == "scan":
+        carry, _ = jax.lax.scan(
+            lambda c, t: (_batch_step(env, cfg, params, c, t, ep_keys), None), carry,
+            jnp.arange(env.max_steps))
+    elif inner == "while":
+        def body(c):
+            t, inner_c = c
+            return t + 1, _batch_step(env, cfg, params, inner_c, t, ep_keys)
+
+        _, carry = jax.lax.while_loop(lambda c: ~jnp.all(c[1][4]), body, (jnp.int32(0), carry))
+    else:
+        raise ValueError(f"inner must be 'while' or 'scan', got {inner!r}")
+    return carry[2], carry[3]
+
+
+def run_episode(key: jax.Array, env: HTMEnv, cfg: AlgoConfig, params: EnvParams,
+                learner: Learner, *, inner: str = "while") -> tuple[Learner, EpisodeStats]:
+    """One training episode of one seed (see :func:`run_episodes`)."""
+    lrn, st = run_episodes(key[None], env, cfg, params, jax.tree.map(lambda a: a[None], learner),
+                           inner=inner)
+    return jax.tree.map(lambda a: a[0], lrn), jax.tree.map(lambda a: a[0], st)
+
+
+def _check_budgets(budgets: Sequence[int]) -> np.ndarray:
+    b = np.asarray(budgets, dtype=np.int64).reshape(-1)
+    if b.size == 0:
+        raise ValueError("budgets must not be empty")
+    if np.any(b < 0) or np.any(np.diff(b) <= 0):
+        raise ValueError(f"budgets must be non-negative and strictly increasing, got {list(b)}")
+    return b.astype(np.int32)
+
+
+# --------------------------------------------------------------------------------------------
+# Training through the checkpoint budgets
+
+Totals = tuple[jax.Array, jax.Array, jax.Array]  # (decisions, primitive steps, completed), (N,)
+EvaluateAt = Callable[[Learner, jax.Array], dict]  # (learner, budget) -> evaluation
+
+
+def _train_by_episodes(env: HTMEnv, cfg: AlgoConfig, params: EnvParams, k_train: jax.Array,
+                       learner0: Learner, budgets: jax.Array, evaluate_at: EvaluateAt
+                       ) -> tuple[Learner, dict, Totals]:
+    """``inner="scan"``: a ``fori_loop`` over the episodes of :func:`run_episodes` (scanned
+    steps) up to each budget, evaluating there."""
+    zero = jnp.zeros(k_train.shape[0], jnp.int32)
+
+    def episode(e, c):
+        learner, totals = c
+        ep_keys = jax.vmap(lambda k: jax.random.fold_in(k, e))(k_train)
+        learner, st = run_episodes(ep_keys, env, cfg, params, learner, inner="scan")
+        return learner, (totals[0] + st.decisions, totals[1] + st.primitive_steps,
+                         totals[2] + st.completed)
+
+    def segment(c, b):
+        learner, e0, totals = c
+        learner, totals = jax.lax.fori_loop(e0, b, episode, (learner, totals))
+        return (learner, b, totals), (evaluate_at(learner, b), totals)
+
+    (learner, _, _), (ev, totals) = jax.lax.scan(
+        segment, (learner0, jnp.int32(0), (zero, zero, zero)), budgets)
+    return learner, ev, totals
+
+
+def _train_flat(env: HTMEnv, cfg: AlgoConfig, params: EnvParams, k_train: jax.Array,
+                learner0: Learner, budgets: jax.Array, evaluate_at: EvaluateAt
+                ) -> tuple[Learner, dict, Totals]:
+    """``inner="while"``: per budget segment one flat loop of decision epochs in which every
+    seed runs its own episodes back to back (auto-reset) until it has completed the segment's
+    episodes, the loop ending when every seed has."""
+    N = k_train.shape[0]
+    zero = jnp.zeros(N, jnp.int32)
+    rng = RawRNG(None if uses_threefry(k_train) else jax.random.key_impl(k_train))
+    kd_train = jax.random.key_data(k_train)
+    obs0, st0, sk0 = jax.vmap(lambda k: rng.episode_start(env, params, k, 0))(kd_train)
+    fast = cfg.unvisited == "robot"
+    # per seed: episode index in ep; the uniforms of the coming step are carried (computed at
+    # the end of the previous iteration) so that XLA materialises them once
+    run0 = (obs0, st0, sk0, zero, (zero, zero, zero), jax.vmap(rng.step_uniforms)(sk0, st0.t))
+    learner0 = (learner0, init_row_values(env, N) if fast else None)
+
+    def body(c, b):
+        (learner, rv), (obs, st, sk, ep, totals, u) = c
+        active = ep < b
+        if fast:
+            learner, rv, obs2, st2, done, info = cached_step(env, cfg, params, learner, rv,
+                                                             obs, st, u, active)
+        else:
+            learner, obs2, st2, done, info, _ = reference_step(env, cfg, params, learner, obs,
+                                                               st, u, active)
+        live = active.astype(jnp.int32)
+        totals = (totals[0] + live, totals[1] + live * info.primitive_steps,
+                  totals[2] + live * info.final.astype(jnp.int32))
+        ended = done & active
+        ep2 = ep + ended.astype(jnp.int32)
+        nobs, nst, nsk = jax.vmap(lambda k, e: rng.episode_start(env, params, k, e))(
+            kd_train, ep2)
+        obs2, st2, sk2 = _masked(~ended, (nobs, nst, nsk), (obs2, st2, sk))
+        obs2, st2 = _masked(~active, (obs2, st2), (obs, st))
+        u2 = jax.vmap(rng.step_uniforms)(sk2, st2.t)
+        return (learner, rv), (obs2, st2, sk2, ep2, totals, u2)
+
+    def segment(c, b):
+        lrn, run = jax.lax.while_loop(lambda c: jnp.any(c[1][3] < b), lambda c: body(c, b), c)
+        return (lrn, run), (evaluate_at(lrn[0], b), run[4])
+
+    ((learner, _), _), (ev, totals) = jax.lax.scan(segment, (learner0, run0), budgets)
+    return learner, ev, totals
+
+
+def _train_impl(keys: jax.Array, budgets: jax.Array, env: HTMEnv, cfg: AlgoConfig, n_test: int,
+                inner: str) -> tuple[dict, Learner]:
+    """A batch of seeds ``keys (N,)``: train through the budgets, evaluating at each (the key
+    stream of :mod:`hrcjax.rl.rng`). Returns the ``(N, K, ...)`` outputs and the learners."""
+    params = env.params()
+    N = keys.shape[0]
+    ks = jax.vmap(jax.random.split)(keys)
+    k_train, k_eval = ks[:, 0], ks[:, 1]
+    learner0 = jax.tree.map(lambda a: jnp.broadcast_to(a, (N,) + a.shape),
+                            init_learner(env, unvisited=cfg.unvisited))
+
+    def evaluate_at(learner, b):
+        return jax.vmap(lambda k, lrn: evaluation.evaluate(
+            jax.random.fold_in(k, b), env, cfg, params, lrn, n_test=n_test))(k_eval, learner)
+
+    if inner == "scan":
+        loop = _train_by_episodes
+    elif inner == "while":
+        loop = _train_flat
+    else:
+        raise ValueError(f"inner must be 'while' or 'scan', got {inner!r}")
+    learner, ev, totals = loop(env, cfg, params, k_train, learner0, jnp.asarray(budgets),
+                               evaluate_at)
+    outs = {"errors": ev["errors"], "asks": ev["asks"], "order_ok": ev["order_ok"],
+            "decisions": totals[0], "primitive_steps": totals[1], "completed": totals[2]}
+    outs = jax.tree.map(lambda a: jnp.swapaxes(a, 0, 1), outs)  # (N, K, ...)
+    return outs, learner
+
+
+_train_batch = jax.jit(_train_impl, static_argnames=("env", "cfg", "n_test", "inner"))
+
+
+def train(key: jax.Array, env: HTMEnv, cfg: AlgoConfig, budgets: Sequence[int], *,
+          n_test: int = 5, inner: str = "while") -> tuple[dict, Learner]:
+    """One seed: returns (curve dict of ``(K, ...)`` arrays, learner after the last budget)."""
+    b = _check_budgets(budgets)
+    outs, learner = _train_batch(key[None], jnp.asarray(b), env, cfg, int(n_test), inner)
+    return jax.tree.map(lambda a: a[0], outs), jax.tree.map(lambda a: a[0], learner)
+
+
+def train_curves(
+    key: jax.Array,
+    env: HTMEnv,
+    cfg: AlgoConfig,
+    budgets: Sequence[int],
+    n_seeds: int,
+    n_test: int = 5,
+    *,
+    protocol: str = "checkpoint",
+    inner: str = "while",
+    devices: Any = None,
+    return_learner: bool = False,
+) -> dict[str, np.ndarray]:
+    """Errors-vs-episodes curves of ``n_seeds`` seeds in one jitted call.
+
+    Args:
+        key: master key; seed ``i`` uses ``fold_in(key, i)``.
+        env, cfg: environment and algorithm (static).
+        budgets: strictly increasing episode budgets ``(K,)``.
+        n_seeds: number of independent training runs.
+        n_test: random test trajectories per trained table (Sec 5.6: 5).
+        protocol: ``"checkpoint"`` (evaluate one long run at every budget, SPEC §5) or
+            ``"independent"`` (a fresh run per budget, the thesis's protocol; seed ``i`` at
+            budget ``B`` uses ``fold_in(fold_in(key, i), B)``).
+        inner: ``"while"`` or ``"scan"`` (see :func:`run_episodes`).
+        devices: a device list or mesh to shard the seeds across (None: default device).
+
+    Returns:
+        numpy arrays: ``errors (n_seeds, K, n_test)`` errors per test trajectory, ``asks``
+        (same shape, communicative actions at test time), ``order_ok (n_seeds, K)``,
+        ``decisions``, ``primitive_steps``, ``completed`` ``(n_seeds, K)`` cumulative over the
+        training episodes; with ``return_learner`` also ``learner`` (tables after the last
+        budget, leading axis ``n_seeds``).
+    """
+    b = _check_budgets(budgets)
+    if n_seeds < 1:
+        raise ValueError(f"n_seeds must be >= 1, got {n_seeds}")
+    if n_test < 1:
+        raise ValueError(f"n_test must be >= 1, got {n_test}")
+    if protocol not in ("checkpoint", "independent"):
+        raise ValueError(f"protocol must be 'checkpoint' or 'independent', got {protocol!r}")
+    keys = jax.vmap(lambda i: jax.random.fold_in(key, i))(jnp.arange(n_seeds))
+
+    def call(ks, bud):
+        bud = jnp.asarray(bud)
+        if devices is None:
+            return _train_batch(ks, bud, env, cfg, int(n_test), inner)
+        from hrcjax.sharding import shard_runs
+
+        return shard_runs(lambda kk: _train_impl(kk, bud, env, cfg, int(n_test), inner), ks,
+                          devices=devices)
+
+    if protocol == "checkpoint":
+        outs, learner = call(keys, b)
+        res = {k: np.asarray(v) for k, v in outs.items()}
+    else:
+        parts = []
+        for B in b:
+            kb = jax.vmap(lambda k, B=B: jax.random.fold_in(k, int(B)))(keys)
+            outs, learner = call(kb, np.array([B], np.int32))
+            parts.append({k: np.asarray(v) for k, v in outs.items()})
+        res = {k: np.concatenate([p[k] for p in parts], axis=1) for k in parts[0]}
+    if return_learner:
+        res["learner"] = jax.tree.map(np.asarray, learner)
+    return res

@@ -1,0 +1,49 @@
+"""Ch 5 learning step: the cached fast step equals the reference step, write by write."""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from hrcjax.rl import algorithm_config, init_learner, make_env
+from hrcjax.rl.env import reset_u
+from hrcjax.rl.policy import robot_values
+from hrcjax.rl.steps import cached_step, init_row_values, reference_step
+
+
+@pytest.mark.parametrize("name", ["human_watch", "robot_watch", "communicative", "hmab"])
+def test_cached_step_equals_reference_step(name):
+    cfg = algorithm_config(name)
+    env = make_env(cfg)
+    params = env.params()
+    N, T = 3, 60
+    u = jax.random.uniform(jax.random.key(7), (T, N, 6))
+    lrn0 = jax.tree.map(lambda a: jnp.broadcast_to(a, (N,) + a.shape), init_learner(env))
+    obs0, st0 = jax.vmap(lambda uu: reset_u(uu, env, params))(u[0, :, 0])
+    active = jnp.array([True, True, False])  # a masked seed changes nothing in either form
+
+    @jax.jit
+    def both(lrn0, obs0, st0, u):
+        def body(c, uu):
+            (lr, o, s), (lc, rv, oc, sc) = c
+            lr, o, s, _, ir, _ = reference_step(env, cfg, params, lr, o, s, uu, active)
+            lc, rv, oc, sc, _, ic = cached_step(env, cfg, params, lc, rv, oc, sc, uu, active)
+            return ((lr, o, s), (lc, rv, oc, sc)), (ir, ic)
+
+        init = ((lrn0, obs0, st0), (lrn0, init_row_values(env, N), obs0, st0))
+        return jax.lax.scan(body, init, u)
+
+    ((lr, o, s), (lc, rv, oc, sc)), (ir, ic) = both(lrn0, obs0, st0, u)
+    for a, b in zip(jax.tree.leaves((lr, o, s, ir)), jax.tree.leaves((lc, oc, sc, ic)),
+                    strict=True):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    assert int(np.isfinite(np.asarray(lr.q)).sum()) > 0  # some entries were written
+    # the cache still holds each row's robot-action values
+    q = np.asarray(lc.q)
+    want = (np.nan_to_num(q, nan=0.0).max(-1) if env.scheme == "robot_watch"
+            else np.asarray(robot_values(lc.q)))
+    np.testing.assert_array_equal(np.asarray(rv.v), want)
+    if env.has_options:
+        np.testing.assert_array_equal(np.asarray(rv.vo), np.asarray(robot_values(lc.q_opt)))
