@@ -1,21 +1,30 @@
-"""Hidden Markov models in pure JAX (thesis Ch 4 task model).
+"""Hidden Markov models in pure JAX: one engine, two emission models.
 
-* :mod:`hrcjax.hmm.core` -- emission-agnostic engine: scaled forward-backward on a per-step
-  log-emission-likelihood array (N, T, K) with a prefix mask, E-step expected counts, k-step
-  prediction, Markov-chain M-step and the jitted ``lax.while_loop`` EM driver. Other emission
-  models (e.g. Gaussian motion primitives) reuse it.
-* :mod:`hrcjax.hmm.bernoulli` -- the Bernoulli HMM: parameters, inference (``log_likelihood``,
-  ``filter``, ``smooth``, ``posteriors``, ``predict``), ``sample`` and Baum-Welch ``fit_em``
-  with restarts; ``fit_em(..., padded_states=)`` fits K real states inside a larger compiled
-  shape (inert padding states), ``num_states=`` masks them in the inference functions.
+* :mod:`hrcjax.hmm.core` -- emission-agnostic engine on a per-step log-emission-likelihood array
+  (N, T, K) with a prefix mask: scaled forward-backward, E-step expected counts, Viterbi
+  decoding, k-step prediction (thesis Eqs 4.2-4.3), the Markov-chain M-step, the jitted
+  ``lax.while_loop`` EM driver with its per-valid-step tolerance computed in the graph, and the
+  :class:`~hrcjax.hmm.core.FitResult` that both ``fit_em`` s return.
+* :mod:`hrcjax.hmm.checks` -- the input checks both emission models share (observations and
+  prefix masks, Markov parameters, pseudo-counts, static sizes): host checks on concrete inputs,
+  shape checks only on traced ones, so every public HMM function also runs under ``jit``/``vmap``.
+* :mod:`hrcjax.hmm.bernoulli` -- the Bernoulli HMM of the task model (thesis Ch 4: problem in
+  Sec 4.1.2, model in Sec 4.1.3): parameters, inference (``log_likelihood``, ``filter``,
+  ``smooth``, ``posteriors``, ``viterbi``, ``predict``), ``sample``, ``random_params`` and
+  Baum-Welch ``fit_em`` with restarts;
+  ``fit_em(..., padded_states=)`` fits K real states inside a larger compiled shape (inert
+  padding states), ``num_states=`` masks them in the inference functions.
+* :mod:`hrcjax.hmm.gaussian` -- the diagonal-Gaussian HMM of the motion primitives (thesis Ch 3,
+  Sec 3.4.2): ``log_likelihood``, ``posteriors``, ``viterbi`` / ``decode``, ``sample``,
+  ``kmeans_init``, ``fit_em`` and the per-signal-group ``fit_em_groups`` / ``viterbi_groups``.
 
-The Bernoulli API is re-exported here: ``from hrcjax import hmm; hmm.fit_em(...)``.
+The Bernoulli API is re-exported here (``from hrcjax import hmm; hmm.fit_em(...)``), together
+with the engine's building blocks; the Gaussian model is ``hrcjax.hmm.gaussian``.
 """
 
-from hrcjax.hmm import core
+from hrcjax.hmm import bernoulli, checks, core, gaussian
 from hrcjax.hmm.bernoulli import (
     BernoulliHMMParams,
-    FitResult,
     emission_log_likelihoods,
     filter,
     fit_em,
@@ -26,11 +35,14 @@ from hrcjax.hmm.bernoulli import (
     sample,
     smooth,
     state_mask,
+    viterbi,
 )
 from hrcjax.hmm.core import (
+    FitResult,
     ForwardBackwardResult,
     PosteriorStats,
     em_loop,
+    em_tolerance,
     forward_backward,
     forward_filter,
     markov_m_step,
@@ -38,19 +50,26 @@ from hrcjax.hmm.core import (
     predict_states,
     transition_power,
 )
+from hrcjax.hmm.gaussian import GaussianFitResult, GaussianHMMParams
 
 __all__ = [
     "BernoulliHMMParams",
     "FitResult",
     "ForwardBackwardResult",
+    "GaussianFitResult",
+    "GaussianHMMParams",
     "PosteriorStats",
+    "bernoulli",
+    "checks",
     "core",
     "em_loop",
+    "em_tolerance",
     "emission_log_likelihoods",
     "filter",
     "fit_em",
     "forward_backward",
     "forward_filter",
+    "gaussian",
     "log_likelihood",
     "markov_m_step",
     "posterior_stats",
@@ -62,4 +81,5 @@ __all__ = [
     "smooth",
     "state_mask",
     "transition_power",
+    "viterbi",
 ]

@@ -3,15 +3,18 @@
 The task model of thesis Chapter 4 is an HMM whose observation at each step is a vector of D
 independent binary features, ``p(y_t | H_t = k) = prod_d p_kd^y_td (1 - p_kd)^(1 - y_td)``.
 This module supplies the Bernoulli part (parameters, emission log-likelihoods as one matrix
-product, emission M-step, sampling, validation) on top of the emission-agnostic engine in
-:mod:`hrcjax.hmm.core`.
+product, emission M-step, sampling) on top of the emission-agnostic engine in
+:mod:`hrcjax.hmm.core` (recursions, Viterbi, EM driver, :class:`~hrcjax.hmm.core.FitResult`)
+and the shared input checks of :mod:`hrcjax.hmm.checks`.
 
 Shapes: N sequences, T steps, D binary features, K hidden states. ``obs`` is (N, T, D) with
 values 0/1 (any numeric or bool dtype), ``mask`` is (N, T) bool with the valid steps of every row
 forming a prefix (None means all steps valid). Observations at masked steps are ignored (they
-may hold any value, NaN included). Public functions validate their inputs on concrete arrays,
-outside ``jit``, and raise ``ValueError`` with a clear message; the compiled kernels are
-module-level ``jax.jit`` functions, so each shape compiles once per process.
+may hold any value, NaN included). Every public function works eagerly and under
+``jit``/``vmap``: concrete inputs are validated on the host (``ValueError`` naming the argument
+and the bad sequence/step/feature), traced ones only by shape. The compiled kernels are
+module-level ``jax.jit`` functions of pure ``_*_impl`` functions, so each shape compiles once per
+process.
 
 Precision: computations run in JAX's default float type (float32, or float64 inside
 ``jax.enable_x64(True)``). Emission probabilities of exactly 0 or 1 are floored at the float
@@ -20,7 +23,6 @@ type's smallest normal number inside the logarithms, so log-likelihoods stay fin
 
 from __future__ import annotations
 
-from functools import partial
 from typing import Any, NamedTuple
 
 import jax
@@ -29,7 +31,8 @@ import numpy as np
 from jax import lax
 from jax.scipy.special import xlogy
 
-from hrcjax.hmm import core
+from hrcjax.hmm import checks, core
+from hrcjax.hmm.core import FitResult
 
 Array = jax.Array
 ArrayLike = Any
@@ -42,21 +45,19 @@ __all__ = [
     "filter",
     "smooth",
     "posteriors",
+    "viterbi",
     "predict",
     "sample",
     "random_params",
     "state_mask",
     "fit_em",
-    "TRACE_COUNTS",
 ]
 
-#: Number of times each jitted kernel has been traced (a Python side effect that only runs
-#: while tracing); tests use it to check that a new call of the same shape does not recompile.
-TRACE_COUNTS: dict[str, int] = {"fit_em": 0, "random_params": 0, "forward_backward": 0}
+_float = checks.float_dtype
 
 
-def _float() -> Any:
-    return jnp.result_type(float)
+def _is_tracer(x: Any) -> bool:
+    return not checks.is_concrete(x)
 
 
 class BernoulliHMMParams(NamedTuple):
@@ -89,7 +90,7 @@ class BernoulliHMMParams(NamedTuple):
     def create(
         cls, initial: ArrayLike, transition: ArrayLike, emission: ArrayLike, atol: float = 1e-4
     ) -> BernoulliHMMParams:
-        """Validated constructor.
+        """Validated constructor (jit-safe: traced arguments get shape checks only).
 
         Args:
             initial: (K,) probabilities summing to 1.
@@ -101,120 +102,19 @@ class BernoulliHMMParams(NamedTuple):
             ValueError: on wrong shapes, NaN/inf, negative or > 1 entries, or rows not summing
                 to 1.
         """
-        arrs = {}
-        for name, x, ndim in (
-            ("initial", initial, 1),
-            ("transition", transition, 2),
-            ("emission", emission, 2),
-        ):
-            a = np.asarray(x, dtype=np.float64)
-            if a.ndim != ndim:
-                raise ValueError(f"{name} must have {ndim} dimension(s), got shape {a.shape}")
-            if not np.all(np.isfinite(a)):
-                raise ValueError(f"{name} contains NaN or infinite values")
-            if np.any(a < 0) or np.any(a > 1):
-                raise ValueError(f"{name} entries must be probabilities in [0, 1]")
-            arrs[name] = a
-        k = arrs["initial"].shape[0]
-        if k < 1:
-            raise ValueError("initial must have at least one state (K >= 1)")
-        if arrs["transition"].shape != (k, k):
-            raise ValueError(
-                f"transition must have shape (K, K) = ({k}, {k}), got {arrs['transition'].shape}"
-            )
-        if arrs["emission"].shape[0] != k or arrs["emission"].shape[1] < 1:
-            raise ValueError(
-                f"emission must have shape (K, D) with K = {k}, D >= 1, got "
-                f"{arrs['emission'].shape}"
-            )
-        if abs(arrs["initial"].sum() - 1.0) > atol:
-            raise ValueError(f"initial must sum to 1, sums to {arrs['initial'].sum():.6g}")
-        rows = arrs["transition"].sum(1)
-        if np.any(np.abs(rows - 1.0) > atol):
-            bad = int(np.argmax(np.abs(rows - 1.0)))
-            raise ValueError(f"transition rows must sum to 1; row {bad} sums to {rows[bad]:.6g}")
+        init, trans = checks.check_markov(initial, transition, atol)
+        em = checks.check_matrix(emission, "emission", init.shape[0], probabilities=True)
         f = _float()
-        return cls(*(jnp.asarray(arrs[n], f) for n in ("initial", "transition", "emission")))
-
-
-class FitResult(NamedTuple):
-    """Result of :func:`fit_em` (a pytree). R = num_restarts, I = num_iters.
-
-    Attributes:
-        params: :class:`BernoulliHMMParams` of the best restart (highest final objective).
-        all_params: :class:`BernoulliHMMParams` of every restart, leading axis R.
-        objective: (R, I + 1) objective after 0, 1, ..., I updates: total log-likelihood (ML),
-            or log-likelihood plus the unnormalised log prior (MAP). Entries after a restart
-            stopped are NaN. ``objective[r, num_updates[r]]`` is the objective of
-            ``all_params[r]``.
-        num_updates: (R,) int, number of EM updates each restart applied (<= I).
-        final_objective: (R,) objective of each restart's final parameters.
-        best_restart: int scalar, index of the best restart.
-    """
-
-    params: BernoulliHMMParams
-    all_params: BernoulliHMMParams
-    objective: Array
-    num_updates: Array
-    final_objective: Array
-    best_restart: Array
+        return cls(jnp.asarray(init, f), jnp.asarray(trans, f), jnp.asarray(em, f))
 
 
 # --------------------------------------------------------------------------------------------
-# validation (outside jit, on concrete arrays)
-
-
-def _is_tracer(x: Any) -> bool:
-    return isinstance(x, jax.core.Tracer)
-
-
-def _check_mask(mask: ArrayLike | None, n: int, t: int) -> Array:
-    if mask is None:
-        return np.ones((n, t), bool)
-    if _is_tracer(mask):
-        if mask.shape != (n, t):
-            raise ValueError(f"mask must have shape (N, T) = ({n}, {t}), got {mask.shape}")
-        return mask.astype(bool)
-    m = np.asarray(mask)
-    if m.shape != (n, t):
-        raise ValueError(f"mask must have shape (N, T) = ({n}, {t}) to match obs, got {m.shape}")
-    if m.dtype != bool:
-        if not np.all(np.isin(m, (0, 1))):
-            raise ValueError("mask must be boolean (or 0/1)")
-        m = m.astype(bool)
-    if t > 1 and np.any(m[:, 1:] & ~m[:, :-1]):
-        bad = int(np.argmax(np.any(m[:, 1:] & ~m[:, :-1], axis=1)))
-        raise ValueError(
-            f"mask rows must be prefixes (True for the first L_n steps, then False); row {bad} "
-            "is not"
-        )
-    return m
+# validation (host checks on concrete inputs only, see hrcjax.hmm.checks)
 
 
 def _check_obs(obs: ArrayLike, mask: ArrayLike | None) -> tuple[Array, Array]:
     """Validate obs (N, T, D) binary at valid steps; returns float obs (zeros at masked) + mask."""
-    if _is_tracer(obs):
-        if obs.ndim != 3:
-            raise ValueError(f"obs must have shape (N, T, D), got {obs.shape}")
-        m = _check_mask(mask, obs.shape[0], obs.shape[1])
-        return jnp.where(m[..., None], obs, 0).astype(_float()), m
-    o = np.asarray(obs)
-    if o.ndim != 3:
-        raise ValueError(f"obs must have shape (N, T, D) (3 dimensions), got shape {o.shape}")
-    n, t, d = o.shape
-    if n < 1 or t < 1 or d < 1:
-        raise ValueError(f"obs must have N, T, D >= 1, got shape {o.shape}")
-    m = _check_mask(mask, n, t)
-    m_np = np.asarray(m)
-    if not (np.issubdtype(o.dtype, np.number) or o.dtype == bool):
-        raise ValueError(f"obs must be numeric 0/1 values, got dtype {o.dtype}")
-    valid = o[m_np]
-    if np.issubdtype(o.dtype, np.floating) and np.any(np.isnan(valid)):
-        raise ValueError("obs contains NaN at valid (unmasked) steps")
-    if not np.all((valid == 0) | (valid == 1)):
-        raise ValueError("obs must be binary (0/1) at valid steps; found other values")
-    # NumPy arrays go straight into the jitted kernels (cheaper than eager jnp conversions).
-    return np.where(m_np[..., None], o, 0).astype(_float()), m
+    return checks.check_obs(obs, mask, binary=True)
 
 
 def _check_params(params: BernoulliHMMParams, d: int | None = None) -> BernoulliHMMParams:
@@ -288,21 +188,18 @@ def _masked_log_lik(emission: Array, obs: Array, state_mask: Array | None) -> Ar
     return jnp.where(state_mask, log_lik, -jnp.inf)
 
 
-@partial(jax.jit, static_argnames=("unroll",))
-def _forward_backward_jit(
+def _forward_backward_impl(
     params: BernoulliHMMParams,
     obs: Array,
     mask: Array,
     state_mask: Array | None = None,
     unroll: int = 1,
 ) -> core.ForwardBackwardResult:
-    TRACE_COUNTS["forward_backward"] += 1
     log_lik = _masked_log_lik(params.emission, obs, state_mask)
     return core.forward_backward(log_lik, mask, params.initial, params.transition, unroll)
 
 
-@partial(jax.jit, static_argnames=("unroll",))
-def _forward_jit(
+def _forward_impl(
     params: BernoulliHMMParams,
     obs: Array,
     mask: Array,
@@ -311,6 +208,23 @@ def _forward_jit(
 ) -> tuple[Array, Array]:
     log_lik = _masked_log_lik(params.emission, obs, state_mask)
     return core.forward_filter(log_lik, mask, params.initial, params.transition, unroll)
+
+
+def _viterbi_impl(
+    params: BernoulliHMMParams,
+    obs: Array,
+    mask: Array,
+    state_mask: Array | None = None,
+    unroll: int = 1,
+) -> Array:
+    log_lik = _masked_log_lik(params.emission, obs, state_mask)
+    return core.viterbi(log_lik, mask, params.initial, params.transition, unroll)
+
+
+# ``unroll`` is static: it changes the compiled scan.
+_forward_backward_jit = jax.jit(_forward_backward_impl, static_argnames=("unroll",))
+_forward_jit = jax.jit(_forward_impl, static_argnames=("unroll",))
+_viterbi_jit = jax.jit(_viterbi_impl, static_argnames=("unroll",))
 
 
 def state_mask(num_states: int | Array, padded_states: int) -> Array:
@@ -427,6 +341,27 @@ def posteriors(
     return _forward_backward_jit(params, o, m, sm)
 
 
+def viterbi(
+    params: BernoulliHMMParams,
+    obs: ArrayLike,
+    mask: ArrayLike | None = None,
+    *,
+    num_states: int | Array | None = None,
+) -> Array:
+    """Most likely state path of each sequence (Viterbi, the "hard" decoding of Eq 4.1).
+
+    Args:
+        params: :class:`BernoulliHMMParams`. obs: (N, T, D) binary. mask: (N, T) or None.
+        num_states: for padded parameters (see :func:`fit_em`'s ``padded_states``), the
+            number of real states; padding states are never on the path. None: all K real.
+
+    Returns:
+        (N, T) int32 state indices, -1 at masked steps.
+    """
+    params, o, m, sm = _prepare(params, obs, mask, num_states)
+    return _viterbi_jit(params, o, m, sm)
+
+
 def predict(filtered: ArrayLike, params: BernoulliHMMParams, dt: int | Array = 1) -> Array:
     """Anticipated state distribution (thesis Eqs 4.2-4.3): ``P(H_{t+dt} | y_1..t)``.
 
@@ -453,8 +388,7 @@ def predict(filtered: ArrayLike, params: BernoulliHMMParams, dt: int | Array = 1
     return core.predict_states(filtered, jnp.asarray(params.transition, filtered.dtype), dt)
 
 
-@partial(jax.jit, static_argnames=("num_sequences", "num_steps"))
-def _sample_jit(
+def _sample_impl(
     key: Array, params: BernoulliHMMParams, num_sequences: int, num_steps: int
 ) -> tuple[Array, Array]:
     k0, k_tr, k_em = jax.random.split(key, 3)
@@ -471,6 +405,10 @@ def _sample_jit(
     return obs, states
 
 
+# The sizes set the output shapes, hence static.
+_sample_jit = jax.jit(_sample_impl, static_argnames=("num_sequences", "num_steps"))
+
+
 def sample(
     key: Array, params: BernoulliHMMParams, num_sequences: int, num_steps: int
 ) -> tuple[Array, Array]:
@@ -485,17 +423,13 @@ def sample(
     Returns:
         ``(obs, states)``: obs (N, T, D) int32 in {0, 1}, states (N, T) int32 in [0, K).
     """
-    if int(num_sequences) < 1 or int(num_steps) < 1:
-        raise ValueError("num_sequences and num_steps must be >= 1")
-    params = _check_params(params)
-    return _sample_jit(key, params, int(num_sequences), int(num_steps))
+    n, t = checks.check_sample_sizes(num_sequences, num_steps)
+    return _sample_jit(key, _check_params(params), n, t)
 
 
-@partial(jax.jit, static_argnames=("num_states", "num_features", "num_restarts"))
-def _random_params_jit(
+def _random_params_impl(
     key: Array, num_states: int, num_features: int, num_restarts: int
 ) -> BernoulliHMMParams:
-    TRACE_COUNTS["random_params"] += 1
     f = _float()
     r, k, d = num_restarts, num_states, num_features
     # One uniform draw for everything: Dirichlet(1, ..., 1) rows are normalised Exp(1) draws
@@ -509,10 +443,15 @@ def _random_params_jit(
     return BernoulliHMMParams(initial, transition, emission)
 
 
+_random_params_jit = jax.jit(
+    _random_params_impl, static_argnames=("num_states", "num_features", "num_restarts")
+)
+
+
 def _padded_random_params(
     key: Array, num_states: Array, padded_states: int, num_features: int, num_restarts: int
 ) -> BernoulliHMMParams:
-    """:func:`_random_params_jit`'s draw for a traced K, padded to ``padded_states`` states.
+    """:func:`_random_params_impl`'s draw for a traced K, padded to ``padded_states`` states.
 
     The real K-state parameters are the same numbers as the unpadded draw: the threefry bits of
     a flat ``uniform`` draw depend only on the element's flat index (``jax_threefry_partitionable``,
@@ -559,18 +498,16 @@ def random_params(
     Returns:
         :class:`BernoulliHMMParams` with shapes (K,), (K, K), (K, D) (leading R if given).
     """
-    if int(num_states) < 1:
-        raise ValueError(f"num_states must be >= 1, got {num_states}")
-    if int(num_features) < 1:
-        raise ValueError(f"num_features must be >= 1, got {num_features}")
-    p = _random_params_jit(key, int(num_states), int(num_features), int(num_restarts or 1))
+    k = checks.check_int(num_states, "num_states", 1)
+    d = checks.check_int(num_features, "num_features", 1)
+    r = 1 if num_restarts is None else checks.check_int(num_restarts, "num_restarts", 1)
+    p = _random_params_jit(key, k, d, r)
     if num_restarts is None:
         return jax.tree_util.tree_map(lambda x: x[0], p)
     return p
 
 
-@partial(jax.jit, static_argnames=("num_iters", "unroll"))
-def _fit_em_jit(
+def _fit_em_impl(
     init: BernoulliHMMParams,
     obs: Array,
     mask: Array,
@@ -581,8 +518,7 @@ def _fit_em_jit(
     unroll: int,
 ) -> FitResult:
     """Batched EM over restarts. init: stacked (R, ...); obs (N, T, D); mask (N, T);
-    state_mask (K,) bool or None (padding states False)."""
-    TRACE_COUNTS["fit_em"] += 1
+    tol: per valid step (-inf: no early stop); state_mask (K,) bool or None (padding False)."""
     k = init.initial.shape[-1]
     d = obs.shape[-1]
     # Time-major layout once, outside the loop.
@@ -604,25 +540,18 @@ def _fit_em_jit(
         emission = _emission_m_step(st.smoothed.reshape(-1, k), obs_flat, p.emission, a_em, b_em)
         return BernoulliHMMParams(initial, transition, emission)
 
+    tol_total = core.em_tolerance(tol, mask)
+
     def run(p0: BernoulliHMMParams) -> core.EMTrace:
-        return core.em_loop(e_step, m_step, p0, num_iters, tol)
+        return core.em_loop(e_step, m_step, p0, num_iters, tol_total)
 
-    trace = jax.vmap(run)(init)
-    final = jnp.take_along_axis(trace.objective, trace.num_updates[:, None], axis=1)[:, 0]
-    best = jnp.argmax(jnp.where(jnp.isnan(final), -jnp.inf, final))
-    best_params = jax.tree_util.tree_map(lambda x: x[best], trace.params)
-    return FitResult(best_params, trace.params, trace.objective, trace.num_updates, final, best)
+    return core.best_of_restarts(jax.vmap(run)(init))
 
 
-def _pseudo(value: ArrayLike, shape: tuple[int, ...], name: str) -> Array:
-    a = np.asarray(value, dtype=np.float64)
-    try:
-        a = np.broadcast_to(a, shape)
-    except ValueError:
-        raise ValueError(f"{name} must broadcast to shape {shape}, got {a.shape}") from None
-    if not np.all(np.isfinite(a)) or np.any(a < 0):
-        raise ValueError(f"{name} must be finite and >= 0")
-    return np.ascontiguousarray(a, _float())
+# num_iters sets the length of the objective curve, unroll the compiled scans: static.
+_fit_em_jit = jax.jit(_fit_em_impl, static_argnames=("num_iters", "unroll"))
+
+_pseudo = checks.check_pseudocount
 
 
 def fit_em(
@@ -652,7 +581,9 @@ def fit_em(
     the same shapes reuses the compiled code.
 
     Each restart runs at most ``num_iters`` updates and stops earlier when its objective grows by
-    less than ``tol`` per valid time step (see :func:`hrcjax.hmm.core.em_loop`).
+    less than ``tol`` per valid time step (see :func:`hrcjax.hmm.core.em_loop`). The number of
+    valid steps is counted inside the compiled graph (:func:`hrcjax.hmm.core.em_tolerance`), so
+    a call under ``jit`` (traced mask) stops at the same iteration as an eager one.
 
     **Padding** (``padded_states = K_pad``): the model is fitted with K_pad states of which only
     the first ``num_states`` are real, so that several K share one compiled shape (K may then be
@@ -668,7 +599,8 @@ def fit_em(
         mask: (N, T) bool prefix mask, or None (all steps valid).
         num_states: K >= 1 (static; may be traced when ``padded_states`` is given).
         num_iters: maximum number of EM updates I >= 0 (static).
-        tol: tolerance on the objective increase per valid step; None disables the early stop.
+        tol: tolerance on the objective increase per valid step (may be traced); None disables
+            the early stop.
         num_restarts: R >= 1 random starts (static), run under vmap.
         initial_pseudocount: Dirichlet pseudo-counts for ``initial``, broadcastable to (K,).
         transition_pseudocount: pseudo-counts for the transition rows, broadcastable to (K, K)
@@ -690,21 +622,22 @@ def fit_em(
     """
     traced_k = _is_tracer(num_states)
     if padded_states is not None:
-        if int(padded_states) != padded_states or padded_states < 1:
-            raise ValueError(f"padded_states must be an integer >= 1, got {padded_states!r}")
-        if not traced_k and not 1 <= int(num_states) <= padded_states:
+        k = checks.check_int(padded_states, "padded_states", 1)
+        if not traced_k and not 1 <= int(num_states) <= k:
             raise ValueError(f"num_states must lie in 1..padded_states, got {num_states!r}")
-    elif traced_k or int(num_states) != num_states or num_states < 1:
-        raise ValueError(f"num_states must be an integer >= 1, got {num_states!r}")
-    if int(num_restarts) != num_restarts or num_restarts < 1:
-        raise ValueError(f"num_restarts must be an integer >= 1, got {num_restarts!r}")
-    if int(num_iters) != num_iters or num_iters < 0:
-        raise ValueError(f"num_iters must be an integer >= 0, got {num_iters!r}")
-    if tol is not None and np.isnan(tol):
+    else:
+        if traced_k:
+            raise ValueError("num_states must be a static integer unless padded_states is given")
+        k = checks.check_int(num_states, "num_states", 1)
+    r = checks.check_int(num_restarts, "num_restarts", 1)
+    iters = checks.check_int(num_iters, "num_iters", 0)
+    unroll = checks.check_int(unroll, "unroll", 1)
+    if tol is None:
+        tol = -np.inf
+    elif not _is_tracer(tol) and np.isnan(tol):
         raise ValueError("tol must not be NaN")
     o, m = _check_obs(obs, mask)
-    d, r = o.shape[-1], int(num_restarts)
-    k = int(num_states) if padded_states is None else int(padded_states)
+    d = o.shape[-1]
     if init_params is None and padded_states is None:
         init = _random_params_jit(key, k, d, r)
     elif init_params is None:
@@ -743,8 +676,5 @@ def fit_em(
         real = state_mask(num_states, k)
         a_i, a_t, a_e, b_e = prior
         prior = (a_i * real, a_t * (real[:, None] & real), a_e * real[:, None], b_e * real[:, None])
-    num_valid = max(int(np.asarray(m).sum()), 1) if not _is_tracer(m) else 1
-    tol_total = -np.inf if tol is None else float(tol) * num_valid
-    return _fit_em_jit(
-        init, o, m, prior, np.asarray(tol_total, _float()), real, int(num_iters), int(unroll)
-    )
+    tol = jnp.asarray(tol, _float()) if _is_tracer(tol) else np.asarray(tol, _float())
+    return _fit_em_jit(init, o, m, prior, tol, real, iters, unroll)

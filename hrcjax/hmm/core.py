@@ -3,17 +3,18 @@
 Everything here works on a per-step *log emission likelihood* array ``log_lik`` of shape
 (N, T, K) (``log p(y_t | H_t = k)`` for N sequences of T steps and K hidden states), a boolean
 mask (N, T) and the Markov parameters ``initial`` (K,) and ``transition`` (K, K). Any emission
-model (Bernoulli here, Gaussian later) only has to produce ``log_lik`` and its own M-step; the
-recursions, the expected initial/transition counts, the k-step prediction and the jitted
-``lax.while_loop`` EM driver are shared.
+model (the Bernoulli task model of thesis Secs 4.1.2-4.1.3, the Gaussian motion-primitive
+model of Sec 3.4.2) only has to produce ``log_lik`` and its own M-step; the recursions, the expected
+initial/transition counts, Viterbi decoding, the k-step prediction (Eqs 4.2-4.3), the jitted
+``lax.while_loop`` EM driver with its per-step tolerance, and the fit-result type are shared.
 
 Conventions
 -----------
 * ``transition[i, j] = P(H_{t+1} = j | H_t = i)``; rows sum to 1.
 * Mask semantics: ``mask[n, t]`` is True for a valid step. The valid steps of every row form a
   prefix (a sequence of length L_n has ``mask[n, :L_n]`` True and the rest False); the public
-  functions of :mod:`hrcjax.hmm.bernoulli` validate this. Masked steps do not affect anything:
-  their emission likelihood is replaced by 1 (the observation is marginalised out), they add
+  functions of the emission models validate this (:mod:`hrcjax.hmm.checks`). Masked steps do
+  not affect anything: their emission likelihood is replaced by 1 (marginalised out), they add
   nothing to the log-likelihood or to the expected counts, and their filtered / smoothed
   posteriors are returned as zeros. A sequence of length 0 has log-likelihood 0.
 * Numerics: the recursions are the *scaled* (normalised) forward-backward of Rabiner (1989).
@@ -46,6 +47,7 @@ __all__ = [
     "ForwardBackwardResult",
     "PosteriorStats",
     "EMTrace",
+    "FitResult",
     "forward_filter",
     "forward_backward",
     "posterior_stats",
@@ -56,6 +58,10 @@ __all__ = [
     "markov_m_step",
     "markov_log_prior",
     "em_loop",
+    "em_tolerance",
+    "best_of_restarts",
+    "viterbi",
+    "viterbi_time_major",
 ]
 
 
@@ -419,3 +425,120 @@ def em_loop(
     init = (params, jnp.asarray(-jnp.inf, obj_dtype), curve0, jnp.int32(0), jnp.bool_(False))
     p, _, curve, it, _ = lax.while_loop(cond, body, init)
     return EMTrace(p, curve, it)
+
+
+def em_tolerance(tol: Array | float, mask: Array) -> Array:
+    """Total tolerance for :func:`em_loop`: ``tol`` per valid step, ``tol * max(sum(mask), 1)``.
+
+    Computed in the graph from the (possibly traced) mask, so a jitted fit and an eager one stop
+    at the same iteration. ``tol = -inf`` (no early stop) stays ``-inf``.
+
+    Args:
+        tol: scalar tolerance per valid step (may be traced). mask: bool array of valid steps.
+
+    Returns:
+        Scalar in the default float type.
+    """
+    dtype = jnp.result_type(float)
+    num_valid = jnp.maximum(jnp.sum(mask, dtype=jnp.int32), 1).astype(dtype)
+    return jnp.asarray(tol, dtype) * num_valid
+
+
+class FitResult(NamedTuple):
+    """Result of an emission model's ``fit_em`` (a pytree). R = restarts, I = ``num_iters``.
+
+    Attributes:
+        params: the parameters of the best restart (highest final objective), e.g. a
+            :class:`hrcjax.hmm.bernoulli.BernoulliHMMParams`.
+        all_params: the parameters of every restart, leading axis R.
+        objective: (R, I + 1) objective after 0, 1, ..., I updates: total log-likelihood (ML),
+            or log-likelihood plus the unnormalised log prior (MAP). Entries after a restart
+            stopped are NaN. ``objective[r, num_updates[r]]`` is the objective of
+            ``all_params[r]``.
+        num_updates: (R,) int32, number of EM updates each restart applied (<= I).
+        final_objective: (R,) objective of each restart's final parameters.
+        best_restart: int scalar, index of the best restart.
+    """
+
+    params: Any
+    all_params: Any
+    objective: Array
+    num_updates: Array
+    final_objective: Array
+    best_restart: Array
+
+
+def best_of_restarts(trace: EMTrace) -> FitResult:
+    """:class:`FitResult` of a vmapped :func:`em_loop` (every leaf with a leading R axis).
+
+    The best restart has the highest final objective (NaN counts as -inf).
+    """
+    final = jnp.take_along_axis(trace.objective, trace.num_updates[:, None], axis=1)[:, 0]
+    best = jnp.argmax(jnp.where(jnp.isnan(final), -jnp.inf, final))
+    best_params = jax.tree_util.tree_map(lambda x: x[best], trace.params)
+    return FitResult(best_params, trace.params, trace.objective, trace.num_updates, final, best)
+
+
+def viterbi_time_major(
+    log_lik: Array, mask: Array, initial: Array, transition: Array, unroll: int = 1
+) -> Array:
+    """Most likely state path (max-product in log space), time-major layout.
+
+    Args:
+        log_lik: (T, N, K) per-step log emission likelihoods (``-inf`` allowed, e.g. for
+            padding states). mask: (T, N) bool prefix mask.
+        initial: (K,); transition: (K, K); zero probabilities are exactly impossible.
+        unroll: ``lax.scan`` unroll factor (static).
+
+    Returns:
+        (T, N) int32 state indices, -1 at masked steps. Ties go to the lowest state index.
+    """
+    k = initial.shape[-1]
+    ll = jnp.where(mask[..., None], log_lik, 0.0)
+    log_a = jnp.log(transition)
+    ptr_dtype = jnp.int8 if k <= 127 else jnp.int32
+
+    def shift(x: Array) -> Array:
+        # Keep the scores bounded; a row that is -inf everywhere is left as it is.
+        mx = jnp.max(x, axis=-1, keepdims=True)
+        return x - jnp.where(jnp.isfinite(mx), mx, 0.0)
+
+    delta0 = shift(jnp.log(initial)[None] + ll[0])
+    ident = jnp.broadcast_to(jnp.arange(k, dtype=ptr_dtype), delta0.shape)
+
+    def fwd(delta: Array, xs: tuple[Array, Array]) -> tuple[Array, Array]:
+        ll_t, m_t = xs
+        scores = delta[:, :, None] + log_a[None]  # (N, K_from, K_to)
+        new = shift(jnp.max(scores, axis=1) + ll_t)
+        ptr = jnp.argmax(scores, axis=1).astype(ptr_dtype)
+        # Masked steps: freeze the scores and point every state at itself.
+        return jnp.where(m_t[:, None], new, delta), jnp.where(m_t[:, None], ptr, ident)
+
+    delta, ptrs = lax.scan(fwd, delta0, (ll[1:], mask[1:]), unroll=unroll)
+    last = jnp.argmax(delta, axis=1).astype(jnp.int32)
+
+    def back(state: Array, ptr_t: Array) -> tuple[Array, Array]:
+        prev = jnp.take_along_axis(ptr_t, state[:, None], axis=1)[:, 0].astype(jnp.int32)
+        return prev, state
+
+    first, states = lax.scan(back, last, ptrs, reverse=True, unroll=unroll)
+    path = jnp.concatenate([first[None], states], axis=0)
+    return jnp.where(mask, path, -1)
+
+
+def viterbi(
+    log_lik: Array, mask: Array | None, initial: Array, transition: Array, unroll: int = 1
+) -> Array:
+    """Most likely state path of each sequence (Viterbi) on a generic log-emission array.
+
+    Args:
+        log_lik: (N, T, K) log emission likelihoods ``log p(y_t | H_t = k)``.
+        mask: (N, T) bool or None (all valid); valid steps are a prefix of each row.
+        initial: (K,) initial distribution. transition: (K, K) row-stochastic.
+        unroll: ``lax.scan`` unroll factor (static under jit).
+
+    Returns:
+        (N, T) int32 ``argmax_h p(h_1..L_n, y_1..L_n)`` of each sequence, -1 at masked steps.
+    """
+    ll_tm, mask_tm = _to_time_major(log_lik, mask)
+    return jnp.swapaxes(viterbi_time_major(ll_tm, mask_tm, initial, transition, unroll), 0, 1)

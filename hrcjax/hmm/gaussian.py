@@ -4,15 +4,20 @@ The thesis learns motion primitives from the z-normalised hand and object signal
 BP-HMM (Sec 3.4.2); the baseline here is a finite HMM with K states whose emissions are
 Gaussians with diagonal covariances, ``p(y_t | H_t = k) = prod_d N(y_td; mu_kd, v_kd)``. It
 plugs its emissions into the emission-agnostic engine :mod:`hrcjax.hmm.core` (one scaled
-forward-backward, one EM driver) exactly like :mod:`hrcjax.hmm.bernoulli`; this module only
-adds the Gaussian log-likelihoods (three matrix products), the Gaussian M-step with a variance
-floor, a k-means++ initialisation and Viterbi decoding.
+forward-backward, one Viterbi, one EM driver and fit-result type) and uses the input checks of
+:mod:`hrcjax.hmm.checks`, exactly like :mod:`hrcjax.hmm.bernoulli`; this module only adds the
+Gaussian log-likelihoods (three matrix products), the Gaussian M-step with a variance floor and
+a k-means++ initialisation.
 
 Shapes: N sequences, T steps, D channels, K states. ``obs`` (N, T, D) float, ``mask`` (N, T)
 bool with a prefix of valid steps per row (None: all valid); observations at masked steps are
 ignored (any value, NaN included). An optional ``feature_mask`` (D,) bool switches channels
 off: their factor is left out of the likelihood (this lets signal groups with different
 channel counts share one compiled, vmapped fit, :func:`fit_em_groups`).
+
+Every public function works eagerly and under ``jit``/``vmap``: concrete inputs are validated on
+the host (``ValueError`` naming the argument and the bad sequence/step/feature), traced ones only
+by shape; the kernels are module-level ``jax.jit`` functions of pure functions.
 
 EM (Baum-Welch): E-step :func:`hrcjax.hmm.core.posterior_stats_time_major`; M-step
 ``mu_k = sum_t g_tk y_t / sum_t g_tk``, ``v_k = max(sum_t g_tk (y_t - mu_k)^2 / sum_t g_tk,
@@ -27,7 +32,6 @@ Precision: the default float type (float32; float64 inside ``jax.enable_x64(True
 
 from __future__ import annotations
 
-from functools import partial
 from typing import Any, NamedTuple
 
 import jax
@@ -35,7 +39,8 @@ import jax.numpy as jnp
 import numpy as np
 from jax import lax
 
-from hrcjax.hmm import core
+from hrcjax.hmm import checks, core
+from hrcjax.hmm.core import FitResult
 
 Array = jax.Array
 ArrayLike = Any
@@ -58,8 +63,11 @@ __all__ = [
 _LOG2PI = float(np.log(2.0 * np.pi))
 
 
-def _float() -> Any:
-    return jnp.result_type(float)
+_float = checks.float_dtype
+
+#: The fit-result type shared with the Bernoulli model (:class:`hrcjax.hmm.core.FitResult`);
+#: here ``params`` / ``all_params`` are :class:`GaussianHMMParams`.
+GaussianFitResult = FitResult
 
 
 class GaussianHMMParams(NamedTuple):
@@ -92,96 +100,29 @@ class GaussianHMMParams(NamedTuple):
     @classmethod
     def create(cls, initial: ArrayLike, transition: ArrayLike, means: ArrayLike,
                variances: ArrayLike, atol: float = 1e-4) -> GaussianHMMParams:
-        """Validated constructor.
+        """Validated constructor (jit-safe: traced arguments get shape checks only).
 
         Raises:
-            ValueError: wrong shapes, NaN/inf, negative probabilities, rows not summing to 1,
-                or non-positive variances.
+            ValueError: wrong shapes, NaN/inf, probabilities outside [0, 1], rows not summing
+                to 1, or non-positive variances.
         """
-        a = {}
-        for name, x, ndim in (("initial", initial, 1), ("transition", transition, 2),
-                              ("means", means, 2), ("variances", variances, 2)):
-            arr = np.asarray(x, np.float64)
-            if arr.ndim != ndim:
-                raise ValueError(f"{name} must have {ndim} dimension(s), got shape {arr.shape}")
-            if not np.all(np.isfinite(arr)):
-                raise ValueError(f"{name} contains NaN or infinite values")
-            a[name] = arr
-        k = a["initial"].shape[0]
-        if k < 1:
-            raise ValueError("need at least one state (K >= 1)")
-        if a["transition"].shape != (k, k):
-            raise ValueError(f"transition must have shape ({k}, {k}), got {a['transition'].shape}")
-        d = a["means"].shape[1]
-        if a["means"].shape != (k, d) or d < 1:
-            raise ValueError(
-                f"means must have shape (K, D) = ({k}, D >= 1), got {a['means'].shape}"
-            )
-        if a["variances"].shape != (k, d):
-            raise ValueError(f"variances must have shape ({k}, {d}), got {a['variances'].shape}")
-        if np.any(a["initial"] < 0) or np.any(a["transition"] < 0):
-            raise ValueError("initial and transition entries must be >= 0")
-        if abs(a["initial"].sum() - 1) > atol:
-            raise ValueError(f"initial must sum to 1, sums to {a['initial'].sum():.6g}")
-        if np.any(np.abs(a["transition"].sum(1) - 1) > atol):
-            raise ValueError("transition rows must sum to 1")
-        if np.any(a["variances"] <= 0):
+        init, trans = checks.check_markov(initial, transition, atol)
+        k = init.shape[0]
+        mu = checks.check_matrix(means, "means", k)
+        var = checks.check_matrix(variances, "variances", k, mu.shape[1])
+        if checks.is_concrete(var) and np.any(var <= 0):
             raise ValueError("variances must be > 0")
         f = _float()
-        return cls(*(jnp.asarray(a[n], f) for n in ("initial", "transition", "means",
-                                                     "variances")))
-
-
-class GaussianFitResult(NamedTuple):
-    """Result of :func:`fit_em` (R restarts, I iterations; a pytree).
-
-    Attributes:
-        params: best restart's :class:`GaussianHMMParams`.
-        all_params: every restart's parameters (leading axis R).
-        objective: (R, I + 1) objective (log-likelihood + log prior) after 0, 1, ... updates;
-            NaN after a restart stopped.
-        num_updates: (R,) EM updates applied.
-        final_objective: (R,) objective of each restart's final parameters.
-        best_restart: index of the best restart.
-    """
-
-    params: GaussianHMMParams
-    all_params: GaussianHMMParams
-    objective: Array
-    num_updates: Array
-    final_objective: Array
-    best_restart: Array
+        return cls(*(jnp.asarray(x, f) for x in (init, trans, mu, var)))
 
 
 # --------------------------------------------------------------------------------------------
 # validation
 
 
-def _check_obs(obs: ArrayLike, mask: ArrayLike | None) -> tuple[Array, Array]:
-    o = np.asarray(obs)
-    if o.ndim != 3:
-        raise ValueError(f"obs must have shape (N, T, D), got shape {o.shape}")
-    n, t, d = o.shape
-    if n < 1 or t < 1 or d < 1:
-        raise ValueError(f"obs must have N, T, D >= 1, got {o.shape}")
-    if not np.issubdtype(o.dtype, np.number):
-        raise ValueError(f"obs must be numeric, got dtype {o.dtype}")
-    if mask is None:
-        m = np.ones((n, t), bool)
-    else:
-        m = np.asarray(mask)
-        if m.shape != (n, t):
-            raise ValueError(f"mask must have shape (N, T) = ({n}, {t}), got {m.shape}")
-        if m.dtype != bool:
-            if not np.all(np.isin(m, (0, 1))):
-                raise ValueError("mask must be boolean (or 0/1)")
-            m = m.astype(bool)
-        if t > 1 and np.any(m[:, 1:] & ~m[:, :-1]):
-            raise ValueError("mask rows must be prefixes (True for the first L_n steps)")
-    if not np.all(np.isfinite(o[m])):
-        raise ValueError("obs contains NaN or inf at valid (unmasked) steps")
-    o = np.where(m[..., None], o, 0.0)
-    return jnp.asarray(o, _float()), jnp.asarray(m)
+def _check_obs(obs: ArrayLike, mask: ArrayLike | None, name: str = "obs"
+               ) -> tuple[Array, Array]:
+    return checks.check_obs(obs, mask, binary=False, name=name)
 
 
 def _check_params(params: GaussianHMMParams, d: int) -> GaussianHMMParams:
@@ -197,15 +138,17 @@ def _check_params(params: GaussianHMMParams, d: int) -> GaussianHMMParams:
     return GaussianHMMParams(*(jnp.asarray(x, _float()) for x in params))
 
 
-def _check_fmask(feature_mask: ArrayLike | None, d: int) -> Array:
+def _check_fmask(feature_mask: ArrayLike | None, d: int, name: str = "feature_mask") -> Array:
     if feature_mask is None:
-        return jnp.ones((d,), bool)
-    f = np.asarray(feature_mask)
-    if f.shape != (d,):
-        raise ValueError(f"feature_mask must have shape (D,) = ({d},), got {f.shape}")
+        return np.ones((d,), bool)
+    if np.shape(feature_mask) != (d,):
+        raise ValueError(f"{name} must have shape (D,) = ({d},), got {np.shape(feature_mask)}")
+    if not checks.is_concrete(feature_mask):
+        return feature_mask.astype(bool)
+    f = np.asarray(feature_mask).astype(bool)
     if not f.any():
-        raise ValueError("feature_mask switches every channel off")
-    return jnp.asarray(f.astype(bool))
+        raise ValueError(f"{name} switches every channel off")
+    return f
 
 
 # --------------------------------------------------------------------------------------------
@@ -236,49 +179,23 @@ def _ll(p: GaussianHMMParams, obs: Array, fmask: Array) -> Array:
     return emission_log_likelihoods(p.means, p.variances, obs, fmask)
 
 
-@jax.jit
-def _forward_jit(p: GaussianHMMParams, obs: Array, mask: Array, fmask: Array):
+def _forward_impl(p: GaussianHMMParams, obs: Array, mask: Array, fmask: Array
+                  ) -> tuple[Array, Array]:
     return core.forward_filter(_ll(p, obs, fmask), mask, p.initial, p.transition)
 
 
-@jax.jit
-def _fb_jit(p: GaussianHMMParams, obs: Array, mask: Array, fmask: Array):
+def _fb_impl(p: GaussianHMMParams, obs: Array, mask: Array, fmask: Array
+             ) -> core.ForwardBackwardResult:
     return core.forward_backward(_ll(p, obs, fmask), mask, p.initial, p.transition)
 
 
 def _viterbi_core(p: GaussianHMMParams, obs: Array, mask: Array, fmask: Array) -> Array:
-    """Max-product decoding in log space; time-major scan with int backpointers."""
-    ll = jnp.swapaxes(_ll(p, obs, fmask), 0, 1)  # (T, N, K)
-    m = jnp.swapaxes(mask, 0, 1)  # (T, N)
-    k = p.initial.shape[-1]
-    tiny = jnp.finfo(ll.dtype).tiny
-    log_a = jnp.log(jnp.maximum(p.transition, tiny))
-    delta0 = jnp.log(jnp.maximum(p.initial, tiny))[None] + ll[0]
-    ptr_dtype = jnp.int8 if k <= 127 else jnp.int32
-    ident = jnp.broadcast_to(jnp.arange(k, dtype=ptr_dtype), delta0.shape)
-
-    def fwd(delta, xs):
-        ll_t, m_t = xs
-        scores = delta[:, :, None] + log_a[None]  # (N, K_from, K_to)
-        best = jnp.argmax(scores, axis=1)
-        new = jnp.max(scores, axis=1) + ll_t
-        new = new - jnp.max(new, axis=1, keepdims=True)  # keep values bounded
-        delta = jnp.where(m_t[:, None], new, delta)
-        ptr = jnp.where(m_t[:, None], best.astype(ptr_dtype), ident)
-        return delta, ptr
-
-    delta, ptrs = lax.scan(fwd, delta0, (ll[1:], m[1:]))
-    last = jnp.argmax(delta, axis=1).astype(jnp.int32)
-
-    def back(state, ptr_t):
-        prev = jnp.take_along_axis(ptr_t, state[:, None], axis=1)[:, 0].astype(jnp.int32)
-        return prev, state
-
-    first, states = lax.scan(back, last, ptrs, reverse=True)
-    path = jnp.concatenate([first[None], states], axis=0)  # (T, N)
-    return jnp.where(m, path, -1).swapaxes(0, 1)
+    """Max-product decoding (:func:`hrcjax.hmm.core.viterbi`) of the Gaussian emissions."""
+    return core.viterbi(_ll(p, obs, fmask), mask, p.initial, p.transition)
 
 
+_forward_jit = jax.jit(_forward_impl)
+_fb_jit = jax.jit(_fb_impl)
 _viterbi_jit = jax.jit(_viterbi_core)
 
 
@@ -385,7 +302,8 @@ def _kmeans_core(key: Array, obs: Array, mask: Array, fmask: Array, num_states: 
 def _fit_core(keys: Array, obs: Array, mask: Array, fmask: Array, tol: Array, var_floor: Array,
               pseudo: tuple[Array, Array], num_states: int, num_iters: int, num_points: int,
               kmeans_iters: int, self_transition: float) -> GaussianFitResult:
-    """EM with R restarts (keys (R,)) for one model; obs (N, T, D) zero at masked steps."""
+    """EM with R restarts (keys (R,)) for one model; obs (N, T, D) zero at masked steps; tol
+    per valid step (-inf: no early stop)."""
     k, d = num_states, obs.shape[-1]
     init = jax.vmap(lambda kk: _kmeans_core(kk, obs, mask, fmask, k, num_points, kmeans_iters,
                                             self_transition, var_floor))(keys)
@@ -416,13 +334,13 @@ def _fit_core(keys: Array, obs: Array, mask: Array, fmask: Array, tol: Array, va
         var = jnp.where(ok & fmask[None], var, p.variances)
         return GaussianHMMParams(initial, transition, mu, var)
 
-    trace = jax.vmap(lambda p0: core.em_loop(e_step, m_step, p0, num_iters, tol))(init)
-    final = jnp.take_along_axis(trace.objective, trace.num_updates[:, None], axis=1)[:, 0]
-    best = jnp.argmax(jnp.where(jnp.isnan(final), -jnp.inf, final))
-    best_p = jax.tree_util.tree_map(lambda a: a[best], trace.params)
-    return GaussianFitResult(best_p, trace.params, trace.objective, trace.num_updates, final, best)
+    tol_total = core.em_tolerance(tol, mask)
+    trace = jax.vmap(lambda p0: core.em_loop(e_step, m_step, p0, num_iters, tol_total))(init)
+    return core.best_of_restarts(trace)
 
 
+# Static: the sizes (K, iterations, k-means subsample) and the Python float used to build the
+# starting transition matrix.
 _STATIC = ("num_states", "num_iters", "num_points", "kmeans_iters", "self_transition")
 _fit_jit = jax.jit(_fit_core, static_argnames=_STATIC)
 _fit_groups_jit = jax.jit(
@@ -444,45 +362,44 @@ def kmeans_init(key: Array, obs: ArrayLike, mask: ArrayLike | None, num_states: 
     diagonal, the rest spread uniformly.
     """
     o, m = _check_obs(obs, mask)
-    _check_fit_args(num_states, 0, num_points, self_transition, var_floor)
-    return _kmeans_jit(key, o, m, _check_fmask(feature_mask, o.shape[-1]), int(num_states),
-                       int(num_points), int(num_iters), float(self_transition),
+    k, iters, pts, st = _check_fit_args(num_states, num_iters, num_points, self_transition,
+                                        var_floor)
+    return _kmeans_jit(key, o, m, _check_fmask(feature_mask, o.shape[-1]), k, pts, iters, st,
                        jnp.asarray(var_floor, _float()))
 
 
-def _check_fit_args(num_states, num_iters, num_points, self_transition, var_floor) -> None:
-    if int(num_states) != num_states or num_states < 1:
-        raise ValueError(f"num_states must be an integer >= 1, got {num_states!r}")
-    if int(num_iters) != num_iters or num_iters < 0:
-        raise ValueError(f"num_iters must be an integer >= 0, got {num_iters!r}")
-    if int(num_points) < num_states:
+def _check_fit_args(num_states, num_iters, num_points, self_transition, var_floor
+                    ) -> tuple[int, int, int, float]:
+    """Static sizes (K, I, S) and ``self_transition``; ``var_floor`` checked when concrete."""
+    k = checks.check_int(num_states, "num_states", 1)
+    iters = checks.check_int(num_iters, "num_iters", 0)
+    pts = checks.check_int(num_points, "num_points", 1)
+    if pts < k:
         raise ValueError("num_points must be >= num_states")
-    if not 0.0 <= self_transition <= 1.0:
-        raise ValueError("self_transition must lie in [0, 1]")
-    if not var_floor > 0:
+    if not checks.is_concrete(self_transition) or not 0.0 <= self_transition <= 1.0:
+        raise ValueError("self_transition must be a static float in [0, 1]")
+    if checks.is_concrete(var_floor) and not var_floor > 0:
         raise ValueError("var_floor must be > 0")
+    return k, iters, pts, float(self_transition)
 
 
 def _fit_args(num_states, num_iters, tol, num_restarts, var_floor, initial_pseudocount,
-              transition_pseudocount, num_points, self_transition, num_valid):
-    _check_fit_args(num_states, num_iters, num_points, self_transition, var_floor)
-    if int(num_restarts) != num_restarts or num_restarts < 1:
-        raise ValueError(f"num_restarts must be an integer >= 1, got {num_restarts!r}")
-    k = int(num_states)
+              transition_pseudocount, num_points, kmeans_iters, self_transition):
+    """Checked (pseudo, tol, var_floor) arrays and the static keyword arguments of the fit."""
+    k, iters, pts, st = _check_fit_args(num_states, num_iters, num_points, self_transition,
+                                        var_floor)
+    r = checks.check_int(num_restarts, "num_restarts", 1)
     f = _float()
-    pseudo = []
-    for name, v, shape in (("initial_pseudocount", initial_pseudocount, (k,)),
-                           ("transition_pseudocount", transition_pseudocount, (k, k))):
-        a = np.asarray(v, np.float64)
-        try:
-            a = np.broadcast_to(a, shape)
-        except ValueError:
-            raise ValueError(f"{name} must broadcast to {shape}") from None
-        if not np.all(np.isfinite(a)) or np.any(a < 0):
-            raise ValueError(f"{name} must be finite and >= 0")
-        pseudo.append(jnp.asarray(a, f))
-    tol_total = -np.inf if tol is None else float(tol) * max(num_valid, 1)
-    return tuple(pseudo), jnp.asarray(tol_total, f), jnp.asarray(var_floor, f)
+    pseudo = (checks.check_pseudocount(initial_pseudocount, (k,), "initial_pseudocount"),
+              checks.check_pseudocount(transition_pseudocount, (k, k), "transition_pseudocount"))
+    if tol is None:
+        tol = -np.inf
+    elif checks.is_concrete(tol) and np.isnan(tol):
+        raise ValueError("tol must not be NaN")
+    static = dict(num_states=k, num_iters=iters, num_points=pts,
+                  kmeans_iters=checks.check_int(kmeans_iters, "kmeans_iters", 0),
+                  self_transition=st)
+    return pseudo, jnp.asarray(tol, f), jnp.asarray(var_floor, f), r, static
 
 
 def fit_em(
@@ -506,8 +423,9 @@ def fit_em(
 
     Each restart starts from :func:`kmeans_init` with its own key and runs at most
     ``num_iters`` updates, stopping when the objective grows by less than ``tol`` per valid
-    step (None: never stop early). The whole fit is one jitted call (static: K, I, the
-    initialisation sizes; plus the shapes).
+    step (None: never stop early; the valid steps are counted inside the compiled graph, so a
+    jitted call stops where an eager one does). The whole fit is one jitted call (static: K,
+    I, the initialisation sizes and ``self_transition``; plus the shapes).
 
     Args:
         key: ``jax.random`` key. obs: (N, T, D). mask: (N, T) prefix mask or None.
@@ -516,17 +434,41 @@ def fit_em(
             pseudo-counts (MAP; broadcastable to (K,) and (K, K)). feature_mask: (D,) bool.
 
     Returns:
-        :class:`GaussianFitResult`.
+        :class:`hrcjax.hmm.core.FitResult` (alias :data:`GaussianFitResult`) of
+        :class:`GaussianHMMParams`.
     """
     o, m = _check_obs(obs, mask)
     fm = _check_fmask(feature_mask, o.shape[-1])
-    pseudo, tol_a, vf = _fit_args(num_states, num_iters, tol, num_restarts, var_floor,
-                                  initial_pseudocount, transition_pseudocount, num_points,
-                                  self_transition, int(np.asarray(m).sum()))
-    keys = jax.random.split(key, int(num_restarts))
-    return _fit_jit(keys, o, m, fm, tol_a, vf, pseudo, num_states=int(num_states),
-                    num_iters=int(num_iters), num_points=int(num_points),
-                    kmeans_iters=int(kmeans_iters), self_transition=float(self_transition))
+    pseudo, tol_a, vf, r, static = _fit_args(num_states, num_iters, tol, num_restarts,
+                                             var_floor, initial_pseudocount,
+                                             transition_pseudocount, num_points, kmeans_iters,
+                                             self_transition)
+    keys = jax.random.split(key, r)
+    return _fit_jit(keys, o, m, fm, tol_a, vf, pseudo, **static)
+
+
+def _check_groups(obs: ArrayLike, mask: ArrayLike, feature_mask: ArrayLike
+                  ) -> tuple[Array, Array, Array]:
+    """obs (G, N, T, D), mask (G, N, T) or (N, T), feature_mask (G, D), checked group by group
+    (concrete) or by shape (traced); returns obs zeroed at masked steps, mask (G, N, T), fmask."""
+    shape = tuple(np.shape(obs))
+    if len(shape) != 4:
+        raise ValueError(f"obs must have shape (G, N, T, D), got {shape}")
+    g, d = shape[0], shape[-1]
+    if np.ndim(mask) == 2:
+        mask = (jnp if not checks.is_concrete(mask) else np).broadcast_to(mask, shape[:3])
+    if np.shape(feature_mask) != (g, d):
+        raise ValueError(f"feature_mask must have shape (G, D) = ({g}, {d}), got "
+                         f"{np.shape(feature_mask)}")
+    if checks.is_concrete(obs, mask, feature_mask):
+        o, m, fm = np.asarray(obs), np.asarray(mask), np.asarray(feature_mask)
+        checked = [_check_obs(o[i], m[i], name=f"obs[{i}]") for i in range(g)]
+        fm = np.stack([_check_fmask(fm[i], d, f"feature_mask[{i}]") for i in range(g)])
+        return np.stack([c[0] for c in checked]), np.stack([c[1] for c in checked]), fm
+    if np.shape(mask) != shape[:3]:
+        raise ValueError(f"mask must have shape (G, N, T) or (N, T), got {np.shape(mask)}")
+    flat, m = _check_obs(jnp.reshape(obs, (-1, *shape[2:])), jnp.reshape(mask, (-1, shape[2])))
+    return flat.reshape(shape), m.reshape(shape[:3]), jnp.asarray(feature_mask).astype(bool)
 
 
 def fit_em_groups(
@@ -550,33 +492,19 @@ def fit_em_groups(
 
     Args:
         obs: (G, N, T, D) with unused channels of a group switched off by ``feature_mask``
-            (G, D). mask: (G, N, T) or (N, T). Other arguments as :func:`fit_em` (shared).
+            (G, D). mask: (G, N, T) or (N, T). Other arguments as :func:`fit_em` (shared; the
+            tolerance is per valid step of each group's own mask).
 
     Returns:
-        :class:`GaussianFitResult` whose every leaf has a leading G axis.
+        :class:`hrcjax.hmm.core.FitResult` whose every leaf has a leading G axis.
     """
-    o = np.asarray(obs)
-    if o.ndim != 4:
-        raise ValueError(f"obs must have shape (G, N, T, D), got {o.shape}")
-    g = o.shape[0]
-    m = np.asarray(mask)
-    if m.ndim == 2:
-        m = np.broadcast_to(m, (g, *m.shape))
-    fmask = np.asarray(feature_mask, bool)
-    if fmask.shape != (g, o.shape[-1]):
-        raise ValueError(f"feature_mask must have shape (G, D) = ({g}, {o.shape[-1]})")
-    checked = [_check_obs(o[i], m[i]) for i in range(g)]
-    for i in range(g):
-        _check_fmask(fmask[i], o.shape[-1])
-    oo = jnp.stack([c[0] for c in checked])
-    mm = jnp.stack([c[1] for c in checked])
-    pseudo, tol_a, vf = _fit_args(num_states, num_iters, tol, num_restarts, var_floor,
-                                  initial_pseudocount, transition_pseudocount, num_points,
-                                  self_transition, int(np.asarray(mm[0]).sum()))
-    keys = jax.random.split(key, (g, int(num_restarts)))
-    return _fit_groups_jit(keys, oo, mm, jnp.asarray(fmask), tol_a, vf, pseudo,
-                           int(num_states), int(num_iters), int(num_points), int(kmeans_iters),
-                           float(self_transition))
+    oo, mm, fm = _check_groups(obs, mask, feature_mask)
+    pseudo, tol_a, vf, r, static = _fit_args(num_states, num_iters, tol, num_restarts,
+                                             var_floor, initial_pseudocount,
+                                             transition_pseudocount, num_points, kmeans_iters,
+                                             self_transition)
+    keys = jax.random.split(key, (oo.shape[0], r))
+    return _fit_groups_jit(keys, oo, mm, fm, tol_a, vf, pseudo, *static.values())
 
 
 _viterbi_groups_jit = jax.jit(jax.vmap(_viterbi_core))
@@ -586,24 +514,15 @@ def viterbi_groups(params: GaussianHMMParams, obs: ArrayLike, mask: ArrayLike,
                    feature_mask: ArrayLike) -> Array:
     """Viterbi paths of G models at once: params with a leading G axis, obs (G, N, T, D),
     mask (G, N, T) or (N, T), feature_mask (G, D). Returns (G, N, T) int32 (-1 masked)."""
-    o = np.asarray(obs)
-    if o.ndim != 4:
-        raise ValueError(f"obs must have shape (G, N, T, D), got {o.shape}")
-    m = np.asarray(mask)
-    if m.ndim == 2:
-        m = np.broadcast_to(m, o.shape[:3])
-    checked = [_check_obs(o[i], m[i]) for i in range(o.shape[0])]
-    oo = jnp.stack([c[0] for c in checked])
-    mm = jnp.stack([c[1] for c in checked])
+    oo, mm, fm = _check_groups(obs, mask, feature_mask)
     p = GaussianHMMParams(*(jnp.asarray(x, _float()) for x in params))
-    if p.means.shape[0] != o.shape[0] or p.means.shape[-1] != o.shape[-1]:
+    if p.means.shape[0] != oo.shape[0] or p.means.shape[-1] != oo.shape[-1]:
         raise ValueError("params must have a leading G axis and D channels matching obs")
-    return _viterbi_groups_jit(p, oo, mm, jnp.asarray(np.asarray(feature_mask, bool)))
+    return _viterbi_groups_jit(p, oo, mm, fm)
 
 
-
-@partial(jax.jit, static_argnames=("num_sequences", "num_steps"))
-def _sample_jit(key, p: GaussianHMMParams, num_sequences: int, num_steps: int):
+def _sample_impl(key: Array, p: GaussianHMMParams, num_sequences: int, num_steps: int
+                 ) -> tuple[Array, Array]:
     k0, k1, k2 = jax.random.split(key, 3)
     log_a = jnp.log(jnp.maximum(p.transition, jnp.finfo(p.transition.dtype).tiny))
     h0 = jax.random.categorical(k0, jnp.log(jnp.maximum(p.initial, 1e-30)),
@@ -620,10 +539,18 @@ def _sample_jit(key, p: GaussianHMMParams, num_sequences: int, num_steps: int):
     return p.means[states] + jnp.sqrt(p.variances[states]) * z, states
 
 
+# The sizes set the output shapes, hence static.
+_sample_jit = jax.jit(_sample_impl, static_argnames=("num_sequences", "num_steps"))
+
+
 def sample(key: Array, params: GaussianHMMParams, num_sequences: int, num_steps: int
            ) -> tuple[Array, Array]:
-    """Draws ``(obs (N, T, D), states (N, T))`` from the model."""
-    if int(num_sequences) < 1 or int(num_steps) < 2:
-        raise ValueError("num_sequences must be >= 1 and num_steps >= 2")
+    """Draws ``(obs (N, T, D) float, states (N, T) int32)`` from the model.
+
+    Args:
+        key: a ``jax.random`` key. params: :class:`GaussianHMMParams`.
+        num_sequences: N >= 1 (static). num_steps: T >= 1 (static).
+    """
+    n, t = checks.check_sample_sizes(num_sequences, num_steps)
     p = _check_params(params, params.means.shape[-1])
-    return _sample_jit(key, p, int(num_sequences), int(num_steps))
+    return _sample_jit(key, p, n, t)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import itertools
 
+import chex
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -338,13 +339,29 @@ def test_planted_model_recovered():
     np.testing.assert_allclose(a_fit[np.ix_(perm, perm)], a_true, atol=0.05)
 
 
-def test_no_recompile_on_new_data_and_key():
+def test_no_recompile_on_new_data_and_key(monkeypatch):
+    """A second fit of the same shapes (new data, key, mask, tolerance, pseudo-counts) reuses the
+    compiled code: the pure kernels may be traced once each."""
+    chex.clear_trace_counter()
+    monkeypatch.setattr(
+        hb,
+        "_fit_em_jit",
+        jax.jit(
+            chex.assert_max_traces(hb._fit_em_impl, n=1), static_argnames=("num_iters", "unroll")
+        ),
+    )
+    monkeypatch.setattr(
+        hb,
+        "_random_params_jit",
+        jax.jit(
+            chex.assert_max_traces(hb._random_params_impl, n=1),
+            static_argnames=("num_states", "num_features", "num_restarts"),
+        ),
+    )
     rng = np.random.default_rng(9)
     shape = (40, 12, 5)
     kw = dict(num_iters=25, num_restarts=3, tol=1e-4)
     hmm.fit_em(jax.random.key(0), rng.random(shape) < 0.5, None, 4, **kw)
-    traces = dict(hb.TRACE_COUNTS)
-    size = hb._fit_em_jit._cache_size()
     mask = np.ones(shape[:2], bool)
     mask[3, 6:] = False
     res = hmm.fit_em(
@@ -356,8 +373,9 @@ def test_no_recompile_on_new_data_and_key():
         **{**kw, "tol": 1e-3},
     )
     jax.block_until_ready(res)
-    assert hb.TRACE_COUNTS == traces
-    assert hb._fit_em_jit._cache_size() == size
+    # A new shape does retrace: the counter does count (the check above can fail).
+    with pytest.raises(AssertionError, match="traced > 1"):
+        hmm.fit_em(jax.random.key(1), np.zeros((2, 3, 5)), None, 4, **kw)
 
 
 # ------------------------------------------------------------------------------------------
