@@ -9,6 +9,7 @@
     hrcjax preferences export NAME FILE  write one as JSON or YAML
     hrcjax reproduce NAME|all [--quick] [--out DIR] [--seed S] [--runs N] [--seeds N]
                                          run a thesis reproduction, writing results and plots
+                                         (which options apply to which: reproduce --help)
 
 NAME arguments of ``tasks`` and ``preferences`` also accept a ``.json``/``.yaml`` file path.
 """
@@ -136,21 +137,19 @@ def _enable_compilation_cache() -> None:
 
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
-    from hrcjax.experiments import REPRODUCTIONS, get_reproduction
+    from hrcjax.experiments import runner
 
+    # Every experiment's options are validated (runner.OptionError) before the first one runs.
+    cli = {opt: getattr(args, opt) for opt in runner.CLI_OPTIONS}
+    plan = runner.plan(args.name, quick=args.quick, cli=cli)
+    for note in plan.notes:
+        print(f"== note: {note}", flush=True)
     _enable_compilation_cache()
-
-    names = sorted(REPRODUCTIONS) if args.name == "all" else [args.name]
-    if not names:
-        print("no reproductions are available yet", file=sys.stderr)
-        return 1
-    options = {k: v for k, v in (("runs", args.runs), ("seeds", args.seeds)) if v is not None}
-    for name in names:
+    for name, cfg in plan.configs.items():
         out = Path(args.out) / name
-        out.mkdir(parents=True, exist_ok=True)
         print(f"== reproduce {name} -> {out}" + (" (quick)" if args.quick else ""), flush=True)
         start = time.perf_counter()
-        get_reproduction(name)(out, quick=args.quick, seed=args.seed, **options)
+        runner.run_resolved(name, cfg, out, seed=args.seed)
         print(f"== {name} done in {time.perf_counter() - start:.1f} s", flush=True)
     return 0
 
@@ -190,13 +189,20 @@ def _parser() -> argparse.ArgumentParser:
     pexp.add_argument("file")
     pexp.set_defaults(func=_cmd_prefs_export)
 
-    rep = sub.add_parser("reproduce", help="run a reproduction of the thesis's experiments")
-    rep.add_argument("name", help="a reproduction name, or 'all'")
+    from hrcjax.experiments import runner
+
+    rep = sub.add_parser("reproduce", help="run a reproduction of the thesis's experiments",
+                         epilog=runner.describe_options(),
+                         formatter_class=argparse.RawDescriptionHelpFormatter)
+    rep.add_argument("name", help=f"a reproduction name ({', '.join(sorted(runner.EXPERIMENTS))})"
+                     " or 'all'")
     rep.add_argument("--quick", action="store_true", help="small sizes (CI smoke run)")
     rep.add_argument("--out", default="results", help="output folder (default: results/)")
-    rep.add_argument("--seed", type=int, default=0)
-    rep.add_argument("--runs", type=int, default=None, help="runs per configuration")
-    rep.add_argument("--seeds", type=int, default=None, help="seeds (model-free runs)")
+    rep.add_argument("--seed", type=int, default=0, help="master seed (default 0)")
+    for opt, what in runner.CLI_OPTIONS.items():
+        where = ", ".join(n for n, e in sorted(runner.EXPERIMENTS.items()) if opt in e.cli)
+        rep.add_argument(f"--{opt}", type=int, default=None, metavar="N",
+                         help=f"{what} (applies to {where}; see below)")
     rep.set_defaults(func=_cmd_reproduce)
     return p
 

@@ -1,8 +1,10 @@
 """Sensitivity of the Appendix A reproduction to the simulator's settings.
 
-Runs ``hrcjax.experiments.appa.run`` (quick grid of training amounts, 10 runs) for a few
+Runs the Appendix A reproduction (quick grid of training amounts, 10 runs) for a few
 :class:`hrcjax.skills.AgentSimConfig` variants and prints a Markdown table of the final errors
 (cross-task at 25 training demos per non-target task, extrapolation at 25 demos per task).
+Every variant's options are validated (:func:`hrcjax.experiments.runner.resolve`) before the
+first one runs.
 
     PYTHONPATH=. python scripts/appa_sensitivity.py [OUT_DIR]
 """
@@ -13,7 +15,7 @@ import pathlib
 import sys
 import tempfile
 
-from hrcjax.experiments.appa import run
+from hrcjax.experiments import runner
 from hrcjax.skills import CROSS_CONDITIONS, METHODS
 
 VARIANTS = {
@@ -29,8 +31,10 @@ def main(out: pathlib.Path) -> None:
     head = [*(f"cross: {c}" for c in CROSS_CONDITIONS), *(f"extrap: {m}" for m in METHODS)]
     print("| variant | " + " | ".join(head) + " |")
     print("|---" * (len(head) + 1) + "|")
-    for i, (name, opts) in enumerate(VARIANTS.items()):
-        s = run(out / f"v{i}", quick=True, seed=0, n_runs=10, **opts)
+    configs = {name: runner.resolve("appA", True, {"n_runs": 10, **opts})
+               for name, opts in VARIANTS.items()}
+    for i, (name, cfg) in enumerate(configs.items()):
+        s = runner.run_resolved("appA", cfg, out / f"v{i}", seed=0)
         vals = [s["cross_task"][c]["mean"] for c in CROSS_CONDITIONS]
         vals += [s["extrapolation"][m]["mean"] for m in METHODS]
         print(f"| {name} | " + " | ".join(f"{v:.3f}" for v in vals) + " |", flush=True)

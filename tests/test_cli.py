@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 
+import pytest
+
 from hrcjax.cli import main
 from hrcjax.tasks import get_task
 from hrcjax.tasks.htm import load_task
@@ -51,3 +53,22 @@ def test_errors_are_reported(capsys):
     assert "unknown task 'sofa'" in capsys.readouterr().err
     assert main(["reproduce", "ch99"]) == 2
     assert "unknown reproduction" in capsys.readouterr().err
+
+
+def test_reproduce_help_states_the_options_per_experiment(capsys):
+    with pytest.raises(SystemExit) as e:
+        main(["reproduce", "--help"])
+    assert e.value.code == 0
+    out = capsys.readouterr().out
+    blocks = {}
+    for line in out.split("options per experiment")[1].splitlines()[1:]:
+        if line.startswith("  ") and not line.startswith("    "):
+            name = line.split(":")[0].strip()
+            blocks[name] = []
+        elif line.startswith("    --"):
+            blocks[name].append(line.strip())
+    applies = {name: {ln.split(":")[0] for ln in lines if "does not apply" not in ln}
+               for name, lines in blocks.items() if name != "all"}
+    assert applies == {"appA": {"--runs"}, "ch3": set(), "ch4": {"--runs"},
+                       "ch5": {"--runs", "--seeds"}}
+    assert all(len(lines) == 2 for name, lines in blocks.items() if name != "all")

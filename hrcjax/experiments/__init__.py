@@ -1,9 +1,12 @@
-"""Named reproductions of the thesis's experiments, run by ``hrcjax reproduce NAME``.
+"""Named reproductions of the thesis's experiments (Ch 3, Ch 4, Ch 5, App A), run by
+``hrcjax reproduce NAME``.
 
-Each entry of :data:`REPRODUCTIONS` maps a name to ``"module:function"``; the function has the
-signature ``run(out_dir: pathlib.Path, quick: bool, seed: int, **options) -> dict`` and writes its
-result files (JSON/CSV) and plots into ``out_dir``. Modules are imported lazily so that
-``hrcjax tasks`` does not pay for every experiment's imports.
+:mod:`hrcjax.experiments.runner` describes them (:data:`~hrcjax.experiments.runner.EXPERIMENTS`),
+validates their options against each one's config dataclass and runs them; each entry of
+:data:`REPRODUCTIONS` maps a name to its ``"module:function"``, a function
+``run(out_dir: pathlib.Path, quick: bool, seed: int, **options) -> dict`` that writes its result
+files (JSON/CSV, :mod:`hrcjax.experiments.results`) and plots into ``out_dir``. Modules are
+imported lazily so that ``hrcjax tasks`` does not pay for every experiment's imports.
 """
 
 from __future__ import annotations
@@ -11,12 +14,11 @@ from __future__ import annotations
 import importlib
 from collections.abc import Callable
 
-REPRODUCTIONS: dict[str, str] = {
-    "appA": "hrcjax.experiments.appa:run",
-    "ch3": "hrcjax.experiments.ch3:run",
-    "ch4": "hrcjax.experiments.ch4:run",
-    "ch5": "hrcjax.experiments.ch5:run",
-}
+from hrcjax.experiments.runner import EXPERIMENTS
+
+__all__ = ["REPRODUCTIONS", "get_reproduction"]
+
+REPRODUCTIONS: dict[str, str] = {name: f"{exp.module}:run" for name, exp in EXPERIMENTS.items()}
 
 
 def get_reproduction(name: str) -> Callable[..., dict]:

@@ -12,27 +12,30 @@ Sec. A.5 on each (vmapped over runs), and writes into ``out_dir``:
 * ``appa_skills.csv``, ``appa_traces_run0.csv`` -- the skill table and the first run's
   simulated traces in the CSV layouts of :mod:`hrcjax.skills`.
 
-Options (``**options``): ``n_runs`` (alias ``runs`` / ``seeds``, as the CLI's ``--runs`` /
-``--seeds``: independent simulated agent pools; 10, quick 2), ``n_agents`` (20), ``n_demos`` (25),
-``traces`` / ``skill_table`` (paths to CSVs: evaluate recorded data instead of simulating;
-then ``n_runs`` is 1), and any other :class:`hrcjax.skills.AgentSimConfig` field.
+Options are the fields of :class:`AppAConfig` (validated before any work by
+:mod:`hrcjax.experiments.runner`): ``n_runs`` (the CLI's ``--runs``: independent simulated agent
+pools; 10, quick 2), ``traces`` / ``skill_table`` (paths to CSVs: evaluate recorded data instead
+of simulating; then there is one run), and any :class:`hrcjax.skills.AgentSimConfig` field
+(``n_agents`` 20, ``n_demos`` 25, ...), which sets that field of ``AppAConfig.sim``.
+``--seeds`` does not apply (the independent pools are ``--runs``).
 """
 
 from __future__ import annotations
 
 import csv
 import dataclasses
-import importlib.metadata
-import json
 import pathlib
-import platform
-import sys
 import time
+from typing import Any
 
 import jax
 import numpy as np
 
 from hrcjax import skills as sk
+from hrcjax.experiments import runner
+from hrcjax.experiments.results import log, new_figure, package_versions, save_figure, write_json
+
+__all__ = ["AppAConfig", "THESIS", "default_config", "run", "run_config"]
 
 THESIS = {
     "cross_task": {
@@ -50,24 +53,49 @@ THESIS = {
 }
 
 
-def _log(msg: str) -> None:
-    print(f"[appA] {msg}", file=sys.stderr, flush=True)
+@dataclasses.dataclass(frozen=True)
+class AppAConfig:
+    """Options of ``hrcjax reproduce appA``.
+
+    Attributes:
+        n_runs: independent simulated agent pools (``--runs``; None: 10, quick 2; 1 with
+            ``traces``), see :attr:`num_runs`.
+        traces, skill_table: CSV files of recorded traces / a skill table
+            (:mod:`hrcjax.skills`) to evaluate instead of simulated pools / the furniture skills.
+        sim: the agent simulator (its fields are options too: ``noise_sd=0.05``).
+        quick: the quick grid of training amounts (1, 2, 5, 10, all) and 2 runs (set by the
+            runner, not an option).
+    """
+
+    n_runs: int | None = None
+    traces: str | None = None
+    skill_table: str | None = None
+    sim: sk.AgentSimConfig = sk.AgentSimConfig()
+    quick: bool = False
+
+    @property
+    def num_runs(self) -> int:
+        """``n_runs``, or its default: 1 with recorded traces, else 10 (quick 2)."""
+        if self.traces is not None:
+            return 1
+        if self.n_runs is not None:
+            return self.n_runs
+        return 2 if self.quick else 10
+
+    def validate(self) -> None:
+        """Refuses impossible values (:class:`hrcjax.experiments.runner.InvalidField`)."""
+        runner.check(self.n_runs is None or self.n_runs >= 1, "n_runs", "must be >= 1")
+        runner.check(self.traces is None or self.n_runs in (None, 1), "n_runs",
+                     "recorded traces are one run (leave n_runs unset)")
+        for name in ("traces", "skill_table"):
+            path = getattr(self, name)
+            runner.check(path is None or pathlib.Path(path).is_file(), name,
+                         f"no such file: {path}")
 
 
-def _versions() -> dict:
-    out = {"python": platform.python_version()}
-    for pkg in ("hrcjax", "jax", "jaxlib", "flax", "numpy", "matplotlib"):
-        try:
-            out[pkg] = importlib.metadata.version(pkg)
-        except importlib.metadata.PackageNotFoundError:
-            out[pkg] = "not installed" if pkg != "hrcjax" else _hrcjax_version()
-    return out
-
-
-def _hrcjax_version() -> str:
-    import hrcjax
-
-    return getattr(hrcjax, "__version__", "unknown")
+def default_config(quick: bool = False) -> AppAConfig:
+    """10 simulated pools and every training amount, or the quick grid and 2 pools."""
+    return AppAConfig(quick=quick)
 
 
 def _stats(values: np.ndarray) -> dict:
@@ -88,12 +116,7 @@ def _final(stats: dict, i: int = -1) -> dict:
 
 
 def _plot(path, x, curves: dict, title: str, xlabel: str) -> None:
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(6.0, 4.0))
-    FigureCanvasAgg(fig)
-    ax = fig.add_subplot(1, 1, 1)
+    fig, ax = new_figure((6.0, 4.0))
     for name, st in curves.items():
         m, s = np.asarray(st["mean"]), np.asarray(st["sd_agents"])
         (line,) = ax.plot(x, m, marker="o", markersize=3, label=name)
@@ -104,8 +127,7 @@ def _plot(path, x, curves: dict, title: str, xlabel: str) -> None:
     ax.set_ylim(bottom=0)
     ax.grid(alpha=0.3)
     ax.legend()
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    save_figure(fig, path, dpi=120)
 
 
 def _write_csv(path, rows: list[list], header: list[str]) -> None:
@@ -115,29 +137,25 @@ def _write_csv(path, rows: list[list], header: list[str]) -> None:
         w.writerows(rows)
 
 
-def run(out_dir: pathlib.Path, quick: bool = False, seed: int = 0, **options) -> dict:
+def run(out_dir: pathlib.Path, quick: bool = False, seed: int = 0, **options: Any) -> dict:
     """Run the Appendix A reproduction; write result files and Fig. A.3 into ``out_dir``.
+
+    ``options`` are :class:`AppAConfig` fields (and :class:`hrcjax.skills.AgentSimConfig`
+    fields), validated before any work (:func:`hrcjax.experiments.runner.resolve`).
 
     Returns a summary dict: the final (largest training amount) mean errors of every
     cross-task condition and extrapolation method, the output paths and the wall time.
     """
+    return runner.run("appA", out_dir, quick, seed, **options)
+
+
+def run_config(out_dir: pathlib.Path, cfg: AppAConfig, seed: int = 0) -> dict:
+    """The work of :func:`run` for a resolved, validated ``cfg``."""
     t_start = time.perf_counter()
     out_dir = pathlib.Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    options = dict(options)
-    traces_path = options.pop("traces", None)
-    table_path = options.pop("skill_table", None)
-    # The CLI passes --runs / --seeds; both mean independent simulated agent pools here.
-    given = [options.pop(k, None) for k in ("n_runs", "runs", "seeds")]
-    given = [g for g in given if g is not None]
-    n_runs = int(given[0]) if given else (2 if quick else 10)
-    if n_runs < 1:
-        raise ValueError("n_runs must be >= 1")
-    fields = {f.name for f in dataclasses.fields(sk.AgentSimConfig)}
-    unknown = set(options) - fields
-    if unknown:
-        raise ValueError(f"unknown options for appA: {sorted(unknown)}")
-    config = sk.AgentSimConfig(**options)
+    quick, n_runs, config = cfg.quick, cfg.num_runs, cfg.sim
+    traces_path, table_path = cfg.traces, cfg.skill_table
 
     table = sk.load_skill_table_csv(table_path) if table_path else sk.furniture_skills()
     key = jax.random.PRNGKey(seed)
@@ -146,7 +164,6 @@ def run(out_dir: pathlib.Path, quick: bool = False, seed: int = 0, **options) ->
         one = sk.traces_to_data(traces, table)
         sk.check_data(one, table)
         data = jax.tree_util.tree_map(lambda a: a[None], one)
-        n_runs = 1
         source = f"recorded traces {traces_path}"
     else:
         keys = jax.random.split(key, n_runs)
@@ -154,8 +171,8 @@ def run(out_dir: pathlib.Path, quick: bool = False, seed: int = 0, **options) ->
         agent_names = None
         source = "simulated"
     n_demos = int(data.durations.shape[-1])
-    _log(f"data: {source}, {n_runs} run(s), {data.durations.shape[1]} agents x "
-         f"{table.n_skills} skills x {n_demos} demos")
+    log("appA", f"data: {source}, {n_runs} run(s), {data.durations.shape[1]} agents x "
+        f"{table.n_skills} skills x {n_demos} demos")
 
     if quick:
         cross_k = tuple(sorted({1, 2, 5, 10, n_demos}))
@@ -167,13 +184,13 @@ def run(out_dir: pathlib.Path, quick: bool = False, seed: int = 0, **options) ->
     t0 = time.perf_counter()
     cross = jax.jit(jax.vmap(lambda d: sk.cross_task_transfer(d, table, cross_k)))(data)
     cross = jax.tree_util.tree_map(np.asarray, cross)
-    _log(f"cross-task transfer done ({time.perf_counter() - t0:.1f} s)")
+    log("appA", f"cross-task transfer done ({time.perf_counter() - t0:.1f} s)")
     t0 = time.perf_counter()
     ex_all = np.asarray(jax.jit(jax.vmap(lambda d: sk.extrapolation(d, table, extra_k)))(data))
     ex_fut = np.asarray(
         jax.jit(jax.vmap(lambda d: sk.extrapolation(d, table, future_k, "future")))(data)
     )
-    _log(f"extrapolation done ({time.perf_counter() - t0:.1f} s)")
+    log("appA", f"extrapolation done ({time.perf_counter() - t0:.1f} s)")
 
     n_k = len(cross_k)
     none_rep = np.repeat(cross.no_transfer[:, None, :], n_k, axis=1)
@@ -242,7 +259,7 @@ def run(out_dir: pathlib.Path, quick: bool = False, seed: int = 0, **options) ->
         "source": source,
         "config": {**dataclasses.asdict(config), "n_runs": n_runs,
                    "tasks": list(table.task_names), "skills": list(table.skill_names)},
-        "versions": _versions(),
+        "versions": package_versions(),
         "thesis": THESIS,
         "cross_task": {"train_demos": list(cross_k), "conditions": cross_stats,
                        "final_by_target": by_target},
@@ -251,10 +268,12 @@ def run(out_dir: pathlib.Path, quick: bool = False, seed: int = 0, **options) ->
                                  "methods": fut_stats},
         "summary": {k: v for k, v in summary.items() if k != "files"},
     }
-    files["json"].write_text(json.dumps(result, indent=1))
+    write_json(files["json"], result, indent=1)
     ct = summary["cross_task"]
-    _log("cross-task (final): " + ", ".join(f"{k} {v['mean']:.3f}" for k, v in ct.items()))
+    log("appA", "cross-task (final): "
+        + ", ".join(f"{k} {v['mean']:.3f}" for k, v in ct.items()))
     ex = summary["extrapolation"]
-    _log("extrapolation (final): " + ", ".join(f"{k} {v['mean']:.3f}" for k, v in ex.items()))
-    _log(f"wrote {len(files)} files to {out_dir} in {wall:.1f} s")
+    log("appA", "extrapolation (final): "
+        + ", ".join(f"{k} {v['mean']:.3f}" for k, v in ex.items()))
+    log("appA", f"wrote {len(files)} files to {out_dir} in {wall:.1f} s")
     return summary

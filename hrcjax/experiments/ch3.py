@@ -1,6 +1,8 @@
 """Chapter 3 reproduction: primitives, Table 3.2, the granularity search, participants, Fig 3.4.
 
-``hrcjax reproduce ch3 [--quick] [--out DIR]`` calls :func:`run`, which
+``hrcjax reproduce ch3 [--quick] [--out DIR] [--seed S]`` runs :func:`run_config` with the
+:class:`Ch3Config` that :mod:`hrcjax.experiments.runner` resolves (every field is an option of
+:func:`run`; ``--runs`` / ``--seeds`` do not apply: one simulated data set, one evaluation). It
 
 1. simulates the motion-capture data set (:mod:`hrcjax.primitives.mocap`; thesis size: 28
    participants,
@@ -25,8 +27,6 @@ with the thesis value beside it), ``granularity_search.json``, ``participants.js
 from __future__ import annotations
 
 import dataclasses
-import json
-import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -34,11 +34,13 @@ from typing import Any
 import jax
 import numpy as np
 
-from hrcjax.experiments.results import write_results
+from hrcjax.experiments import runner
+from hrcjax.experiments.results import log, new_figure, save_figure, write_json, write_results
 from hrcjax.primitives import granularity as gr
 from hrcjax.primitives import mocap
 
-__all__ = ["Ch3Config", "THESIS_TABLE_3_2", "quick_config", "pipeline", "run"]
+__all__ = ["Ch3Config", "THESIS_TABLE_3_2", "default_config", "quick_config", "pipeline", "run",
+           "run_config"]
 
 #: Thesis Table 3.2: level -> metric -> per-label values (label 1, label 2, label 0; None: —).
 THESIS_TABLE_3_2: dict[str, dict[str, list[float | None]]] = {
@@ -71,6 +73,7 @@ class Ch3Config:
         part_downsample, part_radius: participant-classification series stride and DTW radius.
         part_k: k of the participant k-NN.
         min_score, min_drop, alpha, num_boot: granularity-search settings.
+        quick: the ``--quick`` sizes (:func:`quick_config`; set by the runner, not an option).
     """
 
     num_participants: int = 28
@@ -91,16 +94,39 @@ class Ch3Config:
     min_drop: float = 0.1
     alpha: float = 0.05
     num_boot: int = 2000
+    quick: bool = False
+
+    def validate(self) -> None:
+        """Refuses impossible values (:class:`hrcjax.experiments.runner.InvalidField`)."""
+        check = runner.check
+        check(self.num_participants >= 2, "num_participants", "must be >= 2 (one trial of "
+              "each is held out, the others train)")
+        sim = mocap.MocapSimConfig()
+        lo, hi = sim.min_trials * self.num_participants, sim.max_trials * self.num_participants
+        check(self.total_trials is None or lo <= self.total_trials <= hi, "total_trials",
+              f"must be None or lie in {lo}..{hi} ({sim.min_trials}-{sim.max_trials} trials "
+              f"per participant)")
+        check(self.time_scale > 0, "time_scale", "must be > 0")
+        for name in ("num_states", "em_iters", "em_restarts", "stride", "window",
+                     "part_downsample", "part_k", "num_boot"):
+            check(getattr(self, name) >= 1, name, "must be >= 1")
+        check(self.var_floor > 0, "var_floor", "must be > 0")
+        check(self.znorm in ("global", "window"), "znorm", "must be 'global' or 'window'")
+        for name in ("radius", "part_radius"):
+            check(getattr(self, name) is None or getattr(self, name) >= 0, name,
+                  "must be None or >= 0")
+        check(0 < self.alpha < 1, "alpha", "must lie in (0, 1)")
 
 
 def quick_config() -> Ch3Config:
     """CI size: 8 participants x 5 trials of about 25 s."""
     return Ch3Config(num_participants=8, total_trials=40, time_scale=0.25, em_iters=15,
-                     num_boot=500)
+                     num_boot=500, quick=True)
 
 
-def _log(msg: str) -> None:
-    print(f"  ch3: {msg}", file=sys.stderr, flush=True)
+def default_config(quick: bool = False) -> Ch3Config:
+    """The thesis size, or :func:`quick_config`."""
+    return quick_config() if quick else Ch3Config()
 
 
 def pipeline(cfg: Ch3Config, seed: int = 0) -> dict[str, Any]:
@@ -112,15 +138,16 @@ def pipeline(cfg: Ch3Config, seed: int = 0) -> dict[str, Any]:
                           total_trials=cfg.total_trials, time_scale=cfg.time_scale)
     train, test = mocap.holdout_split(data.participant, k_split)
     timings["simulate"] = time.perf_counter() - t0
-    _log(f"simulated {data.num_trials} trials ({data.lengths.mean() / data.rate_hz:.0f} s mean)"
-         f", {train.size} train / {test.size} test, {timings['simulate']:.1f} s")
+    mean_s = data.lengths.mean() / data.rate_hz
+    log("ch3", f"simulated {data.num_trials} trials ({mean_s:.0f} s mean), {train.size} train / "
+        f"{test.size} test, {timings['simulate']:.1f} s")
 
     t = time.perf_counter()
     model = gr.learn_primitives(k_hmm, data, train, num_states=cfg.num_states,
                                 num_iters=cfg.em_iters, num_restarts=cfg.em_restarts,
                                 stride=cfg.stride, var_floor=cfg.var_floor)
     timings["primitives"] = time.perf_counter() - t
-    _log(f"learned primitives, {timings['primitives']:.1f} s")
+    log("ch3", f"learned primitives, {timings['primitives']:.1f} s")
 
     t = time.perf_counter()
     w_tr = gr.make_windows(model.states, data.lengths, train, cfg.window)
@@ -131,7 +158,8 @@ def pipeline(cfg: Ch3Config, seed: int = 0) -> dict[str, Any]:
     y_te = {lv: gr.window_labels(data.labels, w_te, lv, cfg.window) for lv in mocap.LEVEL_ORDER}
     reports, dist, preds = gr.classify_levels(x_tr, x_te, y_tr, y_te, radius=cfg.radius)
     timings["windows_knn"] = time.perf_counter() - t
-    _log(f"{x_te.shape[0]} x {x_tr.shape[0]} window DTW + k-NN, {timings['windows_knn']:.1f} s")
+    log("ch3", f"{x_te.shape[0]} x {x_tr.shape[0]} window DTW + k-NN, "
+        f"{timings['windows_knn']:.1f} s")
 
     scores = {lv: float(gr.positive_f1(y_te[lv], preds[lv], mocap.LEVELS[lv].n_classes))
               for lv in mocap.LEVEL_ORDER}
@@ -151,14 +179,14 @@ def pipeline(cfg: Ch3Config, seed: int = 0) -> dict[str, Any]:
     search = gr.search_granularity(scores, chain=chain, min_score=cfg.min_score,
                                    min_drop=cfg.min_drop, p_values=p_values, alpha=cfg.alpha,
                                    subclass_scores=sub)
-    _log(f"granularity search chose {search['chosen']} ({search['reason']})")
+    log("ch3", f"granularity search chose {search['chosen']} ({search['reason']})")
 
     t = time.perf_counter()
     series = gr.participant_series(model.states, data.lengths, cfg.part_downsample, train)
     part = gr.classify_participants(series, data.participant, train, test, k=cfg.part_k,
                                     radius=cfg.part_radius)
     timings["participants"] = time.perf_counter() - t
-    _log(f"participants {part['correct']}/{part['total']}, {timings['participants']:.1f} s")
+    log("ch3", f"participants {part['correct']}/{part['total']}, {timings['participants']:.1f} s")
     timings["total"] = time.perf_counter() - t0
     return dict(data=data, train=train, test=test, model=model, windows=(w_tr, w_te),
                 labels=(y_tr, y_te), reports=reports, predictions=preds, scores=scores,
@@ -186,17 +214,12 @@ def _table_rows(reports: dict[str, dict[str, Any]]) -> list[dict[str, Any]]:
 
 def plot_fig3_4(path: Path, res: dict[str, Any], trial: int | None = None) -> Path:
     """Learned primitives (RH, Obj) above the raw RH, frame and main-component signals."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     data, model = res["data"], res["model"]
     n = int(res["test"][0] if trial is None else trial)
     ln = int(data.lengths[n])
     tt = np.arange(ln) / data.rate_hz
-    fig, axes = plt.subplots(3, 1, figsize=(11, 7), sharex=True,
-                             gridspec_kw={"height_ratios": [1.2, 0.6, 3]})
+    fig, axes = new_figure((11, 7), 3, 1, sharex=True,
+                           gridspec_kw={"height_ratios": [1.2, 0.6, 3]})
     k = model.params.means.shape[1]
     strips = np.stack([model.states[0, n, :ln], model.states[2, n, :ln]])
     axes[0].imshow(strips, aspect="auto", interpolation="nearest", cmap="tab20",
@@ -221,10 +244,7 @@ def plot_fig3_4(path: Path, res: dict[str, Any], trial: int | None = None) -> Pa
     axes[2].set_xlabel("time (s)")
     axes[2].set_ylabel("position (m)")
     axes[2].legend(ncol=3, fontsize=7, loc="upper right")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, dpi=110)
 
 
 def run(out_dir: Path, quick: bool = False, seed: int = 0, **options: Any) -> dict:
@@ -234,20 +254,21 @@ def run(out_dir: Path, quick: bool = False, seed: int = 0, **options: Any) -> di
         out_dir: output folder (created if missing).
         quick: CI size (:func:`quick_config`) instead of the thesis size.
         seed: master seed.
-        options: :class:`Ch3Config` field overrides.
+        options: :class:`Ch3Config` field overrides, validated before any work
+            (:func:`hrcjax.experiments.runner.resolve`).
 
     Returns:
         Summary dict (scores, chosen level, participants, timings, file names).
     """
+    return runner.run("ch3", out_dir, quick, seed, **options)
+
+
+def run_config(out_dir: Path, cfg: Ch3Config, seed: int = 0) -> dict:
+    """The work of :func:`run` for a resolved, validated ``cfg``."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    cfg = quick_config() if quick else Ch3Config()
-    unknown = set(options) - {f.name for f in dataclasses.fields(Ch3Config)}
-    if unknown:
-        raise ValueError(f"unknown ch3 options: {sorted(unknown)}")
-    cfg = dataclasses.replace(cfg, **options)
     res = pipeline(cfg, seed)
-    config = {**dataclasses.asdict(cfg), "quick": quick,
+    config = {**dataclasses.asdict(cfg),
               "num_trials": res["data"].num_trials, "num_train": int(res["train"].size),
               "num_test": int(res["test"].size),
               "test_windows": int(res["windows"][1].trial.size),
@@ -265,7 +286,7 @@ def run(out_dir: Path, quick: bool = False, seed: int = 0, **options: Any) -> di
     search["p_values"] = {f"{a}->{b}": p for (a, b), p in res["p_values"].items()}
     search["scores"] = res["scores"]
     search["thesis_chosen"] = "intermediate_2"
-    (out_dir / "granularity_search.json").write_text(json.dumps(search, indent=2) + "\n")
+    write_json(out_dir / "granularity_search.json", search)
     plot_fig3_4(out_dir / "fig3_4.png", res)
     summary = {
         "chosen_level": search["chosen"],
@@ -277,5 +298,5 @@ def run(out_dir: Path, quick: bool = False, seed: int = 0, **options: Any) -> di
         "files": ["table3_2.json", "table3_2.csv", "granularity_search.json",
                   "participants.json", "participants.csv", "fig3_4.png", "summary.json"],
     }
-    (out_dir / "summary.json").write_text(json.dumps(summary, indent=2, default=str) + "\n")
+    write_json(out_dir / "summary.json", summary)
     return summary

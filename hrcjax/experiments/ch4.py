@@ -14,6 +14,10 @@ sizes (:data:`STATE_BUCKETS`) and the compiled functions are cached (and compile
 background while earlier ``K`` run). The runs axis can be sharded over devices
 (``devices=``), with identical results.
 
+``hrcjax reproduce ch4 [--quick] [--runs N] [--seed S] [--out DIR]`` runs :func:`run_config`
+with the :class:`Ch4RunConfig` that :mod:`hrcjax.experiments.runner` resolves (``--runs``: runs
+of every figure; ``--seeds`` does not apply, every run has its own key).
+
 Protocol decisions (where the thesis is silent):
 
 - The labelled trajectories are drawn at random from the training set, nested across label
@@ -30,8 +34,6 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-import json
-import sys
 import time
 from collections.abc import Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
@@ -43,7 +45,16 @@ import jax.numpy as jnp
 import numpy as np
 
 from hrcjax import hmm
-from hrcjax.experiments.results import progress, summarise, write_results
+from hrcjax.experiments import runner
+from hrcjax.experiments.results import (
+    log,
+    new_figure,
+    progress,
+    save_figure,
+    summarise,
+    write_json,
+    write_results,
+)
 from hrcjax.sharding import shard_runs
 from hrcjax.support import baseline, calibrated, decisions
 from hrcjax.support.preference_model import fit_preferences, label_mask, predict_behaviours
@@ -53,8 +64,8 @@ from hrcjax.tasks.htm import Task
 from hrcjax.tasks.observations import ObjectArrays, compile_objects, object_model
 from hrcjax.tasks.preference_sets import PreferenceArrays, candidate_labels, compile_preferences
 
-__all__ = ["Ch4Config", "EXPERIMENTS", "STATE_BUCKETS", "padded_size", "quick_config", "sweep",
-           "sweep_states", "run"]
+__all__ = ["Ch4Config", "Ch4RunConfig", "EXPERIMENTS", "STATE_BUCKETS", "default_config",
+           "padded_size", "quick_config", "sweep", "sweep_states", "run", "run_config"]
 
 _POW2 = tuple(2**i for i in range(1, 9))  # 2 .. 256
 _NUM_RULES = 4  # rule arrays padded so preference sets share compilations
@@ -164,6 +175,44 @@ def quick_config(cfg: Ch4Config) -> Ch4Config:
     labels = tuple(n for n in cfg.label_counts if n <= 5) or cfg.label_counts[:1]
     return dataclasses.replace(cfg, num_train=60, states=states, label_counts=labels, runs=3,
                                num_test=4, em_iters=15)
+
+
+@dataclasses.dataclass(frozen=True)
+class Ch4RunConfig:
+    """Options of ``hrcjax reproduce ch4`` (every figure of :data:`EXPERIMENTS`).
+
+    Attributes:
+        runs: runs per (K, label count) of every figure (``--runs``; None: each figure's own,
+            the thesis's 10, quick 3).
+        devices: devices (or a mesh) to shard the runs over (Python API only; None: one device).
+        quick: the ``--quick`` sizes (:func:`quick_config`; set by the runner, not an option).
+    """
+
+    runs: int | None = None
+    devices: Any = None
+    quick: bool = False
+
+    def validate(self) -> None:
+        """Refuses impossible values (:class:`hrcjax.experiments.runner.InvalidField`)."""
+        runner.check(self.runs is None or self.runs >= 1, "runs", "must be >= 1")
+        for cfg in self.figures().values():
+            cfg.validate()
+
+    def figures(self) -> dict[str, Ch4Config]:
+        """The figures' configurations with these options applied, by name."""
+        out = {}
+        for name, cfg in EXPERIMENTS.items():
+            if self.quick:
+                cfg = quick_config(cfg)
+            if self.runs is not None:
+                cfg = dataclasses.replace(cfg, runs=self.runs)
+            out[name] = cfg
+        return out
+
+
+def default_config(quick: bool = False) -> Ch4RunConfig:
+    """Thesis sizes, or the :func:`quick_config` of every figure."""
+    return Ch4RunConfig(quick=quick)
 
 
 # --------------------------------------------------------------------------------------------
@@ -497,12 +546,7 @@ def _rows(cfg: Ch4Config, res: dict[str, Any]) -> list[dict[str, Any]]:
 
 def _plot(path: Path, title: str, curves: list[tuple[str, list[int], np.ndarray, np.ndarray]],
           ylabel: str) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    fig, ax = new_figure((6.4, 4.2))
     all_states = sorted({k for _, ks, _, _ in curves for k in ks})
     pos = {k: i for i, k in enumerate(all_states)}  # equidistant, as in the thesis
     for label, ks, mean, sd in curves:
@@ -516,18 +560,11 @@ def _plot(path: Path, title: str, curves: list[tuple[str, list[int], np.ndarray,
     ax.set_title(title)
     ax.grid(alpha=0.3)
     ax.legend()
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    save_figure(fig, path, dpi=120)
 
 
 def _bar_plot(path: Path, bars: list[tuple[str, float, float]]) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    fig, ax = new_figure((6.4, 4.2))
     names = [b[0] for b in bars]
     ax.bar(range(len(bars)), [b[1] for b in bars], yerr=[b[2] for b in bars], capsize=4,
            color=["C0", "C1", "C2", "C7"][: len(bars)])
@@ -535,33 +572,32 @@ def _bar_plot(path: Path, bars: list[tuple[str, float, float]]) -> None:
     ax.set_ylabel("errors per trajectory")
     ax.set_title("Fig 4.13: SB, SB', human (thesis) and random baseline")
     ax.grid(alpha=0.3, axis="y")
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    save_figure(fig, path, dpi=120)
 
 
-def run(out_dir: Path, quick: bool = False, seed: int = 0, runs: int | None = None,
-        devices: Sequence[jax.Device] | None = None, **_: Any) -> dict[str, Any]:
+def run(out_dir: Path, quick: bool = False, seed: int = 0, **options: Any) -> dict[str, Any]:
     """``hrcjax reproduce ch4``: every Chapter 4 figure, result files and plots in ``out_dir``.
 
     Args:
         out_dir: output folder. quick: small sizes (CI smoke run). seed: master seed.
-        runs: runs per configuration (default: the thesis's 10). devices: shard runs over these.
+        options: :class:`Ch4RunConfig` fields (``runs``, ``devices``), validated before any
+            work (:func:`hrcjax.experiments.runner.resolve`).
 
     Returns:
         A summary ``{config name: {"states": [...], "mean": [[...]]}}``.
     """
+    return runner.run("ch4", out_dir, quick, seed, **options)
+
+
+def run_config(out_dir: Path, run_cfg: Ch4RunConfig, seed: int = 0) -> dict[str, Any]:
+    """The work of :func:`run` for a resolved, validated ``run_cfg``."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     summary: dict[str, Any] = {}
     results: dict[str, tuple[Ch4Config, dict[str, Any]]] = {}
-    for name, cfg in EXPERIMENTS.items():
-        if quick:
-            cfg = quick_config(cfg)
-        if runs is not None:
-            cfg = dataclasses.replace(cfg, runs=int(runs))
+    for name, cfg in run_cfg.figures().items():
         t0 = time.perf_counter()
-        res = sweep(cfg, seed=seed, devices=devices)
+        res = sweep(cfg, seed=seed, devices=run_cfg.devices)
         ref = calibrated_reference(cfg)
         write_results(out_dir, name, _rows(cfg, res),
                       {**dataclasses.asdict(cfg), "calibrated_reference": ref}, seed)
@@ -571,9 +607,8 @@ def run(out_dir: Path, quick: bool = False, seed: int = 0, runs: int | None = No
                          "mean": mean.tolist(), "seconds": time.perf_counter() - t0,
                          "calibrated_reference": ref}
         best = np.unravel_index(np.argmin(mean), mean.shape)
-        print(f"  {name}: best mean {mean[best]:.2f} errors at K={cfg.states[best[0]]}, "
-              f"{cfg.label_counts[best[1]]} labelled ({summary[name]['seconds']:.1f} s)",
-              file=sys.stderr, flush=True)
+        log("ch4", f"{name}: best mean {mean[best]:.2f} errors at K={cfg.states[best[0]]}, "
+            f"{cfg.label_counts[best[1]]} labelled ({summary[name]['seconds']:.1f} s)")
     ylabel = {"single": "errors per trajectory", "threshold": "errors per trajectory (FP + FN)"}
     for fig, members in _FIGURES.items():
         curves = []
@@ -605,8 +640,7 @@ def run(out_dir: Path, quick: bool = False, seed: int = 0, runs: int | None = No
             (f"SB' (K={cfg13.states[-1]})", sbp["mean"], sbp["sd"]),
             ("human (thesis)", 0.97, 1.12), ("random baseline", rnd["mean"], rnd["sd"])]
     _bar_plot(out_dir / "fig4_13.png", bars)
-    (out_dir / "fig4_13.json").write_text(json.dumps(
-        {"bars": [{"name": b[0], "mean": b[1], "sd": b[2]} for b in bars],
-         "note": "human level is the thesis's measured value (user study), not simulated"},
-        indent=2) + "\n")
+    write_json(out_dir / "fig4_13.json",
+               {"bars": [{"name": b[0], "mean": b[1], "sd": b[2]} for b in bars],
+                "note": "human level is the thesis's measured value (user study), not simulated"})
     return summary

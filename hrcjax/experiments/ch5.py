@@ -16,29 +16,38 @@ Writes into ``out_dir``: ``fig5_1`` .. ``fig5_4`` result files (JSON + CSV via
 (Fig 5.4 bottom), ``table5_3.txt`` (a greedy episode of the communicative algorithm in the form
 of Table 5.3, also printed) and ``ch5_summary.json`` (the thesis's numbers beside ours).
 
-Options: ``runs`` (3), ``budgets`` (list), ``n_test`` (5), ``algorithms`` (list), ``devices``
-(shard the seeds), any :class:`hrcjax.rl.algorithms.AlgoConfig` field as ``hp_<field>``
-(applied to every algorithm). ``quick=True``: budgets (1, 5, 20, 50), 8 seeds, and the thesis
-protocol taken from the first ``runs`` seeds of the same checkpointed run (one compilation per
+Options are the fields of :class:`Ch5Config` (validated before any work by
+:mod:`hrcjax.experiments.runner`): ``runs`` (3, ``--runs``), ``seeds`` (100, ``--seeds``),
+``budgets``, ``n_test`` (5), ``algorithms``, ``devices`` (shard the seeds), and any
+:class:`hrcjax.rl.AlgoConfig` field as ``hp_<field>`` (applied to every algorithm).
+``quick=True``: budgets (1, 5, 20, 50), 8 seeds (at least ``runs``), and the thesis protocol
+taken from the first ``runs`` seeds of the same checkpointed run (one compilation per
 algorithm).
 """
 
 from __future__ import annotations
 
-import json
+import dataclasses
 import pathlib
-import sys
 import time
 from typing import Any
 
 import jax
 import numpy as np
 
-from hrcjax.experiments.results import progress, summarise, write_results
-from hrcjax.rl.algorithms import LABELS, algorithm_config, make_env, train_curves
-from hrcjax.rl.evaluation import greedy_rollout
+from hrcjax.experiments import runner
+from hrcjax.experiments.results import (
+    log,
+    new_figure,
+    progress,
+    save_figure,
+    summarise,
+    write_json,
+    write_results,
+)
+from hrcjax.rl import LABELS, algorithm_config, greedy_rollout, make_env, train_curves
 
-__all__ = ["run", "THESIS", "format_table_5_3"]
+__all__ = ["Ch5Config", "THESIS", "default_config", "format_table_5_3", "run", "run_config"]
 
 ALGOS = ("single", "single_pref", "human_watch", "robot_watch", "communicative", "hmab")
 FULL_BUDGETS = (1, 2, 5, 10, 20, 30, 40, 50, 100, 200, 500, 1000, 2000, 5000)
@@ -65,18 +74,66 @@ FIGURES = {
 }
 
 
-def _log(msg: str) -> None:
-    print(f"[ch5] {msg}", file=sys.stderr, flush=True)
+@dataclasses.dataclass(frozen=True)
+class Ch5Config:
+    """Options of ``hrcjax reproduce ch5``.
+
+    Attributes:
+        runs: independent runs per budget of the thesis protocol (``--runs``; thesis 3).
+        seeds: seeds of the checkpointed protocol (``--seeds``; None: 100, quick 8 but at least
+            ``runs``, see :attr:`num_seeds`).
+        budgets: training budgets (episodes), strictly increasing.
+        n_test: test trajectories per run / seed (Sec 5.6: 5).
+        algorithms: which of :data:`ALGOS` to train.
+        hp: :class:`hrcjax.rl.AlgoConfig` overrides applied to every algorithm (options
+            ``hp_<field>``).
+        devices: devices (or a mesh) to shard the seeds over (Python API only).
+        quick: the ``--quick`` sizes, and the thesis protocol read from the first ``runs`` seeds
+            of the checkpointed run (set by the runner, not an option).
+    """
+
+    runs: int = 3
+    seeds: int | None = None
+    budgets: tuple[int, ...] = FULL_BUDGETS
+    n_test: int = 5
+    algorithms: tuple[str, ...] = ALGOS
+    hp: dict[str, Any] = dataclasses.field(default_factory=dict)
+    devices: Any = None
+    quick: bool = False
+
+    @property
+    def num_seeds(self) -> int:
+        """``seeds``, or its default: 100, quick ``max(8, runs)``."""
+        if self.seeds is not None:
+            return self.seeds
+        return max(8, self.runs) if self.quick else 100
+
+    def validate(self) -> None:
+        """Refuses impossible values (:class:`hrcjax.experiments.runner.InvalidField`)."""
+        check = runner.check
+        check(self.runs >= 1, "runs", "must be >= 1")
+        check(self.seeds is None or self.seeds >= 1, "seeds", "must be >= 1")
+        check(not self.quick or self.num_seeds >= self.runs, "seeds",
+              f"must be >= runs ({self.runs}) with --quick (the thesis protocol reads the first "
+              "runs seeds of the checkpointed run)")
+        b = self.budgets
+        rising = all(x < y for x, y in zip(b[:-1], b[1:], strict=True))
+        check(len(b) >= 1 and min(b) >= 0 and rising, "budgets",
+              f"must be non-empty, >= 0 and strictly increasing, got {list(b)}")
+        check(self.n_test >= 1, "n_test", "must be >= 1")
+        bad = [a for a in self.algorithms if a not in ALGOS]
+        check(len(self.algorithms) >= 1 and not bad, "algorithms",
+              f"expected some of {ALGOS}, got {list(self.algorithms)}")
+        for name in self.algorithms:
+            try:
+                algorithm_config(name, **self.hp)
+            except (TypeError, ValueError) as e:
+                raise runner.InvalidField("hp", str(e)) from None
 
 
-def _check_options(options: dict) -> tuple[dict, dict]:
-    known = {"runs", "budgets", "n_test", "algorithms", "devices", "table_budget"}
-    hp = {k[3:]: v for k, v in options.items() if k.startswith("hp_")}
-    bad = set(options) - known - {k for k in options if k.startswith("hp_")}
-    if bad:
-        raise ValueError(f"unknown options for ch5: {sorted(bad)}; known: {sorted(known)} "
-                         "and hp_<AlgoConfig field>")
-    return {k: v for k, v in options.items() if k in known}, hp
+def default_config(quick: bool = False) -> Ch5Config:
+    """The thesis protocol, or the quick one (budgets 1, 5, 20, 50)."""
+    return Ch5Config(budgets=QUICK_BUDGETS, quick=True) if quick else Ch5Config()
 
 
 def format_table_5_3(env, trace: dict) -> str:
@@ -102,12 +159,7 @@ def format_table_5_3(env, trace: dict) -> str:
 
 def _plot(path: pathlib.Path, budgets, curves: dict, title: str, band: str,
           xlabel: str = "training episodes", xs: dict | None = None) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(7, 4.2))
+    fig, ax = new_figure((7, 4.2))
     for name, pts in curves.items():
         x = np.asarray(xs[name] if xs else budgets, float)
         m = np.array([p["mean"] for p in pts])
@@ -126,32 +178,25 @@ def _plot(path: pathlib.Path, budgets, curves: dict, title: str, band: str,
     ax.set_title(title)
     ax.set_ylim(bottom=0)
     ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    save_figure(fig, path, dpi=120)
 
 
-def run(out_dir: pathlib.Path, quick: bool = False, seed: int = 0, seeds: int | None = None,
-        **options: Any) -> dict:
-    """Runs the Chapter 5 reproduction; returns a summary dict (see the module docstring)."""
+def run(out_dir: pathlib.Path, quick: bool = False, seed: int = 0, **options: Any) -> dict:
+    """Runs the Chapter 5 reproduction; returns a summary dict (see the module docstring).
+
+    ``options`` are :class:`Ch5Config` fields (and ``hp_<AlgoConfig field>``), validated before
+    any work (:func:`hrcjax.experiments.runner.resolve`).
+    """
+    return runner.run("ch5", out_dir, quick, seed, **options)
+
+
+def run_config(out_dir: pathlib.Path, cfg: Ch5Config, seed: int = 0) -> dict:
+    """The work of :func:`run` for a resolved, validated ``cfg``."""
     t0 = time.perf_counter()
     out_dir = pathlib.Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    opts, hp = _check_options(dict(options))
-    runs = int(opts.get("runs") or 3)
-    n_seeds = int(seeds if seeds is not None else (8 if quick else 100))
-    if runs < 1 or n_seeds < 1:
-        raise ValueError("runs and seeds must be >= 1")
-    budgets = tuple(int(b) for b in opts.get("budgets") or (QUICK_BUDGETS if quick
-                                                             else FULL_BUDGETS))
-    n_test = int(opts.get("n_test", 5))
-    algos = tuple(opts.get("algorithms") or ALGOS)
-    for a in algos:
-        if a not in ALGOS:
-            raise ValueError(f"unknown algorithm {a!r}; expected some of {ALGOS}")
-    devices = opts.get("devices")
-    if quick and n_seeds < runs:
-        n_seeds = runs
+    quick, runs, n_seeds, budgets = cfg.quick, cfg.runs, cfg.num_seeds, cfg.budgets
+    n_test, algos, devices, hp = cfg.n_test, cfg.algorithms, cfg.devices, dict(cfg.hp)
     key = jax.random.key(seed)
 
     results: dict[str, dict] = {}
@@ -177,7 +222,7 @@ def run(out_dir: pathlib.Path, quick: bool = False, seed: int = 0, seeds: int | 
         timings[name] = time.perf_counter() - ts
         results[name] = {"thesis": thesis_res, "seeds": seeds_res}
         e = seeds_res["errors"].mean(axis=(0, 2))
-        _log(f"{name}: {timings[name]:.1f} s; mean errors by budget "
+        log("ch5", f"{name}: {timings[name]:.1f} s; mean errors by budget "
              + ", ".join(f"{b}: {v:.2f}" for b, v in zip(budgets, e, strict=True)))
 
     config = {"task": "chair", "budgets": list(budgets), "runs": runs, "seeds": n_seeds,
@@ -307,6 +352,6 @@ def run(out_dir: pathlib.Path, quick: bool = False, seed: int = 0, seeds: int | 
     summary = {"thesis": THESIS, "hrcjax": ours, "config": config,
                "wall_seconds": time.perf_counter() - t0,
                "files": [str(p) for p in written]}
-    (out_dir / "ch5_summary.json").write_text(json.dumps(summary, indent=2, default=float) + "\n")
-    _log(f"done in {summary['wall_seconds']:.1f} s -> {out_dir}")
+    write_json(out_dir / "ch5_summary.json", summary)
+    log("ch5", f"done in {summary['wall_seconds']:.1f} s -> {out_dir}")
     return summary

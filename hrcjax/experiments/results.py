@@ -1,8 +1,11 @@
-"""Result files of the reproductions: readable JSON and CSV, with provenance.
+"""Result files of the reproductions (thesis Ch 3-5, App A): JSON and CSV with provenance,
+and the helpers every reproduction shares (progress lines, plots).
 
 Every reproduction writes, per figure, ``NAME.json`` (configuration, seed, package versions,
 and for every curve point the mean, standard deviation, 95% interval and every run's value) and
-``NAME.csv`` (one row per curve point, the same summary columns), plus progress lines on stderr.
+``NAME.csv`` (one row per curve point, the same summary columns), plus progress lines on stderr
+(:func:`log`, :func:`progress`). Plots are drawn on a :func:`new_figure` (matplotlib's
+object-oriented API, no global pyplot state) and written with :func:`save_figure`.
 """
 
 from __future__ import annotations
@@ -20,22 +23,67 @@ from typing import Any, TypeVar
 
 import numpy as np
 
-__all__ = ["package_versions", "summarise", "write_results", "progress"]
+__all__ = ["log", "new_figure", "package_versions", "progress", "save_figure", "summarise",
+           "write_json", "write_results"]
 
 T = TypeVar("T")
 
-_PACKAGES = ("hrcjax", "jax", "jaxlib", "flax", "optax", "chex", "numpy", "distrax")
+_PACKAGES = ("hrcjax", "jax", "jaxlib", "flax", "optax", "chex", "numpy", "distrax", "scipy",
+             "matplotlib")
 
 
 def package_versions() -> dict[str, str]:
-    """Versions of Python and the packages results depend on."""
+    """Versions of Python and the packages results depend on (hrcjax's own from
+    ``hrcjax.__version__`` when it is not installed as a distribution)."""
     out = {"python": platform.python_version()}
     for name in _PACKAGES:
         try:
             out[name] = metadata.version(name)
         except metadata.PackageNotFoundError:
-            out[name] = "not installed"
+            if name == "hrcjax":
+                import hrcjax
+
+                out[name] = getattr(hrcjax, "__version__", "unknown")
+            else:
+                out[name] = "not installed"
     return out
+
+
+def log(experiment: str, msg: str) -> None:
+    """A progress line ``[experiment] msg`` on stderr."""
+    print(f"[{experiment}] {msg}", file=sys.stderr, flush=True)
+
+
+def write_json(path: str | Path, doc: Any, indent: int = 2) -> Path:
+    """Writes ``doc`` as JSON (numpy scalars and other non-JSON values via ``str``)."""
+    path = Path(path)
+    path.write_text(json.dumps(doc, indent=indent, default=_json_default) + "\n")
+    return path
+
+
+def _json_default(v: Any) -> Any:
+    if isinstance(v, (np.generic, np.ndarray)):
+        return _plain(v)
+    return str(v)
+
+
+def new_figure(figsize: tuple[float, float] = (6.4, 4.2), rows: int = 1, cols: int = 1,
+               **subplot_kw: Any) -> tuple[Any, Any]:
+    """A matplotlib ``Figure`` (Agg canvas, no pyplot state) and its axes (one ``Axes`` for
+    1 x 1, else the array of ``Figure.subplots``)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=figsize)
+    FigureCanvasAgg(fig)
+    return fig, fig.subplots(rows, cols, **subplot_kw)
+
+
+def save_figure(fig: Any, path: str | Path, dpi: int = 120) -> Path:
+    """``tight_layout``, then writes ``fig`` to ``path`` (PNG by its ending)."""
+    fig.tight_layout()
+    fig.savefig(path, dpi=dpi)
+    return Path(path)
 
 
 def summarise(values: Sequence[float] | np.ndarray) -> dict[str, Any]:

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import dataclasses
 
+import chex
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -44,8 +45,11 @@ def test_padded_em_equals_unpadded_em_for_several_k_in_one_compilation():
     kw = dict(num_iters=12, tol=None, num_restarts=2, transition_pseudocount=0.5,
               emission_pseudocount=0.2)
 
+    chex.clear_trace_counter()
+
     @jax.jit
-    def padded(k):  # K is traced: one compilation for every K <= 11
+    @chex.assert_max_traces(n=1)  # K is traced: one compilation for every K <= 11
+    def padded(k):
         res = hmm.fit_em(key, obs, mask, k, padded_states=11, **kw)
         return res, hmm.posteriors(res.params, obs, mask, num_states=k)
 
@@ -68,7 +72,9 @@ def test_padded_em_equals_unpadded_em_for_several_k_in_one_compilation():
         np.testing.assert_allclose(b.filtered[..., :k], a.filtered, atol=1e-5)
         assert np.all(np.asarray(b.smoothed[..., k:]) == 0)
         assert np.all(np.asarray(b.filtered[..., k:]) == 0)
-    assert padded._cache_size() == 1
+    # The guard is live: a second trace (here forced by another dtype of K) is refused.
+    with pytest.raises(AssertionError, match="traced > 1"):
+        padded(jnp.int16(3))
     with pytest.raises(ValueError, match="num_states must lie"):
         hmm.smooth(pad.params, obs, mask, num_states=12)
     with pytest.raises(ValueError, match="num_states must lie"):

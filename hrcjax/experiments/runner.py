@@ -1,0 +1,349 @@
+"""One runner for the reproductions (``hrcjax reproduce``): options, validation, shared helpers.
+
+Every reproduction (thesis Ch 3, Ch 4, Ch 5 and Appendix A) is described by an
+:class:`Experiment` in :data:`EXPERIMENTS` and has, in its module,
+
+- a frozen config dataclass (``Ch3Config``, ``Ch4RunConfig``, ``Ch5Config``, ``AppAConfig``):
+  every option the reproduction takes is one of its fields, with a docstring, a type and a
+  ``validate()`` method that refuses impossible values (through :func:`check`);
+- ``default_config(quick: bool)``: the thesis-size or ``--quick`` configuration;
+- ``run_config(out_dir, cfg, seed) -> dict``: the work itself (no option handling);
+- ``run(out_dir, quick=False, seed=0, **options)``: :func:`run` for that experiment.
+
+Options are checked against the config dataclass before any work: an unknown name, a value of
+the wrong type or an impossible value raises :class:`OptionError`, whose message always reads
+``reproduce <experiment>: option <option>: <problem>``. The command-line options ``--runs`` /
+``--seeds`` (:data:`CLI_OPTIONS`) map, per experiment, to a documented config field
+(:attr:`Experiment.cli`) or are stated not to apply (:attr:`Experiment.refuses`, shown by
+``hrcjax reproduce --help``). :func:`plan` validates every experiment of a command
+(``reproduce all`` included) before the first one runs; for ``all``, an option that does not
+apply to some experiments is ignored there, with a note printed once at the start. ``--quick``,
+``--seed`` and ``--out`` apply to every experiment (the config's ``quick`` field, the master
+seed, the output folder).
+
+This module imports only the standard library, so that ``hrcjax reproduce --help`` and option
+errors cost no JAX import; experiment modules are imported when their options are resolved.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib
+import os
+import types
+import typing
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+__all__ = ["CLI_OPTIONS", "EXPERIMENTS", "Experiment", "InvalidField", "OptionError", "Plan",
+           "check", "describe_options", "names", "plan", "resolve", "run",
+           "run_resolved"]
+
+#: The per-experiment options of ``hrcjax reproduce`` (besides ``--quick``, ``--seed`` and
+#: ``--out``, which apply to every experiment): option -> help text.
+CLI_OPTIONS: dict[str, str] = {
+    "runs": "independent runs per configuration",
+    "seeds": "seeds of the checkpointed (one long run per seed) protocol",
+}
+
+
+class OptionError(ValueError):
+    """An option refused before any work starts.
+
+    The message is always ``reproduce <experiment>: option <option>: <problem>``.
+    """
+
+    def __init__(self, experiment: str, option: str, problem: str) -> None:
+        self.experiment, self.option, self.problem = experiment, option, problem
+        super().__init__(f"reproduce {experiment}: option {option}: {problem}")
+
+
+class InvalidField(ValueError):
+    """Raised by a config's ``validate()`` for an impossible value of one field."""
+
+    def __init__(self, field: str, problem: str) -> None:
+        self.field, self.problem = field, problem
+        super().__init__(f"{field}: {problem}")
+
+
+def check(ok: bool, field: str, problem: str) -> None:
+    """Raises :class:`InvalidField` ``(field, problem)`` unless ``ok`` (for ``validate()``)."""
+    if not ok:
+        raise InvalidField(field, problem)
+
+
+@dataclasses.dataclass(frozen=True)
+class Experiment:
+    """One reproduction and how the command line's options map onto its config.
+
+    Attributes:
+        name: the name of ``hrcjax reproduce NAME``.
+        title: what it reproduces (thesis section).
+        module: the module holding ``default_config``, ``run_config``, ``run`` and the config.
+        config: the name of the config dataclass in ``module``.
+        cli: CLI option (a key of :data:`CLI_OPTIONS`) -> (config field, what it means here).
+        refuses: CLI option -> why it does not apply to this experiment.
+        sections: config fields holding a dataclass whose fields are also accepted as options
+            (e.g. appA's ``sim``: ``noise_sd=0.05`` sets ``sim.noise_sd``).
+        prefixes: option-name prefix -> dict field (ch5: ``hp_alpha=...`` -> ``hp["alpha"]``).
+        fixed: config fields set by the runner's own arguments, not by options.
+    """
+
+    name: str
+    title: str
+    module: str
+    config: str
+    cli: Mapping[str, tuple[str, str]]
+    refuses: Mapping[str, str]
+    sections: tuple[str, ...] = ()
+    prefixes: Mapping[str, str] = dataclasses.field(default_factory=dict)
+    fixed: tuple[str, ...] = ("quick",)
+
+    def load(self) -> types.ModuleType:
+        """The experiment's module (imported on first use)."""
+        return importlib.import_module(self.module)
+
+
+EXPERIMENTS: dict[str, Experiment] = {
+    "appA": Experiment(
+        "appA", "Appendix A: skill-duration prediction (Fig A.3)", "hrcjax.experiments.appa",
+        "AppAConfig",
+        cli={"runs": ("n_runs", "independent simulated agent pools (10; quick 2)")},
+        refuses={"seeds": "its independent simulated agent pools are --runs"},
+        sections=("sim",)),
+    "ch3": Experiment(
+        "ch3", "Chapter 3: primitives, Table 3.2, granularity search, participants",
+        "hrcjax.experiments.ch3", "Ch3Config", cli={},
+        refuses={"runs": "one simulated data set and one evaluation, no repeated runs",
+                 "seeds": "one simulated data set and one evaluation, no repeated runs"}),
+    "ch4": Experiment(
+        "ch4", "Chapter 4: error vs hidden states, transfer, random baseline (Figs 4.5-4.13)",
+        "hrcjax.experiments.ch4", "Ch4RunConfig",
+        cli={"runs": ("runs", "runs per (K, label count) of every figure (10; quick 3)")},
+        refuses={"seeds": "every run has its own seed; the number of runs is --runs"}),
+    "ch5": Experiment(
+        "ch5", "Chapter 5: model-free learning (Figs 5.1-5.4, Table 5.3)",
+        "hrcjax.experiments.ch5", "Ch5Config",
+        cli={"runs": ("runs", "independent runs per budget of the thesis protocol (3)"),
+             "seeds": ("seeds", "seeds of the checkpointed protocol (100; quick 8, "
+                                "at least --runs)")},
+        refuses={}, prefixes={"hp_": "hp"}),
+}
+"""The reproductions, by name."""
+
+
+def names(name: str) -> list[str]:
+    """The experiments of ``hrcjax reproduce name`` (``"all"``: every one, sorted)."""
+    if name == "all":
+        return sorted(EXPERIMENTS)
+    if name not in EXPERIMENTS:
+        raise KeyError(f"unknown reproduction {name!r}; known: {', '.join(sorted(EXPERIMENTS))}"
+                       " or all")
+    return [name]
+
+
+def describe_options() -> str:
+    """Per experiment, which of :data:`CLI_OPTIONS` apply and what they set (for ``--help``)."""
+    lines = ["options per experiment (--quick, --seed and --out apply to all):"]
+    for exp in EXPERIMENTS.values():
+        lines.append(f"  {exp.name}: {exp.title}")
+        for opt in CLI_OPTIONS:
+            if opt in exp.cli:
+                field, what = exp.cli[opt]
+                lines.append(f"    --{opt}: {what} [{exp.config}.{field}]")
+            else:
+                lines.append(f"    --{opt}: does not apply ({exp.refuses[opt]})")
+    lines.append("  all: an option is applied where it applies and ignored (with a note)")
+    lines.append("    elsewhere; every experiment's options are checked before the first runs.")
+    return "\n".join(lines) + "\n"
+
+
+# --------------------------------------------------------------------------------------------
+# Resolution
+
+
+def _type_name(tp: Any) -> str:
+    if tp is type(None):
+        return "None"
+    if isinstance(tp, type):
+        return tp.__name__
+    return str(tp).replace("typing.", "")
+
+
+def _coerce(value: Any, tp: Any) -> Any:
+    """``value`` as an instance of the annotation ``tp`` (lists become tuples, ints floats,
+    paths strings), or TypeError."""
+    origin, args = typing.get_origin(tp), typing.get_args(tp)
+    if tp is Any:
+        return value
+    if origin in (typing.Union, types.UnionType):
+        for alt in args:
+            try:
+                return _coerce(value, alt)
+            except TypeError:
+                continue
+        raise TypeError
+    if tp is type(None):
+        if value is None:
+            return None
+        raise TypeError
+    if tp is bool:
+        if isinstance(value, bool):
+            return value
+        raise TypeError
+    if tp is int:
+        if isinstance(value, bool) or not hasattr(value, "__index__"):
+            raise TypeError
+        return int(value.__index__())
+    if tp is float:
+        if isinstance(value, bool) or not hasattr(value, "__float__"):
+            raise TypeError
+        return float(value)
+    if tp is str:
+        if isinstance(value, str):
+            return value
+        if isinstance(value, os.PathLike):
+            return os.fspath(value)
+        raise TypeError
+    if origin is tuple:
+        if isinstance(value, (str, bytes)) or not isinstance(value, Sequence):
+            raise TypeError
+        if len(args) == 2 and args[1] is Ellipsis:
+            return tuple(_coerce(v, args[0]) for v in value)
+        if len(args) != len(value):
+            raise TypeError
+        return tuple(_coerce(v, a) for v, a in zip(value, args, strict=True))
+    if origin is dict or tp is dict:
+        if not isinstance(value, Mapping):
+            raise TypeError
+        return dict(value)
+    if isinstance(origin or tp, type) and isinstance(value, origin or tp):
+        return value
+    raise TypeError
+
+
+def _hints(cls: type) -> dict[str, Any]:
+    return typing.get_type_hints(cls)
+
+
+def _set(exp: Experiment, cfg: Any, key: str, value: Any, shown: str) -> Any:
+    """``cfg`` with option ``key`` set to ``value`` (type-checked), or OptionError."""
+    fields = {f.name for f in dataclasses.fields(cfg)}
+    hints = _hints(type(cfg))
+    if key in fields and key not in exp.fixed:
+        try:
+            value = _coerce(value, hints[key])
+        except TypeError:
+            raise OptionError(exp.name, shown, f"expected {_type_name(hints[key])}, got "
+                              f"{value!r}") from None
+        return dataclasses.replace(cfg, **{key: value})
+    if key in exp.fixed:
+        raise OptionError(exp.name, shown, "is set by the runner's own argument (--quick), "
+                          "not an option")
+    for section in exp.sections:
+        sub = getattr(cfg, section)
+        if key in {f.name for f in dataclasses.fields(sub)}:
+            sub_hint = _hints(type(sub))[key]
+            try:
+                value = _coerce(value, sub_hint)
+            except TypeError:
+                raise OptionError(exp.name, shown, f"expected {_type_name(sub_hint)}, got "
+                                  f"{value!r}") from None
+            try:
+                sub = dataclasses.replace(sub, **{key: value})
+            except ValueError as e:  # the section's own __post_init__ checks
+                raise OptionError(exp.name, shown, str(e)) from None
+            return dataclasses.replace(cfg, **{section: sub})
+    for prefix, field in exp.prefixes.items():
+        if key.startswith(prefix) and len(key) > len(prefix):
+            return dataclasses.replace(cfg, **{field: {**getattr(cfg, field),
+                                                        key[len(prefix):]: value}})
+    known = sorted(fields - set(exp.fixed))
+    for section in exp.sections:
+        known.append(f"<{section} field>")
+    known += [f"{p}<name>" for p in exp.prefixes]
+    raise OptionError(exp.name, shown, f"unknown option; known: {', '.join(known)}")
+
+
+def resolve(name: str, quick: bool = False, options: Mapping[str, Any] | None = None, *,
+            cli: Mapping[str, Any] | None = None) -> Any:
+    """The validated config of experiment ``name``: its ``default_config(quick)`` with
+    ``options`` (config-field names) and ``cli`` (:data:`CLI_OPTIONS` names, mapped through
+    :attr:`Experiment.cli`) applied. Does no work beyond importing the experiment's module.
+
+    Raises:
+        KeyError: unknown experiment.
+        OptionError: an unknown, mistyped, non-applying or impossible option.
+    """
+    exp = EXPERIMENTS[names(name)[0]]
+    module = exp.load()
+    cfg = module.default_config(bool(quick))
+    origin: dict[str, str] = {}  # config field -> option as the user gave it
+    for opt, value in (cli or {}).items():
+        if opt not in CLI_OPTIONS:
+            raise OptionError(exp.name, f"--{opt}", f"unknown; known: "
+                              f"{', '.join('--' + o for o in CLI_OPTIONS)}")
+        if opt not in exp.cli:
+            raise OptionError(exp.name, f"--{opt}", f"does not apply ({exp.refuses[opt]})")
+        field = exp.cli[opt][0]
+        origin[field] = f"--{opt} ({field})"
+        cfg = _set(exp, cfg, field, value, origin[field])
+    for key, value in (options or {}).items():
+        if key in origin:
+            raise OptionError(exp.name, key, f"given twice (also as {origin[key]})")
+        origin[key] = key
+        cfg = _set(exp, cfg, key, value, key)
+    for prefix, field in exp.prefixes.items():  # e.g. an impossible hp_alpha names hp_alpha
+        given = [k for k in (options or {}) if k.startswith(prefix)]
+        if given and field not in (options or {}):
+            origin[field] = ", ".join(given)
+    try:
+        cfg.validate()
+    except InvalidField as e:
+        raise OptionError(exp.name, origin.get(e.field, e.field), e.problem) from None
+    return cfg
+
+
+@dataclasses.dataclass(frozen=True)
+class Plan:
+    """The validated configs of one ``hrcjax reproduce`` command, in run order, and the notes
+    on options ignored by some experiments of ``all``."""
+
+    configs: dict[str, Any]
+    notes: tuple[str, ...]
+
+
+def plan(name: str, quick: bool = False, cli: Mapping[str, Any] | None = None) -> Plan:
+    """Validates every experiment of ``hrcjax reproduce name`` before any runs.
+
+    For a single experiment an option that does not apply is refused (:class:`OptionError`);
+    for ``all`` it is applied where it applies and ignored elsewhere, with a note.
+    """
+    todo = names(name)
+    cli = {k: v for k, v in (cli or {}).items() if v is not None}
+    notes = []
+    if name == "all":
+        for opt, value in cli.items():
+            skip = [n for n in todo if opt in EXPERIMENTS[n].refuses]
+            if skip:
+                why = "; ".join(f"{n}: {EXPERIMENTS[n].refuses[opt]}" for n in skip)
+                notes.append(f"--{opt} {value} is ignored by {', '.join(skip)} ({why})")
+    configs = {}
+    for n in todo:
+        mine = {k: v for k, v in cli.items() if name != "all" or k not in EXPERIMENTS[n].refuses}
+        configs[n] = resolve(n, quick, cli=mine)
+    return Plan(configs, tuple(notes))
+
+
+def run_resolved(name: str, cfg: Any, out_dir: str | Path, seed: int = 0) -> dict:
+    """Runs experiment ``name`` with an already resolved config (:func:`resolve`)."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    return EXPERIMENTS[name].load().run_config(out, cfg, int(seed))
+
+
+def run(name: str, out_dir: str | Path, quick: bool = False, seed: int = 0,
+        **options: Any) -> dict:
+    """Resolves ``options`` (config-field names) for experiment ``name``, then runs it."""
+    return run_resolved(name, resolve(name, quick, options), out_dir, seed)
