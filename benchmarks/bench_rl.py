@@ -4,14 +4,17 @@ Measures, side by side in one run:
 
 * environment steps per second (decision epochs) at 1, 16 and 256 seeds: the plain loop (one
   seed after the other, NumPy tables, Python control flow -- the way the thesis's code would
-  run) and hrcjax (:func:`hrcjax.rl.train_curves`, compile excluded);
+  run; episodes from the start state) and hrcjax (:func:`hrcjax.rl.train_curves`, compile
+  excluded) under each learner profile (:data:`hrcjax.rl.PROFILES`: ``thesis``, whose
+  episodes start at random HTM states, and ``previous``) in the same run;
 * compile time of each algorithm (first call minus a second identical call);
 * the wall time of the 100-seed Fig 5.1 sweep (5 algorithms, budgets up to 5000, checkpoint
   protocol, compilation included).
 
 Usage::
 
-    python benchmarks/bench_rl.py [--quick] [--out results.json]
+    python benchmarks/bench_rl.py [--quick] [--steps-only] [--seeds 1,16,256] [--repeats 3]
+        [--algorithms human_watch,hmab] [--out results.json]
 """
 
 from __future__ import annotations
@@ -25,7 +28,7 @@ import time
 import jax
 import numpy as np
 
-from hrcjax.rl import algorithm_config, make_env, train_curves
+from hrcjax.rl import PROFILES, algorithm_config, make_env, train_curves
 
 FIG51 = ("single", "human_watch", "robot_watch", "communicative", "hmab")
 BUDGETS = (1, 2, 5, 10, 20, 30, 40, 50, 100, 200, 500, 1000, 2000, 5000)
@@ -76,44 +79,75 @@ def numpy_human_watch(env, n_seeds: int, n_episodes: int, seed: int = 0) -> tupl
     return steps, time.perf_counter() - t0
 
 
-def jax_steps_per_second(name: str, n_seeds: int, n_episodes: int,
-                         n_budgets: int = 2) -> tuple[float, float]:
-    """(steps/s excluding compile, compile seconds) of one algorithm. The budget count fixes
-    the compiled shape; use a count not used before in the process to measure compilation."""
-    cfg = algorithm_config(name)
+def jax_steps_per_second(name: str, n_seeds: int, n_episodes: int, n_budgets: int = 2,
+                         profile: str = "thesis", repeats: int = 1,
+                         rates: dict | None = None) -> tuple[float, float]:
+    """(steps/s excluding compile, compile seconds) of one algorithm under ``profile``: the
+    best of ``repeats`` timed calls after a first (compiling) one. The budget count fixes
+    the compiled shape; use a count not used before in the process to measure compilation.
+    ``rates``, if given, also receives ``episodes_per_s`` (training episodes of all seeds per
+    second, the best call) and ``steps_per_episode``."""
+    cfg = algorithm_config(name, profile=profile)
     env = make_env(cfg)
     budgets = [max(1, n_episodes * (i + 1) // n_budgets) for i in range(n_budgets)]
     budgets = sorted(set(budgets))
     t0 = time.perf_counter()
     train_curves(jax.random.key(0), env, cfg, budgets, n_seeds)
     first = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    res = train_curves(jax.random.key(1), env, cfg, budgets, n_seeds)
-    second = time.perf_counter() - t0
-    steps = int(res["decisions"][:, -1].sum())
-    return steps / second, max(first - second, 0.0)
+    best_rate, second = 0.0, first
+    for i in range(repeats):
+        t0 = time.perf_counter()
+        res = train_curves(jax.random.key(1 + i), env, cfg, budgets, n_seeds)
+        sec = time.perf_counter() - t0
+        second = min(second, sec)
+        best_rate = max(best_rate, int(res["decisions"][:, -1].sum()) / sec)
+        if rates is not None:
+            rates["episodes_per_s"] = max(rates.get("episodes_per_s", 0.0),
+                                          n_seeds * budgets[-1] / sec)
+            rates["steps_per_episode"] = float(res["decisions"][:, -1].mean()) / budgets[-1]
+    return best_rate, max(first - second, 0.0)
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer episodes, skip the sweep")
+    ap.add_argument("--steps-only", action="store_true",
+                    help="only the steps/s part (no compile times, no sweep)")
+    ap.add_argument("--seeds", default="1,16,256", help="seed counts of the steps/s part")
+    ap.add_argument("--algorithms", default="human_watch",
+                    help="algorithms of the hrcjax steps/s part (comma separated)")
+    ap.add_argument("--repeats", type=int, default=3,
+                    help="timed calls per hrcjax steps/s figure (the best is reported)")
     ap.add_argument("--out", help="write the numbers as JSON here")
     args = ap.parse_args()
     out: dict = {"machine": {"platform": platform.platform(), "cpus": os.cpu_count(),
                              "jax": jax.__version__, "devices": str(jax.devices()),
                              "loadavg_start": os.getloadavg()}}
-    env = make_env(algorithm_config("human_watch"))
+    env = make_env(algorithm_config("human_watch", profile="previous"))
     rows = []
-    for n in (1, 16, 256):
-        n_ep_np = {1: 200, 16: 50, 256: 4}[n] // (4 if args.quick else 1) or 1
+    for n in (int(v) for v in args.seeds.split(",")):
+        n_ep_np = {1: 200, 16: 50}.get(n, 4) // (4 if args.quick else 1) or 1
         steps, sec = numpy_human_watch(env, n, n_ep_np)
         np_rate = steps / sec
-        jx_rate, _ = jax_steps_per_second("human_watch", n, 100 if args.quick else 400)
-        rows.append({"seeds": n, "numpy_steps_per_s": np_rate, "hrcjax_steps_per_s": jx_rate,
-                     "speedup": jx_rate / np_rate})
-        print(f"seeds {n:4d}: numpy {np_rate:12,.0f} steps/s   hrcjax {jx_rate:12,.0f} steps/s"
-              f"   x{jx_rate / np_rate:7.1f}", flush=True)
+        row = {"seeds": n, "numpy_steps_per_s": np_rate}
+        for name in args.algorithms.split(","):
+            for profile in PROFILES:
+                rates: dict = {}
+                jx_rate, _ = jax_steps_per_second(name, n, 100 if args.quick else 400,
+                                                  profile=profile, repeats=args.repeats,
+                                                  rates=rates)
+                tag = "" if name == "human_watch" else f"{name}_"
+                row[f"hrcjax_{tag}{profile}_steps_per_s"] = jx_rate
+                row[f"hrcjax_{tag}{profile}_episodes_per_s"] = rates["episodes_per_s"]
+                print(f"seeds {n:4d} {name:14s} {profile:8s}: numpy (human watch) "
+                      f"{np_rate:12,.0f} steps/s   hrcjax {jx_rate:12,.0f} steps/s   "
+                      f"x{jx_rate / np_rate:7.1f}   {rates['episodes_per_s']:10,.0f} "
+                      f"episodes/s ({rates['steps_per_episode']:.1f} steps each)", flush=True)
+        rows.append(row)
     out["steps_per_second"] = rows
+    if args.steps_only:
+        _finish(out, args)
+        return
     comp = {}
     for name in ("single", "single_pref", "human_watch", "robot_watch", "communicative",
                  "hmab"):
@@ -126,13 +160,17 @@ def main() -> None:
         per = {}
         for name in FIG51:
             ts = time.perf_counter()
-            cfg = algorithm_config(name)
+            cfg = algorithm_config(name)  # the thesis profile
             train_curves(jax.random.key(0), make_env(cfg), cfg, BUDGETS, 100)
             per[name] = time.perf_counter() - ts
             print(f"fig5.1 sweep {name:14s} {per[name]:6.1f} s", flush=True)
         total = time.perf_counter() - t0
         out["fig51_sweep_seconds"] = {"total": total, **per}
         print(f"fig5.1 100-seed sweep: {total:.1f} s", flush=True)
+    _finish(out, args)
+
+
+def _finish(out: dict, args: argparse.Namespace) -> None:
     out["machine"]["loadavg_end"] = os.getloadavg()
     print(f"load average start {out['machine']['loadavg_start']}, end "
           f"{out['machine']['loadavg_end']}")

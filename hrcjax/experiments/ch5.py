@@ -10,15 +10,25 @@ Sec 5.6 at every training budget. Two protocols:
 * ``seeds``: ``seeds`` seeds (``--seeds``, default 100), each one long run evaluated at every
   budget (SPEC §5), 5 test trajectories per seed; 95% t-intervals over the seeds' means.
 
-Writes into ``out_dir``: ``fig5_1`` .. ``fig5_4`` result files (JSON + CSV via
+Every algorithm runs under each learner profile of ``profiles`` (:data:`hrcjax.rl.PROFILES`):
+``thesis`` (the default: training episodes start at a random state of a random HTM trajectory,
+Algs 1-5 "Start in state s ∈ S"; HMAB-RL test paths skip the states inside an option, Sec 5.6;
+the communicative counter counts the human's action on every visit, Sec 5.5.2) and
+``previous`` (the readings before issue 13), with the same keys.
+
+Writes into ``out_dir`` (the first profile; each further one into ``out_dir/<profile>/``):
+``fig5_1`` .. ``fig5_4`` result files (JSON + CSV via
 :func:`hrcjax.experiments.results.write_results`) and PNG plots for both protocols,
-``states_visited``
-(Fig 5.4 bottom), ``table5_3.txt`` (a greedy episode of the communicative algorithm in the form
-of Table 5.3, also printed) and ``ch5_summary.json`` (the thesis's numbers beside ours).
+``states_visited`` (Fig 5.4 bottom), ``table5_3.txt`` (a greedy episode of the communicative
+algorithm in the form of Table 5.3, also printed); ``fig5_2_*.json`` and ``states_visited.json``
+carry a ``summary`` block (the order of the algorithms at 40 episodes beside the thesis's, the
+states visited by HMAB-RL at 50 episodes against Human Watch at 40). ``out_dir/ch5_summary.json``
+holds the thesis's numbers beside every profile's.
 
 Options are the fields of :class:`Ch5Config` (validated before any work by
 :mod:`hrcjax.experiments.runner`): ``runs`` (3, ``--runs``), ``seeds`` (100, ``--seeds``),
-``budgets``, ``n_test`` (5), ``algorithms``, ``devices`` (shard the seeds), and any
+``budgets``, ``n_test`` (5), ``algorithms``, ``profiles`` (both; quick: thesis), ``devices``
+(shard the seeds), and any
 :class:`hrcjax.rl.AlgoConfig` field as ``hp_<field>`` (applied to every algorithm).
 ``quick=True``: budgets (1, 5, 20, 50), 8 seeds (at least ``runs``), and the thesis protocol
 taken from the first ``runs`` seeds of the same checkpointed run (one compilation per
@@ -28,6 +38,7 @@ algorithm).
 from __future__ import annotations
 
 import dataclasses
+import json
 import pathlib
 import time
 from typing import Any
@@ -45,7 +56,7 @@ from hrcjax.experiments.results import (
     write_json,
     write_results,
 )
-from hrcjax.rl import LABELS, algorithm_config, greedy_rollout, make_env, train_curves
+from hrcjax.rl import LABELS, PROFILES, algorithm_config, greedy_rollout, make_env, train_curves
 
 __all__ = ["Ch5Config", "THESIS", "default_config", "format_table_5_3", "run", "run_config"]
 
@@ -65,6 +76,9 @@ THESIS: dict[str, Any] = {
     "single": {"40": {"mean": 1.07, "sd": 1.57}},
     "single_pref": {"40": {"mean": 0.6, "sd": 1.20}},
 }
+
+THESIS_ORDER_40 = ("human_watch", "hmab", "robot_watch", "communicative")
+"""Fig 5.2's order at 40 episodes, best first (Sec 5.6)."""
 
 FIGURES = {
     "fig5_1": ("single", "human_watch", "robot_watch", "communicative", "hmab"),
@@ -86,7 +100,10 @@ class Ch5Config:
         n_test: test trajectories per run / seed (Sec 5.6: 5).
         algorithms: which of :data:`ALGOS` to train.
         hp: :class:`hrcjax.rl.AlgoConfig` overrides applied to every algorithm (options
-            ``hp_<field>``).
+            ``hp_<field>``), on top of the profile.
+        profiles: the learner profiles to run (:data:`hrcjax.rl.PROFILES`; default both,
+            ``--quick`` the thesis profile only): the first writes into the output folder,
+            each further one into a sub-folder of its name.
         devices: devices (or a mesh) to shard the seeds over (Python API only).
         quick: the ``--quick`` sizes, and the thesis protocol read from the first ``runs`` seeds
             of the checkpointed run (set by the runner, not an option).
@@ -98,6 +115,7 @@ class Ch5Config:
     n_test: int = 5
     algorithms: tuple[str, ...] = ALGOS
     hp: dict[str, Any] = dataclasses.field(default_factory=dict)
+    profiles: tuple[str, ...] = ("thesis", "previous")
     devices: Any = None
     quick: bool = False
 
@@ -124,16 +142,23 @@ class Ch5Config:
         bad = [a for a in self.algorithms if a not in ALGOS]
         check(len(self.algorithms) >= 1 and not bad, "algorithms",
               f"expected some of {ALGOS}, got {list(self.algorithms)}")
+        bad = [p for p in self.profiles if p not in PROFILES]
+        check(len(self.profiles) >= 1 and not bad
+              and len(set(self.profiles)) == len(self.profiles), "profiles",
+              f"expected distinct names of {tuple(PROFILES)}, got {list(self.profiles)}")
         for name in self.algorithms:
             try:
-                algorithm_config(name, **self.hp)
+                for p in self.profiles:
+                    algorithm_config(name, profile=p, **self.hp)
             except (TypeError, ValueError) as e:
                 raise runner.InvalidField("hp", str(e)) from None
 
 
 def default_config(quick: bool = False) -> Ch5Config:
     """The thesis protocol, or the quick one (budgets 1, 5, 20, 50)."""
-    return Ch5Config(budgets=QUICK_BUDGETS, quick=True) if quick else Ch5Config()
+    if quick:
+        return Ch5Config(budgets=QUICK_BUDGETS, profiles=("thesis",), quick=True)
+    return Ch5Config()
 
 
 def format_table_5_3(env, trace: dict) -> str:
@@ -191,9 +216,81 @@ def run(out_dir: pathlib.Path, quick: bool = False, seed: int = 0, **options: An
 
 
 def run_config(out_dir: pathlib.Path, cfg: Ch5Config, seed: int = 0) -> dict:
-    """The work of :func:`run` for a resolved, validated ``cfg``."""
+    """The work of :func:`run` for a resolved, validated ``cfg``: every profile of
+    ``cfg.profiles`` (the first into ``out_dir``, each further one into ``out_dir/<profile>``)
+    with the same keys, and ``ch5_summary.json`` with all of them."""
     t0 = time.perf_counter()
     out_dir = pathlib.Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    profiles = {}
+    for i, profile in enumerate(cfg.profiles):
+        where = out_dir if i == 0 else out_dir / profile
+        log("ch5", f"profile {profile!r} -> {where}")
+        profiles[profile] = _run_profile(where, cfg, profile, seed)
+    main = profiles[cfg.profiles[0]]
+    summary = {"thesis": THESIS, "profile": cfg.profiles[0], "hrcjax": main["hrcjax"],
+               "summary": main["summary"], "config": main["config"],
+               "profiles": {p: {"out_dir": str(out_dir if i == 0 else out_dir / p),
+                                "readings": PROFILES[p], "hrcjax": r["hrcjax"],
+                                "summary": r["summary"]}
+                            for i, (p, r) in enumerate(profiles.items())},
+               "wall_seconds": time.perf_counter() - t0,
+               "files": [f for r in profiles.values() for f in r["files"]]}
+    write_json(out_dir / "ch5_summary.json", summary)
+    log("ch5", f"done in {summary['wall_seconds']:.1f} s -> {out_dir}")
+    return summary
+
+
+def _summary_block(results: dict, budgets: tuple[int, ...], protocol: str) -> dict:
+    """The order of the Fig 5.2 algorithms at 40 episodes and the Fig 5.4 states-visited
+    comparison (HMAB-RL at 50 episodes against MAB-RL Human Watch at 40), with the thesis's."""
+    out: dict[str, Any] = {"protocol": protocol}
+    if 40 in budgets:
+        k = budgets.index(40)
+        means = {n: float(results[n][protocol]["errors"][:, k, :].mean())
+                 for n in FIGURES["fig5_2"] if n in results}
+        order = sorted(means, key=means.get)
+        thesis_order = [n for n in THESIS_ORDER_40 if n in means]
+
+        def less(a: str, b: str) -> bool | None:
+            return means[a] < means[b] if a in means and b in means else None
+
+        out["order_at_40"] = {
+            "hrcjax": order, "thesis": thesis_order, "errors": means,
+            "thesis_errors": {n: THESIS[n]["40"]["mean"] for n in thesis_order},
+            "same_order_as_thesis": order == thesis_order,
+            "human_watch < hmab": less("human_watch", "hmab"),
+            "hmab < communicative": less("hmab", "communicative"),
+            "robot_watch < communicative": less("robot_watch", "communicative"),
+        }
+    if 40 in budgets and 50 in budgets and "human_watch" in results and "hmab" in results:
+        hw = results["human_watch"]["seeds"]
+        hm = results["hmab"]["seeds"]
+        k40, k50 = budgets.index(40), budgets.index(50)
+        hw40 = float(hw["decisions"][:, k40].mean())
+        hm50 = float(hm["decisions"][:, k50].mean())
+        hm50p = float(hm["primitive_steps"][:, k50].mean())
+        out["states_visited"] = {
+            "human_watch_40_episodes": {"decision_epochs": hw40,
+                                        "thesis": THESIS["human_watch"]["states_visited_40"]},
+            "hmab_50_episodes": {"decision_epochs": hm50, "primitive_steps": hm50p,
+                                 "thesis": THESIS["hmab"]["states_visited_50"]},
+            "hmab_50_fewer_than_human_watch_40": {"decision_epochs": hm50 < hw40,
+                                                  "primitive_steps": hm50p < hw40,
+                                                  "thesis": True},
+        }
+    return out
+
+
+def _add_summary(path: pathlib.Path, block: dict) -> None:
+    """Adds ``block`` as the ``summary`` of a result file written by ``write_results``."""
+    doc = json.loads(path.read_text())
+    doc["summary"] = block
+    path.write_text(json.dumps(doc, indent=2) + "\n")
+
+
+def _run_profile(out_dir: pathlib.Path, cfg: Ch5Config, profile: str, seed: int) -> dict:
+    """One profile's curves, plots, Table 5.3 and summary, written into ``out_dir``."""
     out_dir.mkdir(parents=True, exist_ok=True)
     quick, runs, n_seeds, budgets = cfg.quick, cfg.runs, cfg.num_seeds, cfg.budgets
     n_test, algos, devices, hp = cfg.n_test, cfg.algorithms, cfg.devices, dict(cfg.hp)
@@ -203,8 +300,8 @@ def run_config(out_dir: pathlib.Path, cfg: Ch5Config, seed: int = 0) -> dict:
     learners: dict[str, Any] = {}
     envs: dict[str, Any] = {}
     timings: dict[str, float] = {}
-    for i_alg, name in enumerate(progress(algos, "ch5 algorithms")):
-        cfg = algorithm_config(name, **hp)
+    for i_alg, name in enumerate(progress(algos, f"ch5 algorithms ({profile} profile)")):
+        cfg = algorithm_config(name, profile=profile, **hp)
         env = make_env(cfg)
         envs[name] = (env, cfg)
         k_alg = jax.random.fold_in(key, i_alg)
@@ -222,10 +319,11 @@ def run_config(out_dir: pathlib.Path, cfg: Ch5Config, seed: int = 0) -> dict:
         timings[name] = time.perf_counter() - ts
         results[name] = {"thesis": thesis_res, "seeds": seeds_res}
         e = seeds_res["errors"].mean(axis=(0, 2))
-        log("ch5", f"{name}: {timings[name]:.1f} s; mean errors by budget "
+        log("ch5", f"{profile} {name}: {timings[name]:.1f} s; mean errors by budget "
              + ", ".join(f"{b}: {v:.2f}" for b, v in zip(budgets, e, strict=True)))
 
-    config = {"task": "chair", "budgets": list(budgets), "runs": runs, "seeds": n_seeds,
+    config = {"task": "chair", "profile": profile, "readings": PROFILES[profile],
+              "budgets": list(budgets), "runs": runs, "seeds": n_seeds,
               "n_test": n_test, "quick": quick, "hyperparameters_override": hp,
               "algorithms": {a: dict(vars(envs[a][1])) for a in algos},
               "observation": next(iter(envs.values()))[0].observation,
@@ -255,8 +353,11 @@ def run_config(out_dir: pathlib.Path, cfg: Ch5Config, seed: int = 0) -> dict:
             if not rows:
                 continue
             fname = f"{fig}_{protocol}"
-            written += write_results(out_dir, fname, rows, {**config, "protocol": protocol},
-                                     seed)
+            paths = write_results(out_dir, fname, rows, {**config, "protocol": protocol},
+                                  seed)
+            if fig == "fig5_2":
+                _add_summary(paths[0], _summary_block(results, budgets, protocol))
+            written += paths
             curves = {}
             for name in names:
                 if name in results:
@@ -280,9 +381,11 @@ def run_config(out_dir: pathlib.Path, cfg: Ch5Config, seed: int = 0) -> dict:
                             "primitive_steps_mean": float(r["primitive_steps"][:, k].mean()),
                             "values": r["decisions"][:, k]})
     if sv_rows:
-        written += write_results(out_dir, "states_visited", sv_rows,
-                                 {**config, "protocol": "seeds",
-                                  "values": "decision epochs per seed"}, seed)
+        paths = write_results(out_dir, "states_visited", sv_rows,
+                              {**config, "protocol": "seeds",
+                               "values": "decision epochs per seed"}, seed)
+        _add_summary(paths[0], _summary_block(results, budgets, "seeds"))
+        written += paths
         curves, xs = {}, {}
         for name in ("human_watch", "hmab"):
             if name in results:
@@ -304,8 +407,8 @@ def run_config(out_dir: pathlib.Path, cfg: Ch5Config, seed: int = 0) -> dict:
                                lrn, 3 * env.max_path, cfg.unvisited, cfg.test_ties)
         trace = {k: np.asarray(v) for k, v in trace.items()}
         table = format_table_5_3(env, trace)
-        header = (f"Table 5.3 (hrcjax): greedy episode of MAB-RL Robot Communicative Actions "
-                  f"after {budgets[-1]} training episodes (seed 0)\n")
+        header = (f"Table 5.3 (hrcjax, {profile} profile): greedy episode of MAB-RL Robot "
+                  f"Communicative Actions after {budgets[-1]} training episodes (seed 0)\n")
         (out_dir / "table5_3.txt").write_text(header + table + "\n")
         written.append(out_dir / "table5_3.txt")
         print(header + table, flush=True)
@@ -349,9 +452,11 @@ def run_config(out_dir: pathlib.Path, cfg: Ch5Config, seed: int = 0) -> dict:
             ours[name]["order_learned_fraction"] = {
                 str(b): float(results[name]["seeds"]["order_ok"][:, k].mean())
                 for k, b in enumerate(budgets)}
-    summary = {"thesis": THESIS, "hrcjax": ours, "config": config,
-               "wall_seconds": time.perf_counter() - t0,
-               "files": [str(p) for p in written]}
-    write_json(out_dir / "ch5_summary.json", summary)
-    log("ch5", f"done in {summary['wall_seconds']:.1f} s -> {out_dir}")
-    return summary
+    summary = _summary_block(results, budgets, "seeds")
+    if summary.get("order_at_40"):
+        o = summary["order_at_40"]
+        log("ch5", f"{profile}: order at 40 episodes " + " < ".join(
+            f"{n} {o['errors'][n]:.2f}" for n in o["hrcjax"]) + " (thesis: "
+            + " < ".join(o["thesis"]) + ")")
+    return {"hrcjax": ours, "summary": summary, "config": config,
+            "files": [str(p) for p in written]}

@@ -7,7 +7,10 @@
 - :mod:`hrcjax.rl.options` -- the options of Tables 5.4-5.5 (HMAB-RL, Alg 5);
 - :mod:`hrcjax.rl.policy` -- Q tables and the greedy robot (Algs 1-5);
 - :mod:`hrcjax.rl.configs` -- the algorithms as configurations: Q-learning (Alg 1), MAB-RL
-  (Algs 2-4), HMAB-RL (Alg 5) (:class:`AlgoConfig`, :data:`ALGORITHMS`, :func:`make_env`);
+  (Algs 2-4), HMAB-RL (Alg 5) (:class:`AlgoConfig`, :data:`ALGORITHMS`, the reading profiles
+  :data:`PROFILES` ``"thesis"`` / ``"previous"``, :func:`make_env`);
+- :mod:`hrcjax.rl.paths` -- random HTM trajectories as state paths: the Sec 5.6 test paths and
+  the random training start states of Algs 1-5;
 - :mod:`hrcjax.rl.steps` -- one learning step (epsilon-greedy choice, step, the Q update of
   Eqs 5.3-5.4), as a reference step and as the equal cached fast step;
 - :mod:`hrcjax.rl.rng` -- the training key stream and the written-out threefry;
@@ -19,7 +22,15 @@ Semantics: ``docs/rl_environment.md``.
 """
 
 from hrcjax.rl.builder import build_env
-from hrcjax.rl.configs import ALGORITHMS, LABELS, AlgoConfig, algorithm_config, make_env
+from hrcjax.rl.configs import (
+    ALGORITHMS,
+    DEFAULT_PROFILE,
+    LABELS,
+    PROFILES,
+    AlgoConfig,
+    algorithm_config,
+    make_env,
+)
 from hrcjax.rl.env import EnvParams, EnvState, HTMEnv, reset, step
 from hrcjax.rl.evaluation import evaluate, greedy_rollout
 from hrcjax.rl.options import OptionSet, chair_options
@@ -28,7 +39,9 @@ from hrcjax.rl.training import train, train_curves
 
 __all__ = [
     "ALGORITHMS",
+    "DEFAULT_PROFILE",
     "LABELS",
+    "PROFILES",
     "AlgoConfig",
     "EnvParams",
     "EnvState",

@@ -2,8 +2,11 @@
 Robot Watch / Communicative (Algs 2-4) and HMAB-RL Human Watch (Alg 5).
 
 :class:`AlgoConfig` holds every hyperparameter of one algorithm (rewards, ``alpha``,
-``gamma``, the exploration rate and the readings of Sec 5.6 where the thesis leaves a choice);
-:data:`ALGORITHMS` the values printed in Algorithms 1-5; :func:`algorithm_config` one of them
+``gamma``, the exploration rate and the readings where the thesis leaves a choice);
+:data:`ALGORITHMS` the values printed in Algorithms 1-5; :data:`PROFILES` two named sets of
+readings: ``"thesis"`` (the training start state of Algs 1-5, the Sec 5.6 test inside options
+and the Sec 5.5.2 visit counter as the text argues them, the default) and ``"previous"`` (the
+readings before, kept bit-identical); :func:`algorithm_config` one algorithm under a profile
 with overrides; :func:`make_env` the environment an algorithm runs on. The learning rule is in
 :mod:`hrcjax.rl.steps`, the training loops in :mod:`hrcjax.rl.training`.
 """
@@ -17,16 +20,23 @@ from typing import Any
 from hrcjax.rl.builder import build_env
 from hrcjax.rl.env import HTMEnv
 from hrcjax.rl.options import OptionSet, chair_options
+from hrcjax.rl.paths import STARTS
 from hrcjax.rl.policy import check_unvisited
 from hrcjax.tasks import get_preferences, get_task
 from hrcjax.tasks.htm import Task
 
-__all__ = ["ALGORITHMS", "LABELS", "AlgoConfig", "algorithm_config", "make_env"]
+__all__ = ["ALGORITHMS", "LABELS", "PROFILES", "DEFAULT_PROFILE", "AlgoConfig",
+           "algorithm_config", "make_env"]
+
+OPTION_TESTS = ("executed", "skip")
+FREQUENCIES = ("asked", "visits")
 
 
 @dataclasses.dataclass(frozen=True)
 class AlgoConfig:
-    """Hyperparameters of one algorithm (hashable: a static argument).
+    """Hyperparameters of one algorithm (hashable: a static argument). The field defaults
+    of the three readings ``start``, ``option_test`` and ``frequency`` are the previous
+    profile's; :func:`algorithm_config` applies a profile (the thesis profile by default).
 
     Attributes:
         name: algorithm name (a key of :data:`ALGORITHMS`).
@@ -51,8 +61,20 @@ class AlgoConfig:
         option_mismatch: HMAB-RL evaluation when the greedy option is executable but not
             the test path's: ``"step"`` (the path moves on one step) or ``"follow"`` (to the
             end of the joint option the path runs there), see :mod:`hrcjax.rl.evaluation`.
+        option_test: HMAB-RL evaluation of the test path's options (Sec 5.6): ``"executed"``
+            (only a greedy option that coincides with the path skips its inner states; the
+            rest by ``option_mismatch``) or ``"skip"`` (wherever the test path begins a joint
+            option the greedy action is scored once and the path continues at the option's
+            end: the states inside its span are never tested).
         nash: HMAB-RL bootstrap: ``"own"`` (the table being updated, Alg 5) or ``"combined"``
             (max over primitives and options).
+        start: where each training episode starts (Algs 1-5, "Start in state s"):
+            ``"initial"`` (the task's start state), ``"path"`` (a uniformly chosen position
+            of a random HTM trajectory, the completed prefix as the state) or ``"uniform"``
+            (uniform over the non-terminal task states), see :mod:`hrcjax.rl.paths`.
+        frequency: the communicative algorithm's human-action counter (Alg 4, Sec 5.5.2):
+            ``"asked"`` (the reply is counted when the robot asks) or ``"visits"`` (the
+            human's action is counted on every visit of the state).
         order_preference: ``"legs_first"``, ``"back_first"`` or None (Alg 1).
         num_comm: communicative robot actions (Alg 4).
         options: use the options of Tables 5.4-5.5 (Alg 5).
@@ -75,7 +97,10 @@ class AlgoConfig:
     unvisited: str = "robot"
     test_ties: str = "tried"
     option_mismatch: str = "step"
+    option_test: str = "executed"
     nash: str = "own"
+    start: str = "initial"
+    frequency: str = "asked"
     order_preference: str | None = None
     num_comm: int = 0
     options: bool = False
@@ -94,6 +119,10 @@ class AlgoConfig:
         if self.option_mismatch not in ("step", "follow"):
             raise ValueError("option_mismatch must be 'step' or 'follow', got "
                              f"{self.option_mismatch!r}")
+        for f, allowed in (("option_test", OPTION_TESTS), ("start", STARTS),
+                           ("frequency", FREQUENCIES)):
+            if getattr(self, f) not in allowed:
+                raise ValueError(f"{f} must be one of {allowed}, got {getattr(self, f)!r}")
         if self.nash not in ("own", "combined"):
             raise ValueError(f"nash must be 'own' or 'combined', got {self.nash!r}")
         if self.scheme == "communicative" and self.num_comm < 1:
@@ -129,15 +158,38 @@ LABELS = {
 }
 
 
-def algorithm_config(name: str, **overrides: Any) -> AlgoConfig:
-    """The thesis configuration of algorithm ``name`` with ``overrides`` applied."""
+PROFILES: dict[str, dict[str, Any]] = {
+    # The readings the thesis's text decides (docs/rl_environment.md, "Profiles"):
+    # Algs 1-5 "Start in state s ∈ S" (BEST_PATH alone starts at start_state); Sec 5.6 "in
+    # different intermediate states where options apply overall ... Testing knowledge of
+    # primitives in this case would go against the goal"; Sec 5.5.2 "For each state we visit,
+    # we keep track of the frequency ... for the action the person is taking".
+    "thesis": dict(start="path", option_test="skip", frequency="visits"),
+    # The readings before issue 13 (every episode from the start state, inner option states
+    # tested unless the greedy option matched, replies counted when asked); bit-identical to
+    # the results of that time for the same seeds.
+    "previous": dict(start="initial", option_test="executed", frequency="asked"),
+}
+"""Named sets of readings (fields of :class:`AlgoConfig`) applied on top of :data:`ALGORITHMS`."""
+
+DEFAULT_PROFILE = "thesis"
+"""The profile of :func:`algorithm_config` (and of ``hrcjax reproduce ch5``) by default."""
+
+
+def algorithm_config(name: str, *, profile: str = DEFAULT_PROFILE,
+                     **overrides: Any) -> AlgoConfig:
+    """The thesis configuration of algorithm ``name`` (:data:`ALGORITHMS`) under the readings
+    of ``profile`` (:data:`PROFILES`: ``"thesis"`` or ``"previous"``), with ``overrides``
+    applied last."""
     if name not in ALGORITHMS:
         raise ValueError(f"unknown algorithm {name!r}; expected one of {tuple(ALGORITHMS)}")
+    if profile not in PROFILES:
+        raise ValueError(f"unknown profile {profile!r}; expected one of {tuple(PROFILES)}")
     fields = {f.name for f in dataclasses.fields(AlgoConfig)}
     bad = set(overrides) - fields
     if bad:
         raise ValueError(f"unknown hyperparameters {sorted(bad)}; known: {sorted(fields)}")
-    return AlgoConfig(name=name, **{**ALGORITHMS[name], **overrides})
+    return AlgoConfig(name=name, **{**ALGORITHMS[name], **PROFILES[profile], **overrides})
 
 
 @functools.lru_cache(maxsize=32)

@@ -248,9 +248,11 @@ def reset(key: jax.Array, env: HTMEnv, params: EnvParams) -> tuple[Obs, EnvState
     return reset_u(jax.random.uniform(key), env, params)
 
 
-def reset_u(u: jax.Array, env: HTMEnv, params: EnvParams) -> tuple[Obs, EnvState]:
-    """:func:`reset` driven by one uniform ``u`` instead of a key."""
-    s = params.start
+def reset_u(u: jax.Array, env: HTMEnv, params: EnvParams,
+            s: jax.Array | None = None) -> tuple[Obs, EnvState]:
+    """:func:`reset` driven by one uniform ``u`` instead of a key; ``s``: the state to start
+    in (default the start state; training start states: :mod:`hrcjax.rl.paths`)."""
+    s = params.start if s is None else jnp.asarray(s, jnp.int32)
     h = _sample(params.h_cdf[s], u) if env.scheme != "human_watch" else jnp.int32(-1)
     st = EnvState(s=s, h=h, reply=jnp.int32(-1), t=jnp.int32(0))
     return _observe(env, params, st), st

@@ -17,6 +17,12 @@ human acts as its algorithm's synchronisation scheme says:
   termination (no errors, the path advances by its length); any other option is an error
   unless it is executable from the state (then the path advances by one step, or with
   ``option_mismatch="follow"`` to the end of the joint option the path runs from there).
+  With ``option_test="skip"`` (the thesis profile; Sec 5.6: "in different intermediate states
+  where options apply overall, the algorithm would not know what primitives to employ
+  instead. Testing knowledge of primitives in this case would go against the goal of speeding
+  up learning via HRL") the greedy action where the path begins a joint option is scored once,
+  whatever it is, and the path continues at that option's end: no state strictly inside an
+  option span of the test path is tested.
 
 Whatever the robot did, evaluation continues along the test path ("regardless of the next
 state to which the action pair would have led us"). One error per invalid greedy step;
@@ -32,10 +38,10 @@ import jax.numpy as jnp
 
 from hrcjax.rl.configs import AlgoConfig
 from hrcjax.rl.env import EnvParams, HTMEnv, reset, step
+from hrcjax.rl.paths import test_paths
 from hrcjax.rl.policy import Learner, greedy_action
-from hrcjax.tasks.htm import sample_trajectories
 
-__all__ = ["test_paths", "path_errors", "evaluate", "greedy_rollout"]
+__all__ = ["test_paths", "path_scores", "path_errors", "evaluate", "greedy_rollout"]
 
 
 def _prefer_tried(test_ties: str, unvisited: str) -> bool:
@@ -44,43 +50,14 @@ def _prefer_tried(test_ties: str, unvisited: str) -> bool:
     return test_ties == "tried" and unvisited == "robot"
 
 
-def test_paths(key: jax.Array, env: HTMEnv, params: EnvParams, n: int):
-    """``n`` random HTM trajectories as pair-level state paths.
-
-    Each trajectory is followed leaf by leaf (its leaf-level hypothesis) while the task state
-    moves with the trajectory's joint pairs. Returns ``states (n, P)`` int32, ``pairs (n, P,
-    2)`` int32 (the trajectory's (robot, human) pair at each state), ``live (n, P)`` bool
-    (False after the end); ``P = env.max_path``.
-    """
-    leaves, _ = sample_trajectories(key, env.task, n)
-    T = leaves.shape[1]
-
-    def one(lv):
-        def body(c, _):
-            s, y, i = c
-            boundary = params.hyp_cur[y] < 0
-            leaf = lv[jnp.minimum(i, T - 1)]
-            k = jnp.where(boundary, jnp.argmax(params.hyp_leaf[y] == leaf), 0)
-            live = ~params.hyp_terminal[y]
-            pair = params.hyp_pair[y, k]
-            s2 = jnp.where(live, params.trans_next[s, pair[0], pair[1], 0], s)
-            y2 = jnp.where(live, params.hyp_next[y, k], y)
-            return (s2, y2, i + (boundary & live).astype(jnp.int32)), (s, pair, live)
-
-        init = (params.start, jnp.int32(0), jnp.int32(0))
-        _, out = jax.lax.scan(body, init, None, length=env.max_path)
-        return out
-
-    return jax.vmap(one)(leaves)
-
-
-def path_errors(
+def path_scores(
     key: jax.Array, env: HTMEnv, cfg: AlgoConfig, params: EnvParams, learner: Learner,
     states: jax.Array, pairs: jax.Array, live: jax.Array,
-) -> tuple[jax.Array, jax.Array]:
-    """Errors and asks of the greedy policy along one path (``states (P,)``, ...); the greedy
-    policy and the HMAB-RL reading are ``cfg``'s (``tie_break``, ``unvisited``,
-    ``test_ties``, ``option_mismatch``)."""
+) -> tuple[jax.Array, jax.Array, jax.Array]:
+    """Per state of one path (``states (P,)``, ...): ``errors (P,)`` and ``asks (P,)`` int32
+    of the greedy policy and ``scored (P,)`` bool (the state was tested: live and not inside
+    a skipped option span). The greedy policy and the HMAB-RL readings are ``cfg``'s
+    (``tie_break``, ``unvisited``, ``test_ties``, ``option_mismatch``, ``option_test``)."""
     policy = dict(tie_break=cfg.tie_break, unvisited=cfg.unvisited,
                   prefer_tried=_prefer_tried(cfg.test_ties, cfg.unvisited))
     P = states.shape[0]
@@ -123,9 +100,14 @@ def path_errors(
                 is_opt = a >= R
                 err = jnp.where(is_opt, opt_err, prim_err)
                 new_skip = jnp.where(is_opt & matched, n - 1, 0)
-                if cfg.option_mismatch == "follow":
+                # the longest joint option the path runs from here (0: none)
+                n_path = jnp.max(jnp.where(path_opts, params.opt_len, 0))
+                if cfg.option_test == "skip":
+                    # Sec 5.6: the state where the path begins an option is scored once,
+                    # the option's inner states are not tested
+                    new_skip = jnp.where(n_path > 0, n_path - 1, new_skip)
+                elif cfg.option_mismatch == "follow":
                     # the path runs some other joint option from here: follow it to its end
-                    n_path = jnp.max(jnp.where(path_opts, params.opt_len, 0))
                     follow = is_opt & ~matched & executable & (n_path > 0)
                     new_skip = jnp.where(follow, n_path - 1, new_skip)
             else:
@@ -136,9 +118,18 @@ def path_errors(
             skip2 = jnp.where(counted, new_skip, jnp.maximum(skip - 1, 0))
         else:
             skip2 = skip
-        return skip2, (err.astype(jnp.int32), asks * counted)
+        return skip2, (err.astype(jnp.int32), asks * counted, counted)
 
-    _, (errs, asks) = jax.lax.scan(body, jnp.int32(0), jnp.arange(P))
+    _, (errs, asks, scored) = jax.lax.scan(body, jnp.int32(0), jnp.arange(P))
+    return errs, asks, scored
+
+
+def path_errors(
+    key: jax.Array, env: HTMEnv, cfg: AlgoConfig, params: EnvParams, learner: Learner,
+    states: jax.Array, pairs: jax.Array, live: jax.Array,
+) -> tuple[jax.Array, jax.Array]:
+    """Errors and asks of the greedy policy along one path (sums of :func:`path_scores`)."""
+    errs, asks, _ = path_scores(key, env, cfg, params, learner, states, pairs, live)
     return errs.sum(), asks.sum()
 
 
@@ -157,7 +148,8 @@ def evaluate(
     when the greedy option is executable but not the path's, ``"step"`` moves the path on by
     one step (the robot then acts on the option's inner states) and ``"follow"`` follows the
     path to the end of the joint option it runs from there, if any (its inner states
-    untested)."""
+    untested); ``option_test="skip"``: wherever the path begins a joint option its inner
+    states are untested, whatever the greedy action (:func:`path_scores`)."""
     k_paths, k_err, k_roll = jax.random.split(key, 3)
     states, pairs, live = test_paths(k_paths, env, params, n_test)
     keys = jax.random.split(k_err, n_test)

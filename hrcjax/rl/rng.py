@@ -4,7 +4,9 @@ written-out threefry that gives the same bits.
 
 Key stream (so that checkpointed and independent runs agree for shared keys): a seed key
 splits into ``(k_train, k_eval)``; episode ``e`` (0-based) uses ``fold_in(k_train, e)``, its
-reset ``uniform(episode_key)`` and its step ``t`` the six uniforms :func:`step_uniforms`
+reset ``uniform(episode_key)`` (the human's first action) and, with a random training start
+(``AlgoConfig.start``), ``fold_in(episode_key, START_TAG)`` for the start state
+(:mod:`hrcjax.rl.paths`), and its step ``t`` the six uniforms :func:`step_uniforms`
 (``fold_in(episode_key, t)``); the evaluation at budget ``B`` uses ``fold_in(k_eval, B)``.
 
 :func:`threefry2x32` is Threefry-2x32 in plain jnp ops, bit-identical to ``jax.random`` with
@@ -23,8 +25,10 @@ import jax
 import jax.numpy as jnp
 
 from hrcjax.rl.env import EnvParams, EnvState, HTMEnv, Obs, reset, reset_u
+from hrcjax.rl.paths import sample_start, start_key
 
-__all__ = ["step_uniforms", "episode_start", "threefry2x32", "uses_threefry", "RawRNG"]
+__all__ = ["step_uniforms", "episode_reset", "episode_start", "start_state", "threefry2x32",
+           "uses_threefry", "RawRNG"]
 
 
 def step_uniforms(episode_key: jax.Array, t: jax.Array) -> jax.Array:
@@ -34,13 +38,31 @@ def step_uniforms(episode_key: jax.Array, t: jax.Array) -> jax.Array:
     return jax.random.uniform(jax.random.fold_in(episode_key, t), (6,))
 
 
+def episode_reset(episode_key: jax.Array, env: HTMEnv, params: EnvParams,
+                  start: str = "initial") -> tuple[Obs, EnvState]:
+    """The reset of the episode keyed ``episode_key``: the start state drawn with
+    :func:`hrcjax.rl.paths.start_key` as ``start`` says (``"initial"``: the start state, no
+    draw), the human's first pending action with ``uniform(episode_key)``."""
+    if start == "initial":
+        return reset(episode_key, env, params)
+    s = sample_start(start_key(episode_key), env, params, start)
+    return reset_u(jax.random.uniform(episode_key), env, params, s)
+
+
 def episode_start(env: HTMEnv, params: EnvParams, k_train: jax.Array,
-                  e: jax.Array | int) -> tuple[Obs, EnvState, jax.Array]:
-    """(obs, env state, episode key) of episode ``e`` of one seed; the reset uses
-    ``uniform(episode_key)``, step ``t`` :func:`step_uniforms`."""
+                  e: jax.Array | int, start: str = "initial"
+                  ) -> tuple[Obs, EnvState, jax.Array]:
+    """(obs, env state, episode key) of episode ``e`` of one seed (:func:`episode_reset`);
+    step ``t`` uses :func:`step_uniforms`."""
     ek = jax.random.fold_in(k_train, e)
-    obs, st = reset(ek, env, params)
+    obs, st = episode_reset(ek, env, params, start)
     return obs, st, ek
+
+
+def start_state(env: HTMEnv, params: EnvParams, k_train: jax.Array, e: jax.Array | int,
+                start: str) -> jax.Array:
+    """The start state of episode ``e`` of one seed (that of :func:`episode_start`)."""
+    return sample_start(start_key(jax.random.fold_in(k_train, e)), env, params, start)
 
 
 _ROTATIONS = ((13, 15, 26, 6), (17, 29, 16, 24))
@@ -92,8 +114,10 @@ class RawRNG(NamedTuple):
         return self.uniform(self.fold_in(kd, t), 6)
 
     def episode_start(self, env: HTMEnv, params: EnvParams, kd_train: jax.Array,
-                      e: jax.Array | int) -> tuple[Obs, EnvState, jax.Array]:
-        """:func:`episode_start` of a raw key; the episode key comes back raw."""
+                      e: jax.Array | int, s: jax.Array | None = None
+                      ) -> tuple[Obs, EnvState, jax.Array]:
+        """:func:`episode_start` of a raw key, starting in ``s`` (the episode's
+        :func:`start_state`; None: the start state); the episode key comes back raw."""
         ek = self.fold_in(kd_train, e)
-        obs, st = reset_u(self.uniform(ek, 1)[0], env, params)
+        obs, st = reset_u(self.uniform(ek, 1)[0], env, params, s)
         return obs, st, ek

@@ -83,8 +83,10 @@ class _Entries(NamedTuple):
 
 def _reward(env: HTMEnv, cfg: AlgoConfig, learner: Learner, row: jax.Array, h: jax.Array,
             info: StepInfo, active: jax.Array) -> tuple[jax.Array, jax.Array]:
-    """The step's reward (Algorithms 1-5) and, communicative scheme, the reply count
-    ``freq[row, h]`` after it (Alg 4's certainty is the reply's relative frequency)."""
+    """The step's reward (Algorithms 1-5) and, communicative scheme, the count ``freq[row,
+    h]`` after it (Alg 4's certainty is the relative frequency of the human's action ``h``
+    in the row). ``cfg.frequency``: ``"asked"`` counts ``h`` when the robot asks,
+    ``"visits"`` on every step taken in the row (Sec 5.5.2)."""
     reward = jnp.where(
         ~info.valid, cfg.r_invalid,
         jnp.where(info.final, cfg.r_final,
@@ -92,7 +94,8 @@ def _reward(env: HTMEnv, cfg: AlgoConfig, learner: Learner, row: jax.Array, h: j
     ).astype(jnp.float32)
     freq_new = jnp.float32(0.0)
     if env.scheme == "communicative":
-        inc = (info.communicated & active).astype(jnp.float32)
+        counts = info.communicated if cfg.frequency == "asked" else jnp.bool_(True)
+        inc = (counts & active).astype(jnp.float32)
         f_row = learner.freq[row]
         freq_new = f_row[h] + inc
         certainty = freq_new / jnp.maximum(f_row.sum() + inc, 1.0)

@@ -13,7 +13,10 @@ Training is ``lax.scan`` over checkpoint budgets and, between checkpoints, eithe
   :func:`hrcjax.rl.steps.reference_step`).
 
 All give bit-identical results (same keys per episode and step, :mod:`hrcjax.rl.rng`; masked
-steps change nothing). :func:`train_curves` vmaps over seeds and shards them across devices.
+steps change nothing). Each episode starts where ``cfg.start`` says (Algs 1-5 "Start in state
+s ∈ S", :mod:`hrcjax.rl.paths`); the flat loop draws random start states for
+``_START_CHUNK`` episodes of every seed at a time. :func:`train_curves` vmaps over seeds and
+shards them across devices.
 The Q tables are evaluated (:mod:`hrcjax.rl.evaluation`) at every budget of one long run;
 ``protocol="independent"`` trains a fresh run per budget instead (the thesis's protocol).
 """
@@ -29,9 +32,9 @@ import numpy as np
 
 from hrcjax.rl import evaluation
 from hrcjax.rl.configs import AlgoConfig
-from hrcjax.rl.env import EnvParams, HTMEnv, reset
+from hrcjax.rl.env import EnvParams, HTMEnv
 from hrcjax.rl.policy import Learner, init_learner
-from hrcjax.rl.rng import RawRNG, step_uniforms, uses_threefry
+from hrcjax.rl.rng import RawRNG, episode_reset, start_state, step_uniforms, uses_threefry
 from hrcjax.rl.steps import cached_step, init_row_values, reference_step
 
 __all__ = ["EpisodeStats", "run_episode", "run_episodes", "train", "train_curves"]
@@ -87,7 +90,7 @@ def run_episodes(
     """
     N = keys.shape[0]
     ep_keys = keys
-    obs, st = jax.vmap(lambda k: reset(k, env, params))(keys)
+    obs, st = jax.vmap(lambda k: episode_reset(k, env, params, cfg.start))(keys)
     zero = jnp.zeros(N, jnp.int32)
     stats = EpisodeStats(zero, zero, zero, zero, jnp.zeros(N, jnp.float32))
     carry = (obs, st, learner, stats, jnp.zeros(N, bool))
@@ -125,6 +128,10 @@ def _check_budgets(budgets: Sequence[int]) -> np.ndarray:
 
 # --------------------------------------------------------------------------------------------
 # Training through the checkpoint budgets
+
+_START_CHUNK = 128
+"""Episodes per seed whose random start states the flat loop draws at a time (read when the
+loop is traced)."""
 
 Totals = tuple[jax.Array, jax.Array, jax.Array]  # (decisions, primitive steps, completed), (N,)
 EvaluateAt = Callable[[Learner, jax.Array], dict]  # (learner, budget) -> evaluation
@@ -164,15 +171,41 @@ def _train_flat(env: HTMEnv, cfg: AlgoConfig, params: EnvParams, k_train: jax.Ar
     zero = jnp.zeros(N, jnp.int32)
     rng = RawRNG(None if uses_threefry(k_train) else jax.random.key_impl(k_train))
     kd_train = jax.random.key_data(k_train)
-    obs0, st0, sk0 = jax.vmap(lambda k: rng.episode_start(env, params, k, 0))(kd_train)
     fast = cfg.unvisited == "robot"
+    random_start = cfg.start != "initial"
+    n = jnp.arange(N)
+
+    def fill(base):
+        """Start states of episodes ``base .. base + C - 1`` of every seed ``(N, C)``."""
+        return jax.vmap(lambda k, b0: jax.vmap(
+            lambda c: start_state(env, params, k, b0 + c, cfg.start))(jnp.arange(_START_CHUNK))
+        )(k_train, base)
+
+    # Random start states are drawn _START_CHUNK episodes at a time (refilled when some seed
+    # has used its chunk), not once per decision epoch: the start of episode e is that of
+    # rng.start_state(k, e) however it is batched.
+    if random_start:
+        starts0 = (fill(zero), zero)
+        obs0, st0, sk0 = jax.vmap(lambda k, s: rng.episode_start(env, params, k, 0, s))(
+            kd_train, starts0[0][:, 0])
+    else:
+        starts0 = None
+        obs0, st0, sk0 = jax.vmap(lambda k: rng.episode_start(env, params, k, 0))(kd_train)
     # per seed: episode index in ep; the uniforms of the coming step are carried (computed at
     # the end of the previous iteration) so that XLA materialises them once
-    run0 = (obs0, st0, sk0, zero, (zero, zero, zero), jax.vmap(rng.step_uniforms)(sk0, st0.t))
+    run0 = (obs0, st0, sk0, zero, (zero, zero, zero), jax.vmap(rng.step_uniforms)(sk0, st0.t),
+            starts0)
     learner0 = (learner0, init_row_values(env, N) if fast else None)
 
+    def next_start(ended, ep2, starts):
+        """(start state of episode ``ep2 (N,)`` of every seed, the chunks)."""
+        buf, base = starts
+        need = jnp.any(ended & (ep2 - base >= _START_CHUNK))
+        buf, base = jax.lax.cond(need, lambda: (fill(ep2), ep2), lambda: (buf, base))
+        return buf[n, jnp.clip(ep2 - base, 0, _START_CHUNK - 1)], (buf, base)
+
     def body(c, b):
-        (learner, rv), (obs, st, sk, ep, totals, u) = c
+        (learner, rv), (obs, st, sk, ep, totals, u, starts) = c
         active = ep < b
         if fast:
             learner, rv, obs2, st2, done, info = cached_step(env, cfg, params, learner, rv,
@@ -185,12 +218,17 @@ def _train_flat(env: HTMEnv, cfg: AlgoConfig, params: EnvParams, k_train: jax.Ar
                   totals[2] + live * info.final.astype(jnp.int32))
         ended = done & active
         ep2 = ep + ended.astype(jnp.int32)
-        nobs, nst, nsk = jax.vmap(lambda k, e: rng.episode_start(env, params, k, e))(
-            kd_train, ep2)
+        if random_start:
+            s_new, starts = next_start(ended, ep2, starts)
+            nobs, nst, nsk = jax.vmap(lambda k, e, s: rng.episode_start(env, params, k, e, s))(
+                kd_train, ep2, s_new)
+        else:
+            nobs, nst, nsk = jax.vmap(lambda k, e: rng.episode_start(env, params, k, e))(
+                kd_train, ep2)
         obs2, st2, sk2 = _masked(~ended, (nobs, nst, nsk), (obs2, st2, sk))
         obs2, st2 = _masked(~active, (obs2, st2), (obs, st))
         u2 = jax.vmap(rng.step_uniforms)(sk2, st2.t)
-        return (learner, rv), (obs2, st2, sk2, ep2, totals, u2)
+        return (learner, rv), (obs2, st2, sk2, ep2, totals, u2, starts)
 
     def segment(c, b):
         lrn, run = jax.lax.while_loop(lambda c: jnp.any(c[1][3] < b), lambda c: body(c, b), c)

@@ -32,7 +32,8 @@ def _tiny():
 
 
 def test_q_update_against_hand_computation():
-    cfg = algorithm_config("human_watch")  # alpha 0.2, gamma 0.9, invalid -1, final 10
+    # alpha 0.2, gamma 0.9, invalid -1, final 10
+    cfg = algorithm_config("human_watch", profile="previous")
     env = make_env(cfg)
     p = env.params()
     lrn = init_learner(env)
@@ -66,7 +67,7 @@ def test_q_update_against_hand_computation():
 
 
 def test_communicative_reward_from_reply_frequencies():
-    cfg = algorithm_config("communicative")
+    cfg = algorithm_config("communicative", profile="previous")  # frequency="asked"
     env = make_env(cfg)
     p = env.params()
     lrn = init_learner(env)
@@ -155,7 +156,7 @@ def _reference_human_watch(key, env, cfg, n_episodes):
 @pytest.mark.parametrize("inner,unvisited", [("while", "robot"), ("scan", "robot"),
                                              ("while", "exclude")])
 def test_scanned_training_equals_python_loop_reference(inner, unvisited):
-    cfg = algorithm_config("human_watch", unvisited=unvisited)
+    cfg = algorithm_config("human_watch", profile="previous", unvisited=unvisited)
     env = make_env(cfg)
     key = jax.random.key(3)
     curve, lrn = train(key, env, cfg, [4], inner=inner)
@@ -166,10 +167,12 @@ def test_scanned_training_equals_python_loop_reference(inner, unvisited):
     np.testing.assert_allclose(np.nan_to_num(got), q_ref, rtol=1e-5, atol=1e-6)
 
 
-@pytest.mark.parametrize("name", ["human_watch", "communicative",
-                                  pytest.param("hmab", marks=pytest.mark.slow)])
-def test_checkpointed_curve_equals_independent_runs_with_shared_keys(name):
-    cfg = algorithm_config(name)
+@pytest.mark.parametrize("name,profile", [("human_watch", "previous"),
+                                          ("communicative", "previous"),
+                                          ("communicative", "thesis"),
+                                          pytest.param("hmab", "thesis", marks=pytest.mark.slow)])
+def test_checkpointed_curve_equals_independent_runs_with_shared_keys(name, profile):
+    cfg = algorithm_config(name, profile=profile)
     env = make_env(cfg)
     key = jax.random.key(11)
     budgets = [2, 5, 9]

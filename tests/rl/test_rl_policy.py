@@ -65,8 +65,9 @@ def test_greedy_action_explores_untried_before_repeating_an_invalid_one():
 @pytest.mark.parametrize("name", ["single", "human_watch"])
 def test_one_training_episode_yields_a_valid_greedy_path(name):
     """Sec 5.5.1: "we will always recover a correct set of actions ... even after only one
-    learning episode. This is because we penalize all invalid actions." """
-    cfg = algorithm_config(name)
+    learning episode. This is because we penalize all invalid actions." An episode from the
+    start state (the previous profile; the thesis profile starts episodes mid-task)."""
+    cfg = algorithm_config(name, profile="previous")
     env = make_env(cfg)
     p = env.params()
     for seed in range(4):
@@ -101,7 +102,7 @@ def test_written_out_threefry_matches_jax_random():
 def test_option_mismatch_follow_only_skips_states_the_step_reading_tests():
     from hrcjax.rl.evaluation import evaluate
 
-    cfg = algorithm_config("hmab")
+    cfg = algorithm_config("hmab", profile="previous")  # option_test="executed"
     env = make_env(cfg)
     p = env.params()
     _, lrn = train(jax.random.key(2), env, cfg, [15])

@@ -13,9 +13,12 @@ from hrcjax.rl.policy import robot_values
 from hrcjax.rl.steps import cached_step, init_row_values, reference_step
 
 
-@pytest.mark.parametrize("name", ["human_watch", "robot_watch", "communicative", "hmab"])
-def test_cached_step_equals_reference_step(name):
-    cfg = algorithm_config(name)
+# the profiles differ in the step only by the communicative counter (frequency)
+@pytest.mark.parametrize("name,profile", [("human_watch", "previous"), ("robot_watch", "previous"),
+                                          ("communicative", "previous"), ("hmab", "previous"),
+                                          ("communicative", "thesis")])
+def test_cached_step_equals_reference_step(name, profile):
+    cfg = algorithm_config(name, profile=profile)
     env = make_env(cfg)
     params = env.params()
     N, T = 3, 60
