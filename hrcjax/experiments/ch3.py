@@ -7,9 +7,11 @@
 1. simulates the motion-capture data set (:mod:`hrcjax.primitives.mocap`; thesis size: 28
    participants,
    158 trials of about 1-4 minutes at 80 Hz) and holds out one random trial per participant;
-2. learns RH, LH and Obj primitives with diagonal-Gaussian HMMs on the training trials and
-   decodes every trial with the trained parameters
-   (:func:`hrcjax.primitives.granularity.learn_primitives`);
+2. learns RH, LH and Obj primitives on the training trials -- ``primitives="gaussian"``:
+   diagonal-Gaussian HMMs with K states by EM; ``primitives="bphmm"``: the thesis's
+   beta-process HMM by Gibbs sampling (:mod:`hrcjax.hmm.bphmm`, Sec 3.4.2), which learns
+   the number of primitives (thesis: 55 RH, 51 LH, 86 Obj) -- and decodes every trial with
+   the trained parameters (:func:`hrcjax.primitives.granularity.learn_primitives`);
 3. cuts 400-step windows, z-normalises them, concatenates RH + LH + Obj, computes one DTW
    distance matrix (held-out windows x training windows) and runs k-NN at the five
    granularity experiments of Table 3.1 (:func:`hrcjax.primitives.granularity.classify_levels`);
@@ -36,6 +38,7 @@ import numpy as np
 
 from hrcjax.experiments import runner
 from hrcjax.experiments.results import log, new_figure, save_figure, write_json, write_results
+from hrcjax.hmm import bphmm
 from hrcjax.primitives import granularity as gr
 from hrcjax.primitives import mocap
 
@@ -56,6 +59,8 @@ THESIS_TABLE_3_2: dict[str, dict[str, list[float | None]]] = {
                "f1": [0.78, 0.82, 0.97]},
 }
 THESIS_PARTICIPANTS = (21, 28)
+#: Thesis Sec 3.5.1: BP-HMM primitives per signal group.
+THESIS_NUM_PRIMITIVES = {"RH": 55, "LH": 51, "Obj": 86}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -65,7 +70,13 @@ class Ch3Config:
     Attributes:
         num_participants, total_trials, time_scale: simulator
         (:class:`hrcjax.primitives.mocap.MocapSimConfig`).
+        primitives: primitive learner, ``"gaussian"`` (finite HMM, EM) or ``"bphmm"``
+            (beta-process HMM, Gibbs sampler).
         num_states: Gaussian-HMM primitives per group. em_iters, em_restarts: EM budget.
+        bp_truncation: BP-HMM candidate primitives L per group. bp_sweeps: Gibbs sweeps.
+        bp_flip_moves: feature-flip proposals per trial and sweep. bp_var_shape,
+            bp_var_scale: Inverse-Gamma prior ``(a0, b0)`` of the primitives' variances
+            (z-normalised units; larger values forbid very tight primitives).
         stride: HMM fitting / decoding stride (steps).
         var_floor: variance floor (z-normalised units).
         window: window length (thesis 400). znorm: ``"global"`` or ``"window"``.
@@ -79,7 +90,13 @@ class Ch3Config:
     num_participants: int = 28
     total_trials: int | None = 158
     time_scale: float = 1.25
+    primitives: str = "gaussian"
     num_states: int = 20
+    bp_truncation: int = 100
+    bp_sweeps: int = 150
+    bp_flip_moves: int = 8
+    bp_var_shape: float = 2.0
+    bp_var_scale: float = 0.05
     em_iters: int = 40
     em_restarts: int = 1
     stride: int = 4
@@ -107,6 +124,14 @@ class Ch3Config:
               f"must be None or lie in {lo}..{hi} ({sim.min_trials}-{sim.max_trials} trials "
               f"per participant)")
         check(self.time_scale > 0, "time_scale", "must be > 0")
+        check(self.primitives in ("gaussian", "bphmm"), "primitives",
+              "must be 'gaussian' or 'bphmm'")
+        for name in ("bp_truncation", "bp_sweeps"):
+            check(getattr(self, name) >= 1, name, "must be >= 1")
+        check(0 <= self.bp_flip_moves <= self.bp_truncation, "bp_flip_moves",
+              "must lie in 0..bp_truncation")
+        for name in ("bp_var_shape", "bp_var_scale"):
+            check(getattr(self, name) > 0, name, "must be > 0")
         for name in ("num_states", "em_iters", "em_restarts", "stride", "window",
                      "part_downsample", "part_k", "num_boot"):
             check(getattr(self, name) >= 1, name, "must be >= 1")
@@ -121,7 +146,7 @@ class Ch3Config:
 def quick_config() -> Ch3Config:
     """CI size: 8 participants x 5 trials of about 25 s."""
     return Ch3Config(num_participants=8, total_trials=40, time_scale=0.25, em_iters=15,
-                     num_boot=500, quick=True)
+                     num_boot=500, bp_sweeps=60, quick=True)
 
 
 def default_config(quick: bool = False) -> Ch3Config:
@@ -143,11 +168,18 @@ def pipeline(cfg: Ch3Config, seed: int = 0) -> dict[str, Any]:
         f"{test.size} test, {timings['simulate']:.1f} s")
 
     t = time.perf_counter()
+    bp_opts = {"num_primitives": cfg.bp_truncation, "num_sweeps": cfg.bp_sweeps,
+               "num_flip_moves": cfg.bp_flip_moves,
+               "prior": bphmm.BPHMMPrior(a0=cfg.bp_var_shape, b0=cfg.bp_var_scale)}
     model = gr.learn_primitives(k_hmm, data, train, num_states=cfg.num_states,
                                 num_iters=cfg.em_iters, num_restarts=cfg.em_restarts,
-                                stride=cfg.stride, var_floor=cfg.var_floor)
+                                stride=cfg.stride, var_floor=cfg.var_floor,
+                                method=cfg.primitives, bphmm_options=bp_opts)
     timings["primitives"] = time.perf_counter() - t
-    log("ch3", f"learned primitives, {timings['primitives']:.1f} s")
+    counts = ", ".join(f"{g} {k}" for g, k in zip(gr.GROUPS, model.num_primitives,
+                                                   strict=True))
+    log("ch3", f"learned {cfg.primitives} primitives ({counts}), "
+        f"{timings['primitives']:.1f} s")
 
     t = time.perf_counter()
     w_tr = gr.make_windows(model.states, data.lengths, train, cfg.window)
@@ -225,7 +257,9 @@ def plot_fig3_4(path: Path, res: dict[str, Any], trial: int | None = None) -> Pa
     axes[0].imshow(strips, aspect="auto", interpolation="nearest", cmap="tab20",
                    vmin=0, vmax=max(k - 1, 1), extent=(0, ln / data.rate_hz, 1.5, -0.5))
     axes[0].set_yticks([0, 1], ["rh", "rb"])
-    axes[0].set_title(f"learned primitives (Gaussian HMM, K={k}) - held-out trial {n}, "
+    name = ("Gaussian HMM" if model.method == "gaussian" else
+            f"BP-HMM, {'/'.join(str(v) for v in model.num_primitives)} primitives")
+    axes[0].set_title(f"learned primitives ({name}, K={k}) - held-out trial {n}, "
                       f"participant {int(data.participant[n])}")
     lab = data.labels[n, :ln]
     axes[1].imshow(lab[None], aspect="auto", interpolation="nearest", cmap="tab20", vmin=0,
@@ -288,7 +322,12 @@ def run_config(out_dir: Path, cfg: Ch3Config, seed: int = 0) -> dict:
     search["thesis_chosen"] = "intermediate_2"
     write_json(out_dir / "granularity_search.json", search)
     plot_fig3_4(out_dir / "fig3_4.png", res)
+    model = res["model"]
     summary = {
+        "primitives": cfg.primitives,
+        "num_primitives": {g: int(v) for g, v in zip(gr.GROUPS, model.num_primitives,
+                                                                  strict=True)},
+        "thesis_num_primitives": THESIS_NUM_PRIMITIVES,
         "chosen_level": search["chosen"],
         "positive_f1": res["scores"],
         "participants_correct": part["correct"],

@@ -17,12 +17,16 @@
 * :mod:`hrcjax.hmm.gaussian` -- the diagonal-Gaussian HMM of the motion primitives (thesis Ch 3,
   Sec 3.4.2): ``log_likelihood``, ``posteriors``, ``viterbi`` / ``decode``, ``sample``,
   ``kmeans_init``, ``fit_em`` and the per-signal-group ``fit_em_groups`` / ``viterbi_groups``.
+* :mod:`hrcjax.hmm.bphmm` -- the beta-process HMM the thesis used for the primitives (Sec 3.4.2,
+  Eq 3.1): truncated beta process over L candidate primitives, Normal-Inverse-Gamma emissions,
+  sticky per-recording transitions, a blocked Gibbs sampler (``fit``, chains vmapped) and the
+  decoders ``training_states`` / ``decode``.
 
 The Bernoulli API is re-exported here (``from hrcjax import hmm; hmm.fit_em(...)``), together
 with the engine's building blocks; the Gaussian model is ``hrcjax.hmm.gaussian``.
 """
 
-from hrcjax.hmm import bernoulli, checks, core, gaussian
+from hrcjax.hmm import bernoulli, bphmm, checks, core, gaussian
 from hrcjax.hmm.bernoulli import (
     BernoulliHMMParams,
     emission_log_likelihoods,
@@ -37,6 +41,7 @@ from hrcjax.hmm.bernoulli import (
     state_mask,
     viterbi,
 )
+from hrcjax.hmm.bphmm import BPHMMFit, BPHMMPrior, BPHMMState
 from hrcjax.hmm.core import (
     FitResult,
     ForwardBackwardResult,
@@ -53,6 +58,9 @@ from hrcjax.hmm.core import (
 from hrcjax.hmm.gaussian import GaussianFitResult, GaussianHMMParams
 
 __all__ = [
+    "BPHMMFit",
+    "BPHMMPrior",
+    "BPHMMState",
     "BernoulliHMMParams",
     "FitResult",
     "ForwardBackwardResult",
@@ -60,6 +68,7 @@ __all__ = [
     "GaussianHMMParams",
     "PosteriorStats",
     "bernoulli",
+    "bphmm",
     "checks",
     "core",
     "em_loop",

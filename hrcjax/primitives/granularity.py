@@ -4,10 +4,14 @@ Pipeline (Sec 3.4):
 
 1. **Primitive learning** (:func:`learn_primitives`, lines 4-7). Each signal group (RH, LH,
    Obj) is z-normalised with the mean and standard deviation of its channels over the
-   training trials' valid steps, and a diagonal-Gaussian HMM (:mod:`hrcjax.hmm.gaussian`) is
-   fitted on the training trials by EM -- the three groups in one vmapped call. Every trial,
-   training and held-out, is then decoded (Viterbi) with the trained parameters, giving one
-   primitive (state) sequence per group and trial. ``stride`` > 1 fits and decodes on every
+   training trials' valid steps, and a primitive model is fitted on the training trials:
+   ``method="gaussian"`` -- a diagonal-Gaussian HMM with K states by EM
+   (:mod:`hrcjax.hmm.gaussian`); ``method="bphmm"`` -- the thesis's beta-process HMM by
+   blocked Gibbs sampling (:mod:`hrcjax.hmm.bphmm`, Sec 3.4.2), whose number of primitives is
+   learned. Every trial, training and held-out, is then decoded (Viterbi) with the trained
+   parameters, giving one primitive (state) sequence per group and trial (BP-HMM: the last
+   sample's primitives, every trial decoded by :func:`hrcjax.hmm.bphmm.decode`,
+   ``method="features"``, training and held-out alike). ``stride`` > 1 fits and decodes on every
    ``stride``-th step and repeats each decoded state ``stride`` times (the primitives last
    seconds, far longer than ``stride / rate``); ``stride = 1`` is the plain full-rate model.
 2. **Windows** (:func:`make_windows`, Sec 3.4.3). Each trial's primitive sequences are cut into
@@ -51,6 +55,7 @@ from typing import Any
 import jax
 import numpy as np
 
+from hrcjax.hmm import bphmm
 from hrcjax.hmm import gaussian as ghmm
 from hrcjax.primitives.dtw import dtw_distance_matrix
 from hrcjax.primitives.knn import default_k, knn_predict
@@ -60,6 +65,7 @@ from hrcjax.primitives.mocap import LEVELS, GranularityLevel, MocapDataset, leve
 __all__ = [
     "GROUPS",
     "WINDOW",
+    "BPHMM_DEFAULTS",
     "PrimitiveModel",
     "Windows",
     "zscore_stats",
@@ -79,6 +85,12 @@ __all__ = [
 GROUPS = ("RH", "LH", "Obj")
 WINDOW = 400
 
+#: :func:`hrcjax.hmm.bphmm.fit` settings of ``learn_primitives(method="bphmm")`` (override
+#: any with ``bphmm_options``; ``"prior"`` takes a :class:`hrcjax.hmm.bphmm.BPHMMPrior`).
+BPHMM_DEFAULTS: dict[str, Any] = {"num_primitives": 80, "num_sweeps": 150, "num_chains": 1,
+                                  "init_features": 2, "num_flip_moves": 8,
+                                  "num_birth_moves": 1, "birth_window": 20}
+
 
 # --------------------------------------------------------------------------------------------
 # primitive learning
@@ -95,8 +107,13 @@ class PrimitiveModel:
         feature_mask: (G, D) bool.
         mean, std: (G, D) z-normalisation statistics of the training trials.
         stride: decoding stride (see the module docstring).
-        objective: (G, I + 1) EM objective curve of the best restart of each group.
+        objective: (G, I + 1) EM objective curve of the best restart of each group
+            (BP-HMM: (G, S) joint log-probability trace of the sampler).
         states: (G, N, T) int32 decoded primitive of every trial and step (-1 padding).
+        method: ``"gaussian"`` or ``"bphmm"``.
+        num_primitives: (G,) primitives in use per group (Gaussian: K; BP-HMM: the
+            sample's primitives used by at least one training trial).
+        num_active_trace: BP-HMM only, (G, S) used primitives per sweep (None otherwise).
     """
 
     params: ghmm.GaussianHMMParams
@@ -106,6 +123,9 @@ class PrimitiveModel:
     stride: int
     objective: np.ndarray
     states: np.ndarray
+    method: str = "gaussian"
+    num_primitives: np.ndarray | None = None
+    num_active_trace: np.ndarray | None = None
 
 
 def zscore_stats(x: np.ndarray, mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -149,6 +169,8 @@ def learn_primitives(
     var_floor: float = 1e-2,
     transition_pseudocount: float = 0.0,
     tol: float | None = 1e-5,
+    method: str = "gaussian",
+    bphmm_options: Mapping[str, Any] | None = None,
 ) -> PrimitiveModel:
     """Fits the RH, LH and Obj primitive HMMs on the training trials and decodes every trial.
 
@@ -160,6 +182,10 @@ def learn_primitives(
         stride: fit and decode on every ``stride``-th step (>= 1).
         var_floor: variance floor on the z-normalised signals.
         transition_pseudocount: Dirichlet pseudo-count on the transition rows.
+        method: ``"gaussian"`` (the arguments above) or ``"bphmm"`` (the BP-HMM sampler;
+            ``num_states`` ... ``tol`` are then unused, ``stride`` still applies).
+        bphmm_options: overrides of :data:`BPHMM_DEFAULTS` (keyword arguments of
+            :func:`hrcjax.hmm.bphmm.fit`).
 
     Returns:
         :class:`PrimitiveModel` with ``states`` (3, N, T) at the data's full rate.
@@ -169,6 +195,8 @@ def learn_primitives(
         raise ValueError("train_idx is empty")
     if int(stride) != stride or stride < 1:
         raise ValueError(f"stride must be an integer >= 1, got {stride!r}")
+    if method not in ("gaussian", "bphmm"):
+        raise ValueError(f"method must be 'gaussian' or 'bphmm', got {method!r}")
     obs, fmask = _stack_groups(data)
     mask = data.mask
     g, n, t, d = obs.shape
@@ -182,6 +210,9 @@ def learn_primitives(
     zs = z[:, :, ::stride]
     lengths_s = -(-data.lengths // stride)
     mask_s = np.arange(zs.shape[2])[None] < lengths_s[:, None]
+    if method == "bphmm":
+        return _learn_bphmm(key, zs, mask_s, fmask, train_idx, mean, std, int(stride), t,
+                            mask, bphmm_options)
     # One model per group, all with the same padded shapes (D channels, feature mask), so
     # the fit and the decoder compile once and run three times (compiles faster than a
     # vmap over groups, :func:`hrcjax.hmm.gaussian.fit_em_groups`, at the same results).
@@ -198,7 +229,41 @@ def learn_primitives(
     stacked = jax.tree_util.tree_map(lambda *a: np.stack(a), *params)
     states = np.repeat(np.stack(states_s), stride, axis=2)[:, :, :t]
     states = np.where(mask[None], states, -1).astype(np.int32)
-    return PrimitiveModel(stacked, fmask, mean, std, int(stride), np.stack(objs), states)
+    return PrimitiveModel(stacked, fmask, mean, std, int(stride), np.stack(objs), states,
+                          num_primitives=np.full(g, num_states))
+
+
+def _learn_bphmm(key: jax.Array, zs: np.ndarray, mask_s: np.ndarray, fmask: np.ndarray,
+                 train_idx: np.ndarray, mean: np.ndarray, std: np.ndarray, stride: int,
+                 t: int, mask: np.ndarray, options: Mapping[str, Any] | None
+                 ) -> PrimitiveModel:
+    """BP-HMM branch of :func:`learn_primitives` (one sampler run per signal group)."""
+    opts = {**BPHMM_DEFAULTS, **(options or {})}
+    unknown = set(opts) - set(BPHMM_DEFAULTS) - {"prior", "resample", "hyper_steps"}
+    if unknown:
+        raise ValueError(f"bphmm_options has unknown keys {sorted(unknown)}")
+    g = zs.shape[0]
+    params, objs, states_s, used, active = [], [], [], [], []
+    for i, k_g in enumerate(jax.random.split(key, g)):
+        res = bphmm.fit(k_g, zs[i, train_idx], mask_s[train_idx], feature_mask=fmask[i], **opts)
+        st = bphmm.select(res, "last")
+        # every trial, training and held-out, decoded alike (estimated features, pooled
+        # transitions), so that training and test windows are comparable
+        states_s.append(np.asarray(bphmm.decode(st, zs[i], mask_s, method="features",
+                                                feature_mask=fmask[i])))
+        in_use, init, trans = bphmm.population_markov(st)
+        params.append(ghmm.GaussianHMMParams(np.asarray(init), np.asarray(trans),
+                                             np.asarray(st.means), np.asarray(st.variances)))
+        c = int(res.best_chain)
+        objs.append(np.asarray(res.trace.log_joint)[c])
+        active.append(np.asarray(res.trace.num_active)[c])
+        used.append(int(np.asarray(in_use).sum()))
+    stacked = jax.tree_util.tree_map(lambda *a: np.stack(a), *params)
+    states = np.repeat(np.stack(states_s), stride, axis=2)[:, :, :t]
+    states = np.where(mask[None], states, -1).astype(np.int32)
+    return PrimitiveModel(stacked, fmask, mean, std, stride, np.stack(objs), states,
+                          method="bphmm", num_primitives=np.asarray(used),
+                          num_active_trace=np.stack(active))
 
 
 # --------------------------------------------------------------------------------------------

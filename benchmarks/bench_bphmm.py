@@ -1,0 +1,126 @@
+"""Benchmark: BP-HMM Gibbs sweeps per second on the Chapter 3 training set, time to stable K.
+
+Simulates the thesis-size motion-capture data set (:mod:`hrcjax.primitives.mocap`: 28
+participants, 158 trials, Ch 3 time scale), holds out one trial per participant (130 training
+trials), takes every 4th step (80 Hz -> 20 Hz, the stride of ``hrcjax reproduce ch3``),
+z-normalises one signal group (default RH) over the training trials' valid steps, and runs
+:func:`hrcjax.hmm.bphmm.fit` on it:
+
+* the first call (compile + run) and a second call with another key (the compiled steady
+  state) are timed; **sweeps per second** = sweeps / steady-state time;
+* **time to a stable number of primitives**: the first sweep after which the trace of used
+  primitives stays within ``max(2, 10%)`` of its final value (the median of the last fifth
+  of the sweeps), in sweeps and in steady-state seconds.
+
+Full run (thesis size; minutes per sweep batch on a laptop CPU, seconds on a GPU)::
+
+    python benchmarks/bench_bphmm.py
+
+Quick smoke run (the ``--quick`` size of ``hrcjax reproduce ch3``: 40 trials of ~25 s)::
+
+    python benchmarks/bench_bphmm.py --quick
+
+Options: ``--group RH|LH|Obj``, ``--sweeps S``, ``--primitives L``, ``--chains C``,
+``--flips M``, ``--out FILE.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import time
+
+import jax
+import numpy as np
+
+from hrcjax.hmm import bphmm
+from hrcjax.primitives import granularity as gr
+from hrcjax.primitives import mocap
+
+
+def training_group(quick: bool, group: str, stride: int = 4, seed: int = 0
+                   ) -> tuple[np.ndarray, np.ndarray, dict]:
+    """The z-normalised training trials of one group at ``80 / stride`` Hz: (N, T, D), mask."""
+    if quick:
+        data = mocap.simulate(seed, num_participants=8, total_trials=40, time_scale=0.25)
+    else:
+        data = mocap.simulate(seed, num_participants=28, total_trials=158, time_scale=1.25)
+    train, _ = mocap.holdout_split(data.participant, seed)
+    sig = {"RH": data.rh, "LH": data.lh, "Obj": data.obj}[group][train]
+    mask = data.mask[train]
+    mu, sd = gr.zscore_stats(sig, mask)
+    z = np.where(mask[..., None], (sig - mu) / sd, 0.0).astype(np.float32)[:, ::stride]
+    lengths = -(-data.lengths[train] // stride)
+    m = np.arange(z.shape[1])[None] < lengths[:, None]
+    info = {"trials": int(len(train)), "rate_hz": data.rate_hz / stride,
+            "max_steps": int(z.shape[1]), "mean_steps": float(lengths.mean()),
+            "channels": int(z.shape[2]), "group": group}
+    return z, m, info
+
+
+def stable_sweep(num_active: np.ndarray) -> int:
+    """First sweep after which ``num_active`` stays within max(2, 10%) of its final value."""
+    s = num_active.shape[0]
+    final = float(np.median(num_active[-max(s // 5, 1):]))
+    tol = max(2.0, 0.1 * final)
+    ok = np.abs(num_active - final) <= tol
+    bad = np.flatnonzero(~ok)
+    return 0 if bad.size == 0 else int(bad[-1] + 1)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--group", default="RH", choices=("RH", "LH", "Obj"))
+    ap.add_argument("--sweeps", type=int, default=None)
+    ap.add_argument("--primitives", type=int, default=80)
+    ap.add_argument("--chains", type=int, default=1)
+    ap.add_argument("--flips", type=int, default=8)
+    ap.add_argument("--out", default=None)
+    args = ap.parse_args()
+    sweeps = args.sweeps or (60 if args.quick else 100)
+    x, m, info = training_group(args.quick, args.group)
+    print(f"{info['trials']} training trials, {info['group']} ({info['channels']} channels) at "
+          f"{info['rate_hz']:g} Hz: {info['mean_steps']:.0f} steps mean, {info['max_steps']} "
+          f"max; L = {args.primitives}, {args.chains} chain(s), {sweeps} sweeps")
+    kw = dict(num_primitives=args.primitives, num_sweeps=sweeps, num_chains=args.chains,
+              num_flip_moves=args.flips)
+    t0 = time.perf_counter()
+    jax.block_until_ready(bphmm.fit(jax.random.key(0), x, m, **kw))
+    first = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    res = jax.block_until_ready(bphmm.fit(jax.random.key(1), x, m, **kw))
+    steady = time.perf_counter() - t0
+    active = np.asarray(res.trace.num_active)
+    stable = [stable_sweep(a) for a in active]
+    per_sweep = steady / sweeps
+    out = {
+        **info, "num_primitives_L": args.primitives, "chains": args.chains, "sweeps": sweeps,
+        "flip_moves": args.flips, "first_call_s": first, "steady_s": steady,
+        "compile_s_approx": first - steady, "sweeps_per_s": sweeps / steady,
+        "chain_sweeps_per_s": sweeps * args.chains / steady,
+        "final_num_active": [int(a[-1]) for a in active],
+        "stable_sweep": stable, "time_to_stable_s": [s * per_sweep for s in stable],
+        "flip_accept_mean": float(np.asarray(res.trace.flip_accept).mean()),
+        "births": int(np.asarray(res.trace.births).sum()),
+        "deaths": int(np.asarray(res.trace.deaths).sum()),
+        "num_active_trace": active[0][:: max(sweeps // 20, 1)].tolist(),
+        "backend": jax.default_backend(), "device": str(jax.devices()[0]),
+        "cpu_count": os.cpu_count(), "machine": platform.machine(), "jax": jax.__version__,
+    }
+    print(f"first call {first:.1f} s (compile + run), steady {steady:.1f} s: "
+          f"{out['sweeps_per_s']:.3f} sweeps/s ({per_sweep * 1e3:.0f} ms/sweep)")
+    print(f"used primitives: final {out['final_num_active']}, stable from sweep {stable} "
+          f"= {[round(v, 1) for v in out['time_to_stable_s']]} s; trace "
+          f"{out['num_active_trace']}")
+    print(f"flip acceptance {out['flip_accept_mean']:.3f}, births {out['births']}, deaths "
+          f"{out['deaths']}")
+    if args.out:
+        with open(args.out, "w") as fh:
+            json.dump(out, fh, indent=1)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,421 @@
+"""BP-HMM (hrcjax.hmm.bphmm): closed forms, brute force on tiny models, planted recovery.
+
+Every check is against something computed independently of the module: textbook conjugate
+formulas and SciPy densities, enumeration of all state paths of a tiny model, a forward-backward
+on the model with the inactive primitives removed, and planted truth.
+"""
+
+from __future__ import annotations
+
+import itertools
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from scipy import special, stats
+from scipy.optimize import linear_sum_assignment
+
+from hrcjax.hmm import bphmm, core
+
+PRIOR = bphmm.BPHMMPrior()
+
+
+# --------------------------------------------------------------------------------------------
+# helpers
+
+
+def _random_state(rng: np.random.Generator, n: int, el: int, d: int, features: np.ndarray
+                  ) -> bphmm.BPHMMState:
+    b = rng.uniform(0.1, 0.9, el)
+    return bphmm.BPHMMState(
+        features=jnp.asarray(features, bool),
+        log_b=jnp.asarray(np.log(b), jnp.float32),
+        log1m_b=jnp.asarray(np.log1p(-b), jnp.float32),
+        means=jnp.asarray(rng.normal(0, 1.5, (el, d)), jnp.float32),
+        variances=jnp.asarray(rng.uniform(0.3, 1.5, (el, d)), jnp.float32),
+        eta=jnp.asarray(rng.gamma(1.0, 1.0, (n, el, el)) + 3 * np.eye(el), jnp.float32),
+        gamma=jnp.float32(2.0), beta=jnp.float32(1.0), kappa=jnp.float32(5.0))
+
+
+def _brute_loglik(x: np.ndarray, f: np.ndarray, st: bphmm.BPHMMState, i: int) -> float:
+    """log p(x_i | f, theta, eta_i) by enumerating every path over the active primitives."""
+    act = np.flatnonzero(f)
+    if act.size == 0:
+        return -np.inf
+    eta = np.asarray(st.eta[i], np.float64)[np.ix_(act, act)]
+    trans = eta / eta.sum(1, keepdims=True)
+    mu = np.asarray(st.means, np.float64)[act]
+    var = np.asarray(st.variances, np.float64)[act]
+    emis = stats.norm.logpdf(x[:, None, :], mu[None], np.sqrt(var)[None]).sum(-1)  # (T, A)
+    t = x.shape[0]
+    total = []
+    for path in itertools.product(range(act.size), repeat=t):
+        lp = -np.log(act.size) + emis[0, path[0]]
+        for s in range(1, t):
+            lp += np.log(trans[path[s - 1], path[s]]) + emis[s, path[s]]
+        total.append(lp)
+    return float(special.logsumexp(total))
+
+
+def _planted(seed: int, n: int = 6, t: int = 200, k: int = 5):
+    """N recordings, each a sticky walk over its own subset of K shared 2-D Gaussians."""
+    rng = np.random.default_rng(seed)
+    ang = np.arange(k) * 2 * np.pi / k
+    mu = np.stack([2.0 * np.cos(ang), 2.0 * np.sin(ang)], 1)
+    sub = np.zeros((n, k), bool)
+    for i in range(n):
+        sub[i, rng.choice(k, size=rng.integers(2, 4), replace=False)] = True
+    sub[np.arange(n), np.arange(n) % k] = True  # every primitive is used somewhere
+    z = np.zeros((n, t), int)
+    for i in range(n):
+        act = np.flatnonzero(sub[i])
+        s, tt = rng.choice(act), 0
+        while tt < t:
+            ln = rng.integers(15, 40)
+            z[i, tt:tt + ln] = s
+            tt += ln
+            others = act[act != s]
+            s = rng.choice(others) if others.size else s
+    x = mu[z] + 0.3 * rng.standard_normal((n, t, 2))
+    feats = np.stack([np.isin(np.arange(k), np.unique(zi)) for zi in z])  # what is used
+    return x.astype(np.float32), z, feats, mu
+
+
+def _match(z_true: np.ndarray, z_est: np.ndarray, k: int, el: int) -> tuple[float, np.ndarray]:
+    """Hamming distance after Hungarian matching and the matched slot of each true primitive."""
+    conf = np.zeros((k, el))
+    np.add.at(conf, (z_true.ravel(), z_est.ravel()), 1)
+    rows, cols = linear_sum_assignment(-conf)
+    return 1.0 - conf[rows, cols].sum() / z_true.size, cols[np.argsort(rows)]
+
+
+# --------------------------------------------------------------------------------------------
+# conjugate conditionals
+
+
+def test_emission_posterior_equals_textbook_nig():
+    rng = np.random.default_rng(0)
+    x = rng.normal(0.7, 0.5, (13, 2))
+    pr = bphmm.BPHMMPrior(mu0=0.2, kappa0=0.5, a0=3.0, b0=0.4)
+    post = bphmm.emission_posterior(jnp.float32(13), jnp.asarray(x.sum(0), jnp.float32),
+                                    jnp.asarray((x * x).sum(0), jnp.float32), pr)
+    n, xbar = 13, x.mean(0)
+    k_n = pr.kappa0 + n
+    m_n = (pr.kappa0 * pr.mu0 + n * xbar) / k_n
+    a_n = pr.a0 + n / 2
+    b_n = pr.b0 + 0.5 * ((x - xbar) ** 2).sum(0) + pr.kappa0 * n * (xbar - pr.mu0) ** 2 / (
+        2 * k_n)
+    np.testing.assert_allclose(post.m, m_n, rtol=1e-5)
+    np.testing.assert_allclose(post.k, [k_n, k_n], rtol=1e-6)
+    np.testing.assert_allclose(post.a, [a_n, a_n], rtol=1e-6)
+    np.testing.assert_allclose(post.b, b_n, rtol=1e-4)
+
+    # posterior density / (prior density x likelihood) is the same at every (mu, v)
+    def nig_logpdf(mu, v, m, k, a, b):
+        return stats.norm.logpdf(mu, m, np.sqrt(v / k)) + stats.invgamma.logpdf(v, a, scale=b)
+
+    pts = [(0.1, 0.2), (0.9, 0.3), (0.6, 0.5), (-0.3, 1.1)]
+    diffs = [nig_logpdf(mu, v, m_n[0], k_n, a_n, b_n[0])
+             - nig_logpdf(mu, v, pr.mu0, pr.kappa0, pr.a0, pr.b0)
+             - stats.norm.logpdf(x[:, 0], mu, np.sqrt(v)).sum() for mu, v in pts]
+    np.testing.assert_allclose(diffs, diffs[0], atol=1e-8)
+
+    # Gibbs draws have the NIG moments: E mu = m, E v = b / (a - 1), Var mu = b / ((a-1) k)
+    keys = jax.random.split(jax.random.key(1), 20000)
+    mus, vs = jax.vmap(lambda kk: bphmm.sample_emissions(
+        kk, jnp.float32(13), jnp.asarray(x.sum(0), jnp.float32),
+        jnp.asarray((x * x).sum(0), jnp.float32), pr))(keys)
+    mus, vs = np.asarray(mus, np.float64), np.asarray(vs, np.float64)
+    ev = b_n / (a_n - 1)
+    sd_v = ev / np.sqrt(a_n - 2) / np.sqrt(len(keys))
+    assert np.all(np.abs(vs.mean(0) - ev) < 5 * sd_v)
+    assert np.all(np.abs(mus.mean(0) - m_n) < 5 * np.sqrt(ev / k_n / len(keys)))
+    np.testing.assert_allclose(mus.var(0), ev / k_n, rtol=0.05)
+
+
+def test_unused_primitive_draws_come_from_the_prior():
+    keys = jax.random.split(jax.random.key(2), 20000)
+    zero = jnp.zeros((1,), jnp.float32)
+    mus, vs = jax.vmap(lambda kk: bphmm.sample_emissions(kk, jnp.float32(0), zero, zero,
+                                                         PRIOR))(keys)
+    v = np.asarray(vs)[:, 0]
+    assert stats.kstest(v, stats.invgamma(PRIOR.a0, scale=PRIOR.b0).cdf).pvalue > 1e-3
+    # mu | v ~ N(mu0, v / kappa0): the standardised draws are N(0, 1)
+    zs = (np.asarray(mus)[:, 0] - PRIOR.mu0) / np.sqrt(v / PRIOR.kappa0)
+    assert stats.kstest(zs, stats.norm.cdf).pvalue > 1e-3
+
+
+@pytest.mark.parametrize("shape", [0.03, 0.6, 3.0, 150.0])
+def test_gamma_draws_follow_the_gamma_law(shape):
+    g = np.asarray(bphmm._log_gamma_draw(jax.random.key(3), jnp.full((20000,), shape,
+                                                                       jnp.float32)), np.float64)
+    # log of a Gamma(a) variable: E = digamma(a), Var = trigamma(a)
+    se = np.sqrt(special.polygamma(1, shape) / g.size)
+    assert abs(g.mean() - special.digamma(shape)) < 5 * se
+    assert stats.kstest(np.exp(g), stats.gamma(shape).cdf).pvalue > 1e-3
+
+
+def test_transition_conditional_equals_dirichlet_closed_form():
+    el = 4
+    feats = np.array([True, False, True, True])
+    counts = np.zeros((el, el), np.float32)
+    counts[0, 0], counts[0, 2], counts[2, 3], counts[3, 3], counts[3, 0] = 9, 2, 3, 6, 1
+    alpha, kappa = 1.0, 4.0
+    dirich, scale = bphmm.transition_posterior(jnp.asarray(counts), jnp.asarray(feats), alpha,
+                                               kappa)
+    want = alpha + kappa * np.eye(el) + counts
+    np.testing.assert_allclose(dirich, want)
+    np.testing.assert_allclose(scale, [(alpha * 3 + kappa * f) for f in feats])
+    keys = jax.random.split(jax.random.key(4), 20000)
+    eta = np.asarray(jax.vmap(lambda kk: bphmm.sample_transitions(
+        kk, jnp.asarray(counts), jnp.asarray(feats), alpha, kappa))(keys), np.float64)
+    act = np.flatnonzero(feats)
+    pi = eta[:, :, act] / eta[:, :, act].sum(-1, keepdims=True)  # (S, L, A)
+    c = want[:, act]
+    mean = c / c.sum(1, keepdims=True)
+    var = mean * (1 - mean) / (c.sum(1, keepdims=True) + 1)
+    np.testing.assert_allclose(pi.mean(0), mean, atol=5 * np.sqrt(var.max() / len(keys)))
+    np.testing.assert_allclose(pi.var(0), var, rtol=0.07)
+    # the active row sums follow the prior Gamma(sum of the prior shapes); inactive entries
+    # are prior Gamma(alpha + kappa [j = k]) draws
+    sums = eta[:, :, act].sum(-1)
+    np.testing.assert_allclose(sums.mean(0), np.asarray(scale), rtol=0.03)
+    np.testing.assert_allclose(eta[:, :, 1].mean(0), alpha + kappa * (np.arange(el) == 1),
+                               rtol=0.05)
+
+
+# --------------------------------------------------------------------------------------------
+# forward passes
+
+
+def test_masked_forward_backward_equals_model_without_inactive_states():
+    rng = np.random.default_rng(5)
+    n, t, el, d = 3, 9, 5, 2
+    feats = np.array([[1, 0, 1, 1, 0], [0, 1, 0, 0, 0], [1, 1, 1, 0, 1]], bool)
+    st = _random_state(rng, n, el, d, feats)
+    x = rng.normal(0, 1.5, (n, t, d)).astype(np.float32)
+    mask = np.arange(t)[None] < np.array([9, 6, 7])[:, None]
+    got = bphmm.masked_posteriors(st, x, mask)
+    for i in range(n):
+        act = np.flatnonzero(feats[i])
+        eta = np.asarray(st.eta[i])[np.ix_(act, act)]
+        trans = eta / eta.sum(1, keepdims=True)
+        init = np.full(act.size, 1.0 / act.size)
+        mu, var = np.asarray(st.means)[act], np.asarray(st.variances)[act]
+        ll = stats.norm.logpdf(x[i][:, None], mu[None], np.sqrt(var)[None]).sum(-1)
+        ref = core.forward_backward(jnp.asarray(ll[None], jnp.float32), mask[i][None],
+                                    jnp.asarray(init, jnp.float32),
+                                    jnp.asarray(trans, jnp.float32))
+        np.testing.assert_allclose(got.log_likelihood[i], ref.log_likelihood[0], rtol=1e-5)
+        np.testing.assert_allclose(np.asarray(got.smoothed[i])[:, act], ref.smoothed[0],
+                                   atol=1e-5)
+        np.testing.assert_allclose(np.asarray(got.filtered[i])[:, act], ref.filtered[0],
+                                   atol=1e-5)
+        inactive = np.setdiff1d(np.arange(el), act)
+        assert np.all(np.asarray(got.smoothed[i])[:, inactive] == 0)
+
+
+def test_ffbs_draws_match_smoothed_marginals():
+    rng = np.random.default_rng(6)
+    el, t = 4, 6
+    feats = np.array([[1, 1, 0, 1]], bool)
+    st = _random_state(rng, 1, el, 1, feats)
+    x = rng.normal(0, 1.5, (1, t, 1)).astype(np.float32)
+    mask = np.arange(t)[None] < 5
+    smoothed = np.asarray(bphmm.masked_posteriors(st, x, mask).smoothed[0])
+    ll = bphmm._emissions(st.means, st.variances, jnp.asarray(x[0]), jnp.ones(1, bool))
+    draws = jax.vmap(lambda kk: bphmm._ffbs_one(kk, ll, jnp.asarray(mask[0]), st.features[0],
+                                                st.eta[0])[1])(
+        jax.random.split(jax.random.key(7), 20000))
+    draws = np.asarray(draws)
+    assert np.all(draws[:, 5:] == -1)
+    freq = np.stack([(draws == k).mean(0) for k in range(el)], -1)
+    np.testing.assert_allclose(freq[:5], smoothed[:5], atol=0.015)
+
+
+def test_flip_log_ratios_equal_brute_force_marginal_likelihoods():
+    rng = np.random.default_rng(8)
+    n, t, el = 2, 4, 3
+    feats = np.array([[1, 0, 1], [0, 1, 0]], bool)
+    st = _random_state(rng, n, el, 1, feats)
+    x = rng.normal(0, 1.5, (n, t, 1)).astype(np.float32)
+    got = np.asarray(bphmm.flip_log_ratios(st, x))
+    lb, l1b = np.asarray(st.log_b, np.float64), np.asarray(st.log1m_b, np.float64)
+    for i in range(n):
+        cur = _brute_loglik(x[i].astype(np.float64), feats[i], st, i)
+        np.testing.assert_allclose(bphmm.marginal_log_likelihoods(st, x)[i], cur, rtol=1e-5)
+        for k in range(el):
+            new = feats[i].copy()
+            new[k] = ~new[k]
+            if not new.any():
+                assert got[i, k] == -np.inf
+                continue
+            prior = lb[k] - l1b[k] if new[k] else l1b[k] - lb[k]
+            want = _brute_loglik(x[i].astype(np.float64), new, st, i) - cur + prior
+            np.testing.assert_allclose(got[i, k], want, rtol=1e-4, atol=1e-4)
+
+
+def test_birth_and_death_ratios_equal_brute_force():
+    rng = np.random.default_rng(9)
+    n, t, el, width = 2, 6, 3, 3
+    feats = np.array([[1, 0, 0], [1, 1, 0]], bool)  # slot 2 unused, slot 1 only in recording 1
+    st = _random_state(rng, n, el, 1, feats)
+    x = rng.normal(0, 1.5, (n, t, 1)).astype(np.float32)
+    pr = bphmm.BPHMMPrior(kappa0=0.5, a0=3.0, b0=0.6)
+    theta_new = np.array([[0.4], [0.0]]), np.array([[0.8], [1.0]])
+    got = np.asarray(bphmm.birth_death_log_ratios(st, x, None, np.array([2, 1]), *theta_new,
+                                                  prior=pr, birth_window=width))
+    a = float(st.gamma * st.beta / el)
+    beta = float(st.beta)
+    lbr = (special.betaln(a + 1, beta + n - 1) - special.betaln(a, beta + n))
+
+    def log_prior(mu, v):
+        return (stats.norm.logpdf(mu, pr.mu0, np.sqrt(v / pr.kappa0))
+                + stats.invgamma.logpdf(v, pr.a0, scale=pr.b0))
+
+    def log_q(i, mu, v):  # mixture over the recording's windows of the window NIG posteriors
+        dens = []
+        for w in range(t // width):
+            xw = x[i, w * width:(w + 1) * width, 0].astype(np.float64)
+            k = pr.kappa0 + width
+            m = (pr.kappa0 * pr.mu0 + xw.sum()) / k
+            b = pr.b0 + 0.5 * ((xw - xw.mean()) ** 2).sum() + pr.kappa0 * width * (
+                xw.mean() - pr.mu0) ** 2 / (2 * k)
+            dens.append(stats.norm.logpdf(mu, m, np.sqrt(v / k))
+                        + stats.invgamma.logpdf(v, pr.a0 + width / 2, scale=b))
+        return special.logsumexp(dens) - np.log(len(dens))
+
+    # birth of slot 2 in recording 0 with theta'
+    mu_b, v_b = theta_new[0][0, 0], theta_new[1][0, 0]
+    born = st._replace(means=st.means.at[2, 0].set(mu_b), variances=st.variances.at[2, 0].set(v_b))
+    x0 = x[0].astype(np.float64)
+    want_birth = (_brute_loglik(x0, np.array([1, 0, 1], bool), born, 0)
+                  - _brute_loglik(x0, feats[0], st, 0) + lbr + log_prior(mu_b, v_b)
+                  - log_q(0, mu_b, v_b))
+    np.testing.assert_allclose(got[0], want_birth, rtol=1e-4, atol=1e-3)
+    # death of slot 1 in recording 1 (its only user)
+    mu_o, v_o = float(st.means[1, 0]), float(st.variances[1, 0])
+    x1 = x[1].astype(np.float64)
+    want_death = (_brute_loglik(x1, np.array([1, 0, 0], bool), st, 1)
+                  - _brute_loglik(x1, feats[1], st, 1) - lbr + log_q(1, mu_o, v_o)
+                  - log_prior(mu_o, v_o))
+    np.testing.assert_allclose(got[1], want_death, rtol=1e-4, atol=1e-3)
+    # a slot used by another recording is neither a birth nor a death
+    other = bphmm.birth_death_log_ratios(st, x, None, np.array([1, 0]), *theta_new, prior=pr,
+                                         birth_window=width)
+    assert np.isnan(np.asarray(other)[0])
+
+
+# --------------------------------------------------------------------------------------------
+# the sampler on planted data
+
+FIT_KW = dict(num_primitives=12, num_sweeps=80, num_chains=3)
+
+
+@pytest.fixture(scope="module")
+def planted_fits():
+    out = []
+    for seed in (0, 1):
+        x, z, feats, mu = _planted(seed)
+        out.append((x, z, feats, mu, bphmm.fit(jax.random.key(seed), x, **FIT_KW)))
+    return out
+
+
+def test_planted_primitives_recovered_from_several_seeds(planted_fits):
+    for x, z, feats, _, res in planted_fits:
+        k, el = feats.shape[1], FIT_KW["num_primitives"]
+        for c in range(FIT_KW["num_chains"]):
+            st = bphmm.select(res, "last", c)
+            z_est = np.asarray(bphmm.training_states(st, x))
+            ham, slot = _match(z, z_est, k, el)
+            assert ham < 0.10, (c, ham)
+            f_est = np.asarray(st.features)
+            agree = (f_est[:, slot] == feats).mean()
+            assert agree >= 0.9, (c, f_est, feats)
+            # nothing much beyond the planted primitives stays in use
+            assert f_est.any(0).sum() <= k + 1
+
+
+def test_traces_and_reproducibility(planted_fits):
+    x, _, _, _, res = planted_fits[0]
+    s, c, n = FIT_KW["num_sweeps"], FIT_KW["num_chains"], x.shape[0]
+    tr = res.trace
+    assert tr.log_joint.shape == (c, s) and tr.feature_counts.shape == (c, s, n)
+    assert np.all(np.isfinite(np.asarray(tr.log_joint)))
+    np.testing.assert_array_equal(np.asarray(tr.feature_counts)[:, 0], 2)  # init_features
+    assert np.all(np.asarray(tr.feature_counts) >= 1)
+    assert np.all(np.asarray(tr.num_active) <= FIT_KW["num_primitives"])
+    # the chain climbs from its start; the MAP is the best traced state
+    lj = np.asarray(tr.log_joint)
+    assert np.all(lj[:, -10:].mean(1) > lj[:, 0])
+    np.testing.assert_allclose(res.map_log_joint, lj.max(1), rtol=1e-6)
+    assert int(res.best_chain) == int(np.argmax(lj.max(1)))
+    again = bphmm.fit(jax.random.key(0), x, **FIT_KW)
+    np.testing.assert_array_equal(np.asarray(again.trace.log_joint), lj)
+    np.testing.assert_array_equal(np.asarray(again.last.features), np.asarray(res.last.features))
+    # the traced joint of the state entering a sweep equals log_joint() of that state
+    st_map = bphmm.select(res, "map")
+    np.testing.assert_allclose(bphmm.log_joint(st_map, x), res.map_log_joint[res.best_chain],
+                               rtol=1e-4)
+
+
+def test_decode_held_out_recordings(planted_fits):
+    x, z, feats, mu, res = planted_fits[0]
+    st = bphmm.select(res, "last")
+    k, el = feats.shape[1], FIT_KW["num_primitives"]
+    _, slot = _match(z, np.asarray(bphmm.training_states(st, x)), k, el)
+    # held-out recordings from the same primitives (another seed's walks on the same means)
+    x2, z2, feats2, _ = _planted(11, n=3)
+    for method in ("all", "features"):
+        path, f_hat = bphmm.decode(st, x2, method=method, return_features=True)
+        path = np.asarray(path)
+        ham = 1.0 - (path == slot[z2]).mean()
+        assert ham < 0.10, (method, ham)
+    np.testing.assert_array_equal(np.asarray(f_hat)[:, slot], feats2)
+
+
+def test_fit_validates_arguments():
+    x = np.zeros((2, 5, 1), np.float32)
+    with pytest.raises(ValueError, match="num_primitives"):
+        bphmm.fit(jax.random.key(0), x, num_primitives=0)
+    with pytest.raises(ValueError, match="init_features"):
+        bphmm.fit(jax.random.key(0), x, num_primitives=3, init_features=4)
+    with pytest.raises(ValueError, match="num_flip_moves"):
+        bphmm.fit(jax.random.key(0), x, num_primitives=3, num_flip_moves=4)
+    with pytest.raises(ValueError, match="resample"):
+        bphmm.fit(jax.random.key(0), x, resample=("alpha",))
+    with pytest.raises(ValueError, match="prior.kappa0"):
+        bphmm.fit(jax.random.key(0), x, prior=bphmm.BPHMMPrior(kappa0=-1.0))
+    with pytest.raises(ValueError, match="obs"):
+        bphmm.fit(jax.random.key(0), np.full((2, 5, 1), np.nan))
+    with pytest.raises(ValueError, match="mask"):
+        bphmm.fit(jax.random.key(0), x, mask=np.ones((2, 4), bool))
+    with pytest.raises(ValueError, match="method"):
+        st = _random_state(np.random.default_rng(0), 2, 3, 1, np.ones((2, 3), bool))
+        bphmm.decode(st, x, method="viterbi")
+
+
+def test_learn_primitives_with_the_bphmm():
+    from hrcjax.primitives import granularity as gr
+    from hrcjax.primitives import mocap
+
+    data = mocap.simulate(3, num_participants=3, total_trials=None, min_trials=2, max_trials=2,
+                          time_scale=0.15)
+    train, test = mocap.holdout_split(data.participant, 0)
+    opts = dict(num_primitives=10, num_sweeps=15, num_flip_moves=4)
+    model = gr.learn_primitives(jax.random.key(0), data, train, stride=4, method="bphmm",
+                                bphmm_options=opts)
+    g, n, t = model.states.shape
+    assert (g, n, t) == (3, data.num_trials, data.labels.shape[1]) and model.method == "bphmm"
+    assert np.all(model.states[:, ~data.mask] == -1)
+    valid = model.states[:, data.mask]
+    assert np.all((valid >= 0) & (valid < 10))
+    assert model.objective.shape == (3, 15) and model.num_active_trace.shape == (3, 15)
+    # every decoded primitive is one the sample uses, and they number num_primitives
+    for i in range(g):
+        seen = np.unique(model.states[i, train][data.mask[train]])
+        assert seen.size <= model.num_primitives[i] <= 10
+    with pytest.raises(ValueError, match="bphmm_options"):
+        gr.learn_primitives(jax.random.key(0), data, train, method="bphmm",
+                            bphmm_options={"num_state": 3})
