@@ -201,7 +201,10 @@ def _parser() -> argparse.ArgumentParser:
     rep.add_argument("--seed", type=int, default=0, help="master seed (default 0)")
     for opt, what in runner.CLI_OPTIONS.items():
         where = ", ".join(n for n, e in sorted(runner.EXPERIMENTS.items()) if opt in e.cli)
-        rep.add_argument(f"--{opt}", type=int, default=None, metavar="N",
+        kind = runner.CLI_TYPES[opt]
+        rep.add_argument(f"--{opt}", type=kind, default=None,
+                         choices=runner.CLI_CHOICES.get(opt),
+                         metavar="N" if kind is int else None,
                          help=f"{what} (applies to {where}; see below)")
     rep.set_defaults(func=_cmd_reproduce)
     return p

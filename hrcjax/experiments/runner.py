@@ -36,16 +36,21 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-__all__ = ["CLI_OPTIONS", "EXPERIMENTS", "Experiment", "InvalidField", "OptionError", "Plan",
-           "check", "describe_options", "names", "plan", "resolve", "run",
-           "run_resolved"]
+__all__ = ["CLI_CHOICES", "CLI_OPTIONS", "CLI_TYPES", "EXPERIMENTS", "Experiment",
+           "InvalidField", "OptionError", "Plan", "check", "describe_options", "names", "plan",
+           "resolve", "run", "run_resolved"]
 
 #: The per-experiment options of ``hrcjax reproduce`` (besides ``--quick``, ``--seed`` and
 #: ``--out``, which apply to every experiment): option -> help text.
 CLI_OPTIONS: dict[str, str] = {
     "runs": "independent runs per configuration",
     "seeds": "seeds of the checkpointed (one long run per seed) protocol",
+    "primitives": "primitive learner: gaussian (finite Gaussian HMM) or bphmm (beta-process HMM)",
 }
+
+#: The value type of each of :data:`CLI_OPTIONS` (and, for strings, the allowed values).
+CLI_TYPES: dict[str, type] = {"runs": int, "seeds": int, "primitives": str}
+CLI_CHOICES: dict[str, tuple[str, ...]] = {"primitives": ("gaussian", "bphmm")}
 
 
 class OptionError(ValueError):
@@ -110,25 +115,30 @@ EXPERIMENTS: dict[str, Experiment] = {
         "appA", "Appendix A: skill-duration prediction (Fig A.3)", "hrcjax.experiments.appa",
         "AppAConfig",
         cli={"runs": ("n_runs", "independent simulated agent pools (10; quick 2)")},
-        refuses={"seeds": "its independent simulated agent pools are --runs"},
+        refuses={"seeds": "its independent simulated agent pools are --runs",
+                 "primitives": "no motion primitives here (Ch 3 only)"},
         sections=("sim",)),
     "ch3": Experiment(
         "ch3", "Chapter 3: primitives, Table 3.2, granularity search, participants",
-        "hrcjax.experiments.ch3", "Ch3Config", cli={},
+        "hrcjax.experiments.ch3", "Ch3Config",
+        cli={"primitives": ("primitives", "gaussian: K-state Gaussian HMMs by EM (default); "
+                                          "bphmm: the thesis's beta-process HMM (Sec 3.4.2)")},
         refuses={"runs": "one simulated data set and one evaluation, no repeated runs",
                  "seeds": "one simulated data set and one evaluation, no repeated runs"}),
     "ch4": Experiment(
         "ch4", "Chapter 4: error vs hidden states, transfer, random baseline (Figs 4.5-4.13)",
         "hrcjax.experiments.ch4", "Ch4RunConfig",
         cli={"runs": ("runs", "runs per (K, label count) of every figure (10; quick 3)")},
-        refuses={"seeds": "every run has its own seed; the number of runs is --runs"}),
+        refuses={"seeds": "every run has its own seed; the number of runs is --runs",
+                 "primitives": "no motion primitives here (Ch 3 only)"}),
     "ch5": Experiment(
         "ch5", "Chapter 5: model-free learning (Figs 5.1-5.4, Table 5.3)",
         "hrcjax.experiments.ch5", "Ch5Config",
         cli={"runs": ("runs", "independent runs per budget of the thesis protocol (3)"),
              "seeds": ("seeds", "seeds of the checkpointed protocol (100; quick 8, "
                                 "at least --runs)")},
-        refuses={}, prefixes={"hp_": "hp"}),
+        refuses={"primitives": "no motion primitives here (Ch 3 only)"},
+        prefixes={"hp_": "hp"}),
 }
 """The reproductions, by name."""
 

@@ -35,9 +35,11 @@ def _runs(name, cfg):
 APPLIES = {
     "runs": ({"appA", "ch4", "ch5"}, _runs),
     "seeds": ({"ch5"}, lambda name, cfg: cfg.num_seeds),
+    "primitives": ({"ch3"}, lambda name, cfg: cfg.primitives),
 }
-ARGV = {"runs": ["--runs", str(RUNS)], "seeds": ["--seeds", str(SEEDS)]}
-VALUE = {"runs": RUNS, "seeds": SEEDS}
+ARGV = {"runs": ["--runs", str(RUNS)], "seeds": ["--seeds", str(SEEDS)],
+        "primitives": ["--primitives", "bphmm"]}
+VALUE = {"runs": RUNS, "seeds": SEEDS, "primitives": "bphmm"}
 
 
 class Worked(Exception):
@@ -102,7 +104,7 @@ def test_option_is_applied_or_refused_before_work(name, option, tmp_path, capsys
 
 def test_all_applies_where_it_applies_and_notes_the_rest(calls, tmp_path, capsys):
     argv = ["reproduce", "all", "--quick", "--runs", str(RUNS), "--seeds", str(SEEDS),
-            "--out", str(tmp_path)]
+            "--primitives", "bphmm", "--out", str(tmp_path)]
     assert cli.main(argv) == 0
     out = capsys.readouterr().out
     assert [c[0] for c in calls] == sorted(MODULES)
@@ -111,9 +113,10 @@ def test_all_applies_where_it_applies_and_notes_the_rest(calls, tmp_path, capsys
             if name in where:
                 assert read(name, cfg) == VALUE[option], (name, option)
     notes = [line for line in out.splitlines() if line.startswith("== note")]
-    assert len(notes) == 2
+    assert len(notes) == 3
     assert f"--runs {RUNS} is ignored by ch3 " in notes[0]
     assert f"--seeds {SEEDS} is ignored by appA, ch3, ch4 " in notes[1]
+    assert "--primitives bphmm is ignored by appA, ch4, ch5 " in notes[2]
     assert out.index("== note") < out.index("== reproduce appA")  # printed once, first
     assert calls[2][1].figures()["fig4_5"].runs == RUNS and calls[1][1].quick  # ch4, ch3
 
