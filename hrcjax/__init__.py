@@ -11,6 +11,7 @@ Subpackages, one idea each (thesis sections in their docstrings):
     skills        skill-duration prediction (Appendix A)
     experiments   the shared runner, result files and the four reproductions
 Modules:
+    tracing       concrete-or-traced test behind every host-side input check
     sharding      runs sharded across devices (used by support sweeps and rl)
     cli           the ``hrcjax`` command line
 """

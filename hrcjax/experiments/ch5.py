@@ -38,7 +38,6 @@ algorithm).
 from __future__ import annotations
 
 import dataclasses
-import json
 import pathlib
 import time
 from typing import Any
@@ -282,13 +281,6 @@ def _summary_block(results: dict, budgets: tuple[int, ...], protocol: str) -> di
     return out
 
 
-def _add_summary(path: pathlib.Path, block: dict) -> None:
-    """Adds ``block`` as the ``summary`` of a result file written by ``write_results``."""
-    doc = json.loads(path.read_text())
-    doc["summary"] = block
-    path.write_text(json.dumps(doc, indent=2) + "\n")
-
-
 def _run_profile(out_dir: pathlib.Path, cfg: Ch5Config, profile: str, seed: int) -> dict:
     """One profile's curves, plots, Table 5.3 and summary, written into ``out_dir``."""
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -353,10 +345,9 @@ def _run_profile(out_dir: pathlib.Path, cfg: Ch5Config, profile: str, seed: int)
             if not rows:
                 continue
             fname = f"{fig}_{protocol}"
+            block = _summary_block(results, budgets, protocol) if fig == "fig5_2" else None
             paths = write_results(out_dir, fname, rows, {**config, "protocol": protocol},
-                                  seed)
-            if fig == "fig5_2":
-                _add_summary(paths[0], _summary_block(results, budgets, protocol))
+                                  seed, summary=block)
             written += paths
             curves = {}
             for name in names:
@@ -383,8 +374,8 @@ def _run_profile(out_dir: pathlib.Path, cfg: Ch5Config, profile: str, seed: int)
     if sv_rows:
         paths = write_results(out_dir, "states_visited", sv_rows,
                               {**config, "protocol": "seeds",
-                               "values": "decision epochs per seed"}, seed)
-        _add_summary(paths[0], _summary_block(results, budgets, "seeds"))
+                               "values": "decision epochs per seed"}, seed,
+                              summary=_summary_block(results, budgets, "seeds"))
         written += paths
         curves, xs = {}, {}
         for name in ("human_watch", "hmab"):

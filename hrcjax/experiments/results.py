@@ -108,6 +108,7 @@ def write_results(
     rows: Iterable[Mapping[str, Any]],
     config: Mapping[str, Any],
     seed: int,
+    summary: Mapping[str, Any] | None = None,
 ) -> tuple[Path, Path]:
     """Writes ``out_dir/name.json`` and ``out_dir/name.csv``.
 
@@ -116,6 +117,7 @@ def write_results(
             128}``) plus a ``"values"`` array of every run's value; the summary is added here.
         config: the experiment's configuration (sizes, hyperparameters).
         seed: the master seed.
+        summary: an optional ``summary`` block for the JSON file (e.g. Fig 5.2's order).
 
     Returns:
         The two paths.
@@ -134,6 +136,8 @@ def write_results(
         "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
         "points": points,
     }
+    if summary is not None:
+        doc["summary"] = _plain_tree(summary)
     json_path = out_dir / f"{name}.json"
     json_path.write_text(json.dumps(doc, indent=2) + "\n")
     csv_path = out_dir / f"{name}.csv"
@@ -146,6 +150,14 @@ def write_results(
     else:
         csv_path.write_text("")
     return json_path, csv_path
+
+
+def _plain_tree(v: Any) -> Any:
+    if isinstance(v, Mapping):
+        return {k: _plain_tree(x) for k, x in v.items()}
+    if isinstance(v, list | tuple):
+        return [_plain_tree(x) for x in v]
+    return _plain(v)
 
 
 def _plain(v: Any) -> Any:

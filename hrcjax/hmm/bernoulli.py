@@ -56,10 +56,6 @@ __all__ = [
 _float = checks.float_dtype
 
 
-def _is_tracer(x: Any) -> bool:
-    return not checks.is_concrete(x)
-
-
 class BernoulliHMMParams(NamedTuple):
     """Parameters of a Bernoulli HMM (a pytree).
 
@@ -249,7 +245,7 @@ def _prepare(
     if num_states is None:
         return p, o, m, None
     kp = p.initial.shape[-1]
-    if not _is_tracer(num_states) and not 1 <= int(num_states) <= kp:
+    if checks.is_concrete(num_states) and not 1 <= int(num_states) <= kp:
         raise ValueError(f"num_states must lie in 1..{kp} (the parameters' K), got {num_states}")
     return p, o, m, state_mask(num_states, kp)
 
@@ -376,7 +372,7 @@ def predict(filtered: ArrayLike, params: BernoulliHMMParams, dt: int | Array = 1
     Returns:
         (..., K) predicted distributions.
     """
-    if not _is_tracer(dt):
+    if checks.is_concrete(dt):
         dt_np = np.asarray(dt)
         if dt_np.ndim != 0 or not np.issubdtype(dt_np.dtype, np.integer) or dt_np < 0:
             raise ValueError(f"dt must be an integer >= 0, got {dt!r}")
@@ -620,7 +616,7 @@ def fit_em(
     Raises:
         ValueError: on invalid obs/mask, num_states < 1, negative pseudo-counts, etc.
     """
-    traced_k = _is_tracer(num_states)
+    traced_k = not checks.is_concrete(num_states)
     if padded_states is not None:
         k = checks.check_int(padded_states, "padded_states", 1)
         if not traced_k and not 1 <= int(num_states) <= k:
@@ -634,7 +630,7 @@ def fit_em(
     unroll = checks.check_int(unroll, "unroll", 1)
     if tol is None:
         tol = -np.inf
-    elif not _is_tracer(tol) and np.isnan(tol):
+    elif checks.is_concrete(tol) and np.isnan(tol):
         raise ValueError("tol must not be NaN")
     o, m = _check_obs(obs, mask)
     d = o.shape[-1]
@@ -676,5 +672,5 @@ def fit_em(
         real = state_mask(num_states, k)
         a_i, a_t, a_e, b_e = prior
         prior = (a_i * real, a_t * (real[:, None] & real), a_e * real[:, None], b_e * real[:, None])
-    tol = jnp.asarray(tol, _float()) if _is_tracer(tol) else np.asarray(tol, _float())
+    tol = jnp.asarray(tol, _float()) if not checks.is_concrete(tol) else np.asarray(tol, _float())
     return _fit_em_jit(init, o, m, prior, tol, real, iters, unroll)

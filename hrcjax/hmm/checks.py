@@ -24,6 +24,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from hrcjax.tracing import is_concrete
+
 Array = jax.Array
 ArrayLike = Any
 
@@ -43,11 +45,6 @@ __all__ = [
 def float_dtype() -> Any:
     """JAX's default float type: float32, or float64 inside ``jax.enable_x64(True)``."""
     return jnp.result_type(float)
-
-
-def is_concrete(*xs: Any) -> bool:
-    """True when no leaf of ``xs`` is a tracer (so host checks may read the values)."""
-    return not any(isinstance(x, jax.core.Tracer) for x in jax.tree_util.tree_leaves(xs))
 
 
 def check_int(value: Any, name: str, minimum: int = 0) -> int:

@@ -70,6 +70,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from hrcjax.tracing import is_concrete
+
 __all__ = [
     "Cost",
     "dtw_distance_matrix",
@@ -108,7 +110,7 @@ def _as_batch(a: jax.Array | np.ndarray, name: str) -> jax.Array:
 
 
 def _check_finite(arr: jax.Array, name: str) -> None:
-    if isinstance(arr, jax.core.Tracer):
+    if not is_concrete(arr):
         return
     if not bool(jnp.all(jnp.isfinite(arr))):
         raise ValueError(f"{name} contains NaN or inf values")
@@ -688,7 +690,7 @@ def dtw_nearest_neighbours(
     """
     _check_args(radius, cost)
     for name, arr in (("x", x), ("y", y)):
-        if isinstance(arr, jax.core.Tracer):
+        if not is_concrete(arr):
             raise TypeError(
                 f"dtw_nearest_neighbours is host-only and needs a concrete {name}; got a traced "
                 "value (inside jit use dtw_distance_matrix)"

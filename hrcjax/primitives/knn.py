@@ -24,6 +24,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from hrcjax.primitives.dtw import Cost, dtw_distance_matrix, dtw_nearest_neighbours
+from hrcjax.tracing import is_concrete
 
 __all__ = ["default_k", "neighbour_order", "knn_predict", "knn_vote", "dtw_knn_classify"]
 
@@ -127,7 +128,7 @@ def knn_predict(
         raise ValueError("need at least one train item")
     if not jnp.issubdtype(labels.dtype, jnp.integer):
         raise ValueError(f"train_labels must be integers; got dtype {labels.dtype}")
-    traced = isinstance(labels, jax.core.Tracer)
+    traced = not is_concrete(labels)
     if n_classes is None:
         if traced:
             raise ValueError("n_classes is required when train_labels are traced (inside jit)")
@@ -171,7 +172,7 @@ def dtw_knn_classify(
     lab = jnp.asarray(train_labels)
     if lab.ndim != 1 or not jnp.issubdtype(lab.dtype, jnp.integer):
         raise ValueError(f"train_labels must be 1-D integers; got {lab.shape} {lab.dtype}")
-    traced = isinstance(lab, jax.core.Tracer)
+    traced = not is_concrete(lab)
     if n_classes is None:
         if traced:
             raise ValueError("n_classes is required when train_labels are traced (inside jit)")

@@ -20,6 +20,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from hrcjax.tracing import is_concrete
+
 __all__ = [
     "confusion_matrix",
     "precision_recall_f1",
@@ -33,7 +35,7 @@ def _check_labels(y: jax.Array, name: str, n_classes: int) -> None:
         raise ValueError(f"{name} must be 1-D; got shape {y.shape}")
     if not jnp.issubdtype(y.dtype, jnp.integer):
         raise ValueError(f"{name} must be integer labels; got dtype {y.dtype}")
-    if isinstance(y, jax.core.Tracer) or y.size == 0:
+    if not is_concrete(y) or y.size == 0:
         return
     a = np.asarray(y)
     if a.min() < 0 or a.max() >= n_classes:

@@ -44,6 +44,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from hrcjax.tasks.htm import Task, enabled_mask
+from hrcjax.tracing import is_concrete
 
 __all__ = [
     "Rule",
@@ -63,7 +64,7 @@ _MODES = ("strict", "tolerant", "lenient")
 
 
 def _is_static_int(v: object) -> bool:
-    return not isinstance(v, bool | jax.core.Tracer) and isinstance(v, int | np.integer)
+    return is_concrete(v) and not isinstance(v, bool) and isinstance(v, int | np.integer)
 
 
 def _check_rule_mode(rule: str, mode: str) -> None:

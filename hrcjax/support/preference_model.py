@@ -25,6 +25,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from hrcjax.hmm import core as hmm_core
+from hrcjax.tracing import is_concrete
 
 __all__ = ["fit_preferences", "predict_behaviours", "label_mask"]
 
@@ -67,7 +68,7 @@ def fit_preferences(
     """
     if fallback not in ("marginal", "zero"):
         raise ValueError(f"fallback must be 'marginal' or 'zero', got {fallback!r}")
-    if not isinstance(pseudocount, jax.core.Tracer):
+    if is_concrete(pseudocount):
         pc = np.asarray(pseudocount)
         if pc.ndim != 0 or not bool(pc >= 0):
             raise ValueError(f"pseudocount must be a scalar >= 0, got {pseudocount!r}")
