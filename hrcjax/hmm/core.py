@@ -303,6 +303,7 @@ def transition_power(transition: Array, dt: int | Array) -> Array:
     return result
 
 
+@jax.jit
 def predict_states(filtered: Array, transition: Array, dt: int | Array) -> Array:
     """k-step state prediction (thesis Eqs 4.2-4.3): ``P(H_{t+dt} | y_1..t) = filtered @ A^dt``.
 
@@ -313,6 +314,9 @@ def predict_states(filtered: Array, transition: Array, dt: int | Array) -> Array
 
     Returns:
         (..., K) predicted state distribution.
+
+    Jitted with ``dt`` traced, so eager calls compile once per shape of ``filtered`` and every
+    ``dt`` shares that compilation (an eager ``while_loop`` would be retraced on every call).
     """
     return filtered @ transition_power(transition, dt)
 
