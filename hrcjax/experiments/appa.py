@@ -34,6 +34,7 @@ import numpy as np
 from hrcjax import skills as sk
 from hrcjax.experiments import runner
 from hrcjax.experiments.results import log, new_figure, package_versions, save_figure, write_json
+from hrcjax.io.atomic import atomic_open
 
 __all__ = ["AppAConfig", "THESIS", "default_config", "run", "run_config"]
 
@@ -131,7 +132,7 @@ def _plot(path, x, curves: dict, title: str, xlabel: str) -> None:
 
 
 def _write_csv(path, rows: list[list], header: list[str]) -> None:
-    with open(path, "w", newline="") as f:
+    with atomic_open(path, "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(header)
         w.writerows(rows)

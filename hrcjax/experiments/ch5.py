@@ -55,6 +55,7 @@ from hrcjax.experiments.results import (
     write_json,
     write_results,
 )
+from hrcjax.io.atomic import atomic_write
 from hrcjax.rl import LABELS, PROFILES, algorithm_config, greedy_rollout, make_env, train_curves
 
 __all__ = ["Ch5Config", "THESIS", "default_config", "format_table_5_3", "run", "run_config"]
@@ -229,12 +230,13 @@ def run_config(out_dir: pathlib.Path, cfg: Ch5Config, seed: int = 0) -> dict:
     main = profiles[cfg.profiles[0]]
     summary = {"thesis": THESIS, "profile": cfg.profiles[0], "hrcjax": main["hrcjax"],
                "summary": main["summary"], "config": main["config"],
-               "profiles": {p: {"out_dir": str(out_dir if i == 0 else out_dir / p),
+               "profiles": {p: {"out_dir": "." if i == 0 else p,
                                 "readings": PROFILES[p], "hrcjax": r["hrcjax"],
                                 "summary": r["summary"]}
                             for i, (p, r) in enumerate(profiles.items())},
                "wall_seconds": time.perf_counter() - t0,
-               "files": [f for r in profiles.values() for f in r["files"]]}
+               "files": [str(pathlib.Path(f).relative_to(out_dir))
+                         for r in profiles.values() for f in r["files"]]}
     write_json(out_dir / "ch5_summary.json", summary)
     log("ch5", f"done in {summary['wall_seconds']:.1f} s -> {out_dir}")
     return summary
@@ -400,7 +402,7 @@ def _run_profile(out_dir: pathlib.Path, cfg: Ch5Config, profile: str, seed: int)
         table = format_table_5_3(env, trace)
         header = (f"Table 5.3 (hrcjax, {profile} profile): greedy episode of MAB-RL Robot "
                   f"Communicative Actions after {budgets[-1]} training episodes (seed 0)\n")
-        (out_dir / "table5_3.txt").write_text(header + table + "\n")
+        atomic_write(out_dir / "table5_3.txt", header + table + "\n")
         written.append(out_dir / "table5_3.txt")
         print(header + table, flush=True)
 

@@ -23,6 +23,8 @@ from typing import Any, TypeVar
 
 import numpy as np
 
+from hrcjax.io.atomic import atomic_open, atomic_write
+
 __all__ = ["log", "new_figure", "package_versions", "progress", "save_figure", "summarise",
            "write_json", "write_results"]
 
@@ -55,9 +57,9 @@ def log(experiment: str, msg: str) -> None:
 
 
 def write_json(path: str | Path, doc: Any, indent: int = 2) -> Path:
-    """Writes ``doc`` as JSON (numpy scalars and other non-JSON values via ``str``)."""
+    """Writes ``doc`` as JSON (numpy scalars and other non-JSON values via ``str``), atomically."""
     path = Path(path)
-    path.write_text(json.dumps(doc, indent=indent, default=_json_default) + "\n")
+    atomic_write(path, json.dumps(doc, indent=indent, default=_json_default) + "\n")
     return path
 
 
@@ -80,9 +82,10 @@ def new_figure(figsize: tuple[float, float] = (6.4, 4.2), rows: int = 1, cols: i
 
 
 def save_figure(fig: Any, path: str | Path, dpi: int = 120) -> Path:
-    """``tight_layout``, then writes ``fig`` to ``path`` (PNG by its ending)."""
+    """``tight_layout``, then writes ``fig`` to ``path`` atomically (format by its ending)."""
     fig.tight_layout()
-    fig.savefig(path, dpi=dpi)
+    with atomic_open(path, "wb") as f:
+        fig.savefig(f, dpi=dpi, format=Path(path).suffix.lstrip(".") or "png")
     return Path(path)
 
 
@@ -110,7 +113,7 @@ def write_results(
     seed: int,
     summary: Mapping[str, Any] | None = None,
 ) -> tuple[Path, Path]:
-    """Writes ``out_dir/name.json`` and ``out_dir/name.csv``.
+    """Writes ``out_dir/name.json`` and ``out_dir/name.csv`` (each atomically).
 
     Args:
         rows: one mapping per curve point: its coordinates (e.g. ``{"labels": 5, "states":
@@ -139,16 +142,14 @@ def write_results(
     if summary is not None:
         doc["summary"] = _plain_tree(summary)
     json_path = out_dir / f"{name}.json"
-    json_path.write_text(json.dumps(doc, indent=2) + "\n")
+    atomic_write(json_path, json.dumps(doc, indent=2) + "\n")
     csv_path = out_dir / f"{name}.csv"
-    if points:
-        fields = [k for k in points[0] if k != "values"]
-        with csv_path.open("w", newline="") as f:
-            w = csv.DictWriter(f, fieldnames=fields, extrasaction="ignore")
+    with atomic_open(csv_path, "w", newline="") as f:
+        if points:
+            w = csv.DictWriter(f, fieldnames=[k for k in points[0] if k != "values"],
+                               extrasaction="ignore")
             w.writeheader()
             w.writerows(points)
-    else:
-        csv_path.write_text("")
     return json_path, csv_path
 
 

@@ -327,8 +327,8 @@ def train_curves(
             return _train_batch(ks, bud, env, cfg, int(n_test), inner)
         from hrcjax.sharding import shard_runs
 
-        return shard_runs(lambda kk: _train_impl(kk, bud, env, cfg, int(n_test), inner), ks,
-                          devices=devices)
+        # The module-level jitted batch, so a repeat sharded call reuses its compilation.
+        return shard_runs(_train_batch, ks, bud, env, cfg, int(n_test), inner, devices=devices)
 
     if protocol == "checkpoint":
         outs, learner = call(keys, b)
