@@ -11,7 +11,23 @@
                                          run a thesis reproduction, writing results and plots
                                          (which options apply to which: reproduce --help)
 
-NAME arguments of ``tasks`` and ``preferences`` also accept a ``.json``/``.yaml`` file path.
+Your own task and recordings (thesis Ch 4; file formats in ``docs/file_formats.md``):
+
+    hrcjax simulate --task TASK --preferences PREFS --observation signature|objects -n N --out DIR
+                                         simulated recordings (DIR/obs.npz or .csv), labels
+                                         (DIR/labels.csv) and leaves (DIR/leaves.csv)
+    hrcjax fit --task TASK --obs FILE [--labels FILE --preferences PREFS] [--states K|auto]
+               [--restarts R] [--method em|sgd] --out MODEL
+                                         fit the task HMM (+ Eq 4.1 preferences), save a model
+    hrcjax predict --model MODEL --obs FILE [--dt N] [--format csv|json] [--out FILE]
+                                         per recording and step: behaviours and probabilities
+    hrcjax score --model MODEL --obs FILE --labels FILE [--leaves FILE --task T --preferences P]
+                                         error counts (strict; tolerant / lenient with the
+                                         leaves) and log-likelihood
+
+NAME, TASK and PREFS arguments also accept a ``.json``/``.yaml`` file path. Every input is read
+and checked before anything is written; output files are written atomically, so a failed
+command leaves no output behind.
 """
 
 from __future__ import annotations
@@ -22,6 +38,7 @@ import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 __all__ = ["main"]
 
@@ -154,6 +171,340 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     return 0
 
 
+# --------------------------------------------------------------------------------------------
+# Your own task: simulate, fit, predict, score
+
+
+def _label_preferences(name: str, task: Any, what: str = "--preferences") -> Any:
+    """A label preference set (not a Ch 5 joint one) that fits ``task``'s leaves."""
+    from hrcjax.tasks import get_preferences
+    from hrcjax.tasks.preference_sets import PreferenceSet, compile_preferences
+
+    prefs = get_preferences(name)
+    if not isinstance(prefs, PreferenceSet):
+        raise ValueError(f"{what}: {prefs.name!r} is a (robot, human) pair set of Ch 5; "
+                         "supportive-behaviour labels need a preference set of kind 'labels'")
+    compile_preferences(prefs, task)  # raises when it names leaves the task lacks
+    return prefs
+
+
+def _default_prefs(args: argparse.Namespace, task: Any) -> str | None:
+    from hrcjax.tasks import DEFAULT_PREFERENCES
+
+    return args.preferences or DEFAULT_PREFERENCES.get(task.name)
+
+
+def _check_out_file(path: str, what: str) -> Path:
+    out = Path(path)
+    if out.is_dir():
+        raise ValueError(f"{what}: {out} is a folder, expected a file name")
+    if not out.parent.is_dir():
+        raise ValueError(f"{what}: folder {out.parent} does not exist")
+    return out
+
+
+def _with_start_row(obs: Any, mask: Any) -> tuple[Any, Any]:
+    import numpy as np
+
+    n, _, d = obs.shape
+    return (np.concatenate([np.zeros((n, 1, d), obs.dtype), obs], axis=1),
+            np.concatenate([np.ones((n, 1), bool), mask], axis=1))
+
+
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    import jax
+    import numpy as np
+
+    from hrcjax.io.recordings import write_labels, write_leaves, write_recordings
+    from hrcjax.tasks import get_task
+    from hrcjax.tasks.datasets import make_dataset
+    from hrcjax.tasks.observations import object_feature_names, object_model
+
+    task = get_task(args.task)
+    pref_name = _default_prefs(args, task)
+    if pref_name is None:
+        raise ValueError(f"--preferences is needed: task {task.name!r} has no default set")
+    prefs = _label_preferences(pref_name, task)
+    if args.n < 1:
+        raise ValueError(f"-n must be >= 1, got {args.n}")
+    labelled = args.n if args.labelled is None else args.labelled
+    if not 0 <= labelled <= args.n:
+        raise ValueError(f"--labelled must lie in 0..{args.n}, got {labelled}")
+    if args.features < 1:
+        raise ValueError(f"--features must be >= 1, got {args.features}")
+    if args.observation == "objects":
+        names = object_feature_names(object_model(task))
+    else:
+        names = [f"feature_{j + 1}" for j in range(args.features)]
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"--out: {out} exists and is not a folder")
+    ds = make_dataset(jax.random.key(args.seed), task, args.observation, args.n, prefs,
+                      signature_key=jax.random.key(args.signature_seed),
+                      num_features=args.features)
+    # The files hold the recorded steps 1..T: the dataset's row 0 ("before the task") is not
+    # recorded by any sensor (the model adds it back, SupportModel.start_row).
+    obs = np.asarray(ds.obs)[:, 1:]
+    labels = np.asarray(ds.labels)[:, 1:]
+    mask = np.asarray(ds.mask)[:, 1:]
+    leaves = np.asarray(ds.leaves)
+    ids = [str(i) for i in range(args.n)]
+    files = {"obs": out / f"obs.{args.format}", "labels": out / "labels.csv",
+             "leaves": out / "leaves.csv"}
+    existed = {k: f.exists() for k, f in files.items()}
+    made = not out.exists()
+    out.mkdir(parents=True, exist_ok=True)
+    try:
+        write_recordings(files["obs"], obs, mask, feature_names=names, ids=ids)
+        if labelled:
+            write_labels(files["labels"], labels, mask, prefs.behaviours, ids=ids,
+                         labelled=np.arange(args.n) < labelled)
+        write_leaves(files["leaves"], leaves, mask, task.leaf_names, ids=ids)
+    except BaseException:
+        for k, f in files.items():
+            if not existed[k]:
+                f.unlink(missing_ok=True)
+        if made and not any(out.iterdir()):
+            out.rmdir()
+        raise
+    print(f"wrote {files['obs']} ({args.n} recordings, up to {obs.shape[1]} steps, "
+          f"{obs.shape[2]} features)")
+    if labelled:
+        print(f"wrote {files['labels']} ({labelled} labelled recordings, preference set "
+              f"{prefs.name!r}, {prefs.num_behaviours} behaviours)")
+    print(f"wrote {files['leaves']} (the leaf of every step, task {task.name!r})")
+    return 0
+
+
+def _cmd_fit(args: argparse.Namespace) -> int:
+    import jax
+    import jax.numpy as jnp
+
+    from hrcjax.io.recordings import default_feature_names, read_labels, read_recordings
+    from hrcjax.support.model import fit_model
+    from hrcjax.support.model_file import save_model
+    from hrcjax.tasks import get_task
+
+    task = get_task(args.task)
+    out = _check_out_file(args.out, "--out")
+    rec = read_recordings(args.obs)
+    labels = prefs = None
+    if args.labels is not None:
+        pref_name = _default_prefs(args, task)
+        if pref_name is None:
+            raise ValueError("--labels needs --preferences (the behaviour names)")
+        prefs = _label_preferences(pref_name, task)
+        labels = read_labels(args.labels, rec, prefs.behaviours)
+    elif args.preferences is not None:
+        prefs = _label_preferences(args.preferences, task)
+    features = rec.feature_names or default_feature_names(rec.num_features)
+    key = jax.random.key(args.seed)
+    k_select, k_fit = jax.random.split(key)
+    if args.states == "auto":
+        from hrcjax.hmm.selection import DEFAULT_CANDIDATES, select_states
+
+        cands = DEFAULT_CANDIDATES if args.candidates is None else _int_list(args.candidates,
+                                                                             "--candidates")
+        obs2, mask2 = _with_start_row(rec.obs, rec.mask)
+        sel = select_states(k_select, obs2, mask2, cands, num_folds=args.folds,
+                            num_iters=args.iters, tol=args.tol, num_restarts=args.restarts)
+        num_states = int(sel.choice)
+        print("held-out log-likelihood per step: " + ", ".join(
+            f"K={int(k)}: {float(v):.4f}" for k, v in zip(sel.candidates,
+                                                           sel.heldout_ll_per_step, strict=True)))
+        print(f"chose K = {num_states} (BIC would choose {int(sel.choice_bic)})")
+    else:
+        num_states = _positive_int(args.states, "--states")
+    model = fit_model(
+        k_fit, rec.obs, rec.mask, num_states,
+        labels=None if labels is None else labels.labels,
+        labelled=None if labels is None else labels.labelled,
+        feature_names=features,
+        behaviour_names=None if prefs is None else prefs.behaviours,
+        task_name=task.name, method=args.method, num_restarts=args.restarts,
+        num_iters=args.iters, tol=None if args.method == "sgd" else args.tol, rule=args.rule,
+        threshold=args.threshold, dt=args.dt,
+    )
+    # fit_em's float32 M-step can round an emission probability to 1 + 1 ulp, which the model
+    # file's reader refuses; clipping is a no-op otherwise.
+    emission = jnp.clip(model.hmm.emission, 0.0, 1.0)
+    model = model.replace(hmm=model.hmm._replace(emission=emission))
+    save_model(out, model)
+    trace = [float(v) for v in model.log_likelihood_trace if v == v]
+    what = (f"{int(labels.labelled.sum())} labelled recordings" if labels is not None
+            else "no labels")
+    print(f"fitted K = {model.num_states} states on {rec.num_recordings} recordings "
+          f"({what}); final log-likelihood {trace[-1] if trace else float('nan'):.4f}")
+    print(f"wrote {out}")
+    return 0
+
+
+def _positive_int(text: str, what: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise ValueError(f"{what} must be a positive integer or 'auto', got {text!r}") from None
+    if v < 1:
+        raise ValueError(f"{what} must be >= 1, got {v}")
+    return v
+
+
+def _int_list(text: str, what: str) -> tuple[int, ...]:
+    try:
+        vals = tuple(int(x) for x in text.split(","))
+    except ValueError:
+        raise ValueError(f"{what} must be comma-separated integers, got {text!r}") from None
+    return vals
+
+
+def _model_and_recordings(args: argparse.Namespace) -> tuple[Any, Any]:
+    from hrcjax.io.recordings import read_recordings
+    from hrcjax.support.model_file import load_model
+
+    model = load_model(args.model)
+    rec = read_recordings(args.obs, feature_names=model.feature_names)
+    return model, rec
+
+
+def _dt(args: argparse.Namespace, model: Any) -> int:
+    dt = model.dt if args.dt is None else args.dt
+    if dt < 0:
+        raise ValueError(f"--dt must be >= 0, got {dt}")
+    return dt
+
+
+def _cmd_predict(args: argparse.Namespace) -> int:
+    import csv
+    import io
+
+    import numpy as np
+
+    from hrcjax.io.atomic import atomic_write
+    from hrcjax.support import online
+    from hrcjax.support.model import model_predictions, predicted_steps
+
+    out = None if args.out is None else _check_out_file(args.out, "--out")
+    model, rec = _model_and_recordings(args)
+    if not model.labelled:
+        raise ValueError(f"{args.model}: the model has no labelled recordings, so it predicts "
+                         "no behaviours (fit it with --labels)")
+    dt = _dt(args, model)
+    probs = np.asarray(model_predictions(model, rec.obs, rec.mask, dt))
+    chosen = np.asarray(online.decide(model, probs))
+    rows = np.asarray(predicted_steps(rec.mask, dt))
+    names = model.behaviour_names
+    nn, tt = np.nonzero(rows)
+    if args.format == "csv":
+        buf = io.StringIO()
+        w = csv.writer(buf, lineterminator="\n")
+        w.writerow(["recording", "step", "predicted", *names])
+        for i, t in zip(nn.tolist(), tt.tolist(), strict=True):
+            picked = "; ".join(b for b, c in zip(names, chosen[i, t], strict=True) if c)
+            w.writerow([rec.ids[i], t + 1, picked, *(f"{p:.6f}" for p in probs[i, t])])
+        text = buf.getvalue()
+    else:
+        per: dict[int, list[dict[str, Any]]] = {}
+        for i, t in zip(nn.tolist(), tt.tolist(), strict=True):
+            per.setdefault(i, []).append({
+                "step": t + 1,
+                "predicted": [b for b, c in zip(names, chosen[i, t], strict=True) if c],
+                "probabilities": {b: round(float(p), 6) for b, p in zip(names, probs[i, t],
+                                                                       strict=True)},
+            })
+        doc = {"model": str(args.model), "obs": str(args.obs), "dt": dt, "rule": model.rule,
+               "threshold": model.threshold, "behaviours": list(names),
+               "recordings": [{"recording": rec.ids[i], "steps": per.get(i, [])}
+                              for i in range(rec.num_recordings)]}
+        text = json.dumps(doc, indent=1) + "\n"
+    if out is None:
+        sys.stdout.write(text)
+    else:
+        atomic_write(out, text)
+        print(f"wrote {out}")
+    return 0
+
+
+def _cmd_score(args: argparse.Namespace) -> int:
+    import jax.numpy as jnp
+    import numpy as np
+
+    from hrcjax import hmm
+    from hrcjax.io.recordings import read_labels, read_leaves
+    from hrcjax.support import decisions, online
+    from hrcjax.support.model import model_predictions, predicted_steps
+    from hrcjax.tasks import get_task
+    from hrcjax.tasks.preference_sets import candidate_labels, compile_preferences
+
+    model, rec = _model_and_recordings(args)
+    if not model.labelled:
+        raise ValueError(f"{args.model}: the model has no labelled recordings, so there is "
+                         "nothing to score (fit it with --labels)")
+    labels = read_labels(args.labels, rec, model.behaviour_names)
+    allowed = cands = None
+    if args.leaves is not None:
+        try:
+            task = get_task(args.task or model.task_name)
+        except KeyError:
+            raise ValueError(f"--leaves needs --task: the model's task {model.task_name!r} is "
+                             "not built in") from None
+        pref_name = _default_prefs(args, task)
+        if pref_name is None:
+            raise ValueError("--leaves needs --preferences (the labels of the other leaves "
+                             "the task allows at a step)")
+        prefs = _label_preferences(pref_name, task)
+        if tuple(prefs.behaviours) != tuple(model.behaviour_names):
+            raise ValueError(f"--preferences {prefs.name!r} has behaviours "
+                             f"{list(prefs.behaviours)}, the model {list(model.behaviour_names)}")
+        leaves = read_leaves(args.leaves, rec, task)
+        allowed = decisions.allowed_leaves(task, jnp.asarray(leaves), jnp.asarray(rec.mask))
+        cands = candidate_labels(compile_preferences(prefs, task), jnp.asarray(leaves),
+                                 jnp.asarray(rec.mask))
+    dt = _dt(args, model)
+    probs = model_predictions(model, rec.obs, rec.mask, dt)
+    chosen = online.decide(model, probs).astype(jnp.float32)
+    valid = predicted_steps(rec.mask, dt) & jnp.asarray(labels.labelled)[:, None]
+    lab = jnp.asarray(labels.labels)
+    modes = ["strict"]
+    if allowed is not None:
+        modes += ["tolerant"] + (["lenient"] if model.rule == "threshold" else [])
+    n_lab = int(labels.labelled.sum())
+    result: dict[str, Any] = {"model": str(args.model), "obs": str(args.obs),
+                              "labels": str(args.labels), "rule": model.rule, "dt": dt,
+                              "recordings": rec.num_recordings, "labelled_recordings": n_lab}
+    for mode in modes:
+        err, scored = decisions.step_errors(chosen, lab, valid, model.rule, mode, allowed,
+                                            cands)
+        err, scored = np.asarray(err), np.asarray(scored)
+        result[mode] = {"errors": float(err.sum()), "scored_steps": int(scored.sum()),
+                        "errors_per_recording": float(err.sum() / max(n_lab, 1))}
+        if mode == "strict" and allowed is not None:
+            determined = np.asarray(allowed).sum(-1) == 1
+            result["strict_at_determined_steps"] = {
+                "errors": float(err[determined].sum()),
+                "scored_steps": int(scored[determined].sum())}
+    obs2, mask2 = (_with_start_row(rec.obs, rec.mask) if model.start_row
+                   else (rec.obs, rec.mask))
+    ll = np.asarray(hmm.log_likelihood(model.hmm, obs2, mask2))
+    steps = int(rec.mask.sum())
+    result["log_likelihood"] = {"total": float(ll.sum()), "per_step": float(ll.sum() / steps),
+                                "steps": steps}
+    if args.format == "json":
+        print(json.dumps(result, indent=1))
+        return 0
+    print(f"model {args.model}: rule {model.rule}, dt {dt}; {n_lab} labelled of "
+          f"{rec.num_recordings} recordings")
+    for mode in modes:
+        r = result[mode]
+        print(f"{mode:<9} errors: {r['errors']:g} over {r['scored_steps']} scored steps "
+              f"({r['errors_per_recording']:.3f} per labelled recording)")
+    if "strict_at_determined_steps" in result:
+        r = result["strict_at_determined_steps"]
+        print(f"strict errors at determined steps: {r['errors']:g} over {r['scored_steps']}")
+    r = result["log_likelihood"]
+    print(f"log-likelihood: {r['total']:.4f} ({r['per_step']:.4f} per step, {r['steps']} steps)")
+    return 0
+
+
 def _parser() -> argparse.ArgumentParser:
     from hrcjax import __version__
 
@@ -207,6 +558,78 @@ def _parser() -> argparse.ArgumentParser:
                          metavar="N" if kind is int else None,
                          help=f"{what} (applies to {where}; see below)")
     rep.set_defaults(func=_cmd_reproduce)
+
+    sim = sub.add_parser("simulate", help="simulated recordings, labels and leaves of a task "
+                         "(docs/file_formats.md)")
+    sim.add_argument("--task", required=True, help="a built-in task name or a task file")
+    sim.add_argument("--preferences", "-p", help="preference set giving the labels (default: "
+                     "the task's usual set)")
+    sim.add_argument("--observation", required=True, choices=("signature", "objects"),
+                     help="noisy leaf signatures (Sec 4.1) or object presence (Sec 4.2; the "
+                     "task file needs metadata.objects)")
+    sim.add_argument("-n", type=int, required=True, help="number of recordings")
+    sim.add_argument("--out", required=True, help="output folder (created if missing)")
+    sim.add_argument("--labelled", type=int, default=None, metavar="M",
+                     help="write labels for the first M recordings only (default: all)")
+    sim.add_argument("--format", choices=("npz", "csv"), default="npz",
+                     help="recordings file format (default npz)")
+    sim.add_argument("--features", type=int, default=5, metavar="n",
+                     help="signature features (default 5)")
+    sim.add_argument("--seed", type=int, default=0, help="seed of trajectories and noise")
+    sim.add_argument("--signature-seed", type=int, default=0, metavar="S",
+                     help="seed of the leaf signatures, the 'task instance' (default 0): keep "
+                     "it to simulate more recordings of the same instance")
+    sim.set_defaults(func=_cmd_simulate)
+
+    fit = sub.add_parser("fit", help="fit a supportive-behaviour model to recordings")
+    fit.add_argument("--task", required=True, help="a built-in task name or a task file")
+    fit.add_argument("--obs", required=True, help="recordings (.npz or .csv)")
+    fit.add_argument("--labels", help="labels (.csv) of some of the recordings")
+    fit.add_argument("--preferences", "-p", help="preference set whose behaviours the labels "
+                     "name (default: the task's usual set)")
+    fit.add_argument("--states", default="16", metavar="K|auto",
+                     help="hidden states, or 'auto' to choose by held-out likelihood "
+                     "(hrcjax.hmm.selection; default 16)")
+    fit.add_argument("--candidates", metavar="K1,K2,...",
+                     help="candidates of --states auto (default 8,16,32,64,128,256)")
+    fit.add_argument("--folds", type=int, default=5, help="folds of --states auto (default 5)")
+    fit.add_argument("--restarts", type=int, default=1, help="random starts (default 1)")
+    fit.add_argument("--method", choices=("em", "sgd"), default="em",
+                     help="Baum-Welch (default) or minibatch gradients")
+    fit.add_argument("--iters", type=int, default=100,
+                     help="EM iterations / SGD epochs (default 100)")
+    fit.add_argument("--tol", type=float, default=1e-6,
+                     help="EM tolerance per step (default 1e-6)")
+    fit.add_argument("--rule", choices=("threshold", "single"), default="threshold",
+                     help="decision rule: every behaviour above --threshold (Sec 4.2, default) "
+                     "or the single most probable one (Sec 4.1)")
+    fit.add_argument("--threshold", type=float, default=0.5, help="default 0.5")
+    fit.add_argument("--dt", type=int, default=1, help="anticipation in steps (default 1)")
+    fit.add_argument("--seed", type=int, default=0, help="seed of the random starts")
+    fit.add_argument("--out", required=True, help="model file to write (.npz)")
+    fit.set_defaults(func=_cmd_fit)
+
+    pred = sub.add_parser("predict", help="predicted behaviours of every recorded step")
+    pred.add_argument("--model", required=True, help="model file from hrcjax fit")
+    pred.add_argument("--obs", required=True, help="recordings (.npz or .csv)")
+    pred.add_argument("--dt", type=int, default=None, help="anticipation (default: the model's)")
+    pred.add_argument("--format", choices=("csv", "json"), default="csv")
+    pred.add_argument("--out", help="write to this file instead of standard output")
+    pred.set_defaults(func=_cmd_predict)
+
+    score = sub.add_parser("score", help="error counts (strict / tolerant / lenient) and "
+                           "log-likelihood on labelled recordings")
+    score.add_argument("--model", required=True, help="model file from hrcjax fit")
+    score.add_argument("--obs", required=True, help="recordings (.npz or .csv)")
+    score.add_argument("--labels", required=True, help="their labels (.csv)")
+    score.add_argument("--leaves", help="their leaves (.csv): adds the parallel-tolerant and "
+                       "lenient counts, which need the task and the preference set")
+    score.add_argument("--task", help="task of --leaves (default: the model's, if built in)")
+    score.add_argument("--preferences", "-p", help="preference set of --leaves (default: the "
+                       "task's usual set)")
+    score.add_argument("--dt", type=int, default=None, help="anticipation (default: the model's)")
+    score.add_argument("--format", choices=("text", "json"), default="text")
+    score.set_defaults(func=_cmd_score)
     return p
 
 
@@ -215,7 +638,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
         return int(args.func(args) or 0)
-    except (KeyError, ValueError, FileNotFoundError) as e:
+    except (KeyError, ValueError, OSError) as e:
         msg = e.args[0] if isinstance(e, KeyError) and e.args else e
         print(f"hrcjax: error: {msg}", file=sys.stderr)
         return 2

@@ -2,8 +2,42 @@
 
 Nothing here is thesis-specific; it is how a researcher's own data enters the library and how
 results and fitted models leave it without half-written files.
+
+* :mod:`hrcjax.io.atomic` -- ``atomic_open`` / ``atomic_write``: a complete file or the old one.
+* :mod:`hrcjax.io.recordings` -- observation sequences (NPZ, long CSV), labels (CSV) and leaf
+  sequences (CSV) in and out, for the Ch 4 model (Secs 4.1.3, 4.2.3): readers that check
+  everything and name the file, line / index and column of a problem (``docs/file_formats.md``).
+
+The model file itself is :mod:`hrcjax.support.model_file`.
 """
 
 from hrcjax.io.atomic import atomic_open, atomic_write
+from hrcjax.io.recordings import (
+    Labels,
+    Recordings,
+    RecordingsError,
+    check_features,
+    default_feature_names,
+    read_labels,
+    read_leaves,
+    read_recordings,
+    write_labels,
+    write_leaves,
+    write_recordings,
+)
 
-__all__ = ["atomic_open", "atomic_write"]
+__all__ = [
+    "Labels",
+    "Recordings",
+    "RecordingsError",
+    "atomic_open",
+    "atomic_write",
+    "check_features",
+    "default_feature_names",
+    "read_labels",
+    "read_leaves",
+    "read_recordings",
+    "write_labels",
+    "write_leaves",
+    "write_recordings",
+]

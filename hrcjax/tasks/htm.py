@@ -23,6 +23,11 @@ Public functions:
   completed leaves;
 - :func:`task_to_dict`, :func:`task_from_dict`, :func:`load_task`, :func:`save_task` -- the JSON
   and YAML file format, documented in the README.
+
+Trees are at most :data:`MAX_DEPTH` levels deep. Validation and reading a task file are
+iterative and refuse a deeper tree (or a file too deep for the JSON / YAML parsers, which
+recurse) with an :class:`HTMError` that names the path into the tree; the recursive helpers
+above then stay far from Python's recursion limit.
 """
 
 from __future__ import annotations
@@ -142,7 +147,29 @@ Node = Leaf | Sequential | Parallel | Alternative
 _COMPOSITES = (Sequential, Parallel, Alternative)
 
 
-def _validate(node: Node, path: str, names: dict[str, str]) -> None:
+MAX_DEPTH = 100
+"""Deepest task tree accepted (levels of nodes, the root is level 1). Trees and task files
+nested deeper raise :class:`HTMError` naming the path, instead of exhausting Python's stack in
+the recursive helpers (real HTMs are a few levels deep)."""
+
+
+def _short_path(path: str, keep: int = 3) -> str:
+    """``path`` with its middle elided when it is long (error messages of deep trees)."""
+    parts = path.split("/")
+    if len(parts) <= 2 * keep + 1:
+        return path
+    return "/".join([*parts[:keep], f"... {len(parts) - 2 * keep} more ...", *parts[-keep:]])
+
+
+def _too_deep(path: str) -> HTMError:
+    return HTMError(
+        f"task tree is nested more than {MAX_DEPTH} levels deep, at {_short_path(path)}; "
+        f"hrcjax accepts at most {MAX_DEPTH} levels (hrcjax.tasks.htm.MAX_DEPTH)"
+    )
+
+
+def _check_node(node: Node, path: str, names: dict[str, str]) -> None:
+    """The checks of one node (its children are checked by :func:`_validate`)."""
     if isinstance(node, Leaf):
         if not isinstance(node.name, str) or not node.name:
             raise HTMError(f"leaf at {path} has an empty or non-string name: {node.name!r}")
@@ -174,8 +201,22 @@ def _validate(node: Node, path: str, names: dict[str, str]) -> None:
                 f"alternative node at {path} has probabilities summing to {sum(probs):.6g}, "
                 "not 1"
             )
-    for i, child in enumerate(node.children):
-        _validate(child, f"{path}/{node.kind}[{i}]", names)
+
+
+def _validate(root: Node, path: str, names: dict[str, str]) -> None:
+    # Iterative depth-first walk (children in order), so a deep tree gets an HTMError, not a
+    # RecursionError; the recursive helpers below then only ever see <= MAX_DEPTH levels.
+    stack: list[tuple[Node, str, int]] = [(root, path, 1)]
+    while stack:
+        node, where, depth = stack.pop()
+        if depth > MAX_DEPTH:
+            raise _too_deep(where)
+        _check_node(node, where, names)
+        if not isinstance(node, Leaf):
+            stack.extend(
+                (child, f"{where}/{node.kind}[{i}]", depth + 1)
+                for i, child in reversed(list(enumerate(node.children)))
+            )
 
 
 def _leaves(node: Node) -> Iterator[Leaf]:
@@ -614,7 +655,8 @@ def _node_to_dict(node: Node) -> dict[str, Any]:
     return d
 
 
-def _node_from_dict(d: Any, path: str) -> Node:
+def _check_entry(d: Any, path: str) -> str:
+    """Checks one node mapping of a task file; returns its canonical kind."""
     if not isinstance(d, Mapping):
         raise HTMError(f"node at {path} must be a mapping, got {type(d).__name__}")
     if "kind" not in d:
@@ -629,17 +671,44 @@ def _node_from_dict(d: Any, path: str) -> Node:
     if kind == "leaf":
         if "name" not in d:
             raise HTMError(f"leaf at {path} has no 'name'")
-        return Leaf(str(d["name"]), d.get("type"))
-    children = d.get("children")
-    if not isinstance(children, list):
+    elif not isinstance(d.get("children"), list):
         raise HTMError(f"{kind} node at {path} needs a list 'children'")
-    nodes = tuple(_node_from_dict(c, f"{path}/{kind}[{i}]") for i, c in enumerate(children))
-    if kind == "sequential":
-        return Sequential(nodes)
-    if kind == "parallel":
-        return Parallel(nodes)
-    probs = d.get("probabilities")
-    return Alternative(nodes, None if probs is None else tuple(float(p) for p in probs))
+    return kind
+
+
+def _node_from_dict(d: Any, path: str) -> Node:
+    # Iterative: a pre-order pass checks every mapping (and the depth), then the nodes are
+    # built bottom-up in reverse pre-order, each composite taking its children off `built`.
+    entries: list[tuple[Mapping[str, Any], str]] = []
+    stack: list[tuple[Any, str, int]] = [(d, path, 1)]
+    while stack:
+        item, where, depth = stack.pop()
+        if depth > MAX_DEPTH:
+            raise _too_deep(where)
+        kind = _check_entry(item, where)
+        entries.append((item, kind))
+        if kind != "leaf":
+            stack.extend(
+                (c, f"{where}/{kind}[{i}]", depth + 1)
+                for i, c in reversed(list(enumerate(item["children"])))
+            )
+    built: list[Node] = []
+    for item, kind in reversed(entries):
+        if kind == "leaf":
+            built.append(Leaf(str(item["name"]), item.get("type")))
+            continue
+        n = len(item["children"])
+        nodes = tuple(built.pop() for _ in range(n))
+        if kind == "sequential":
+            built.append(Sequential(nodes))
+        elif kind == "parallel":
+            built.append(Parallel(nodes))
+        else:
+            probs = item.get("probabilities")
+            built.append(
+                Alternative(nodes, None if probs is None else tuple(float(p) for p in probs))
+            )
+    return built[0]
 
 
 def task_to_dict(task: Task) -> dict[str, Any]:
@@ -662,20 +731,106 @@ def _is_yaml(path: Path) -> bool:
     return path.suffix.lower() in (".yaml", ".yml")
 
 
+_MAX_FILE_DEPTH = 2 * MAX_DEPTH + 8  # a tree level is two containers: a mapping, its children
+
+
+def _file_path(parts: list[Any]) -> str:
+    out = ""
+    for p in parts:
+        out += f"[{p}]" if isinstance(p, int) else f"/{p}"
+    return out.lstrip("/")
+
+
+def _nesting_error(text: str, path: Path) -> HTMError | None:
+    """Finds where a task file nests too deeply, from the YAML event stream (YAML is a superset
+    of JSON here; the event parser is iterative, unlike the loaders), or None if it does not.
+
+    The tree depth counts the ``children`` lists on the way; the file depth every container."""
+    import yaml
+
+    # Each frame: [is_mapping, name in the parent, expecting a key, next key / next index].
+    stack: list[list[Any]] = []
+    starts = yaml.MappingStartEvent | yaml.SequenceStartEvent
+    try:
+        for ev in yaml.parse(text, Loader=yaml.SafeLoader):
+            if isinstance(ev, yaml.MappingEndEvent | yaml.SequenceEndEvent):
+                stack.pop()
+                continue
+            if not isinstance(ev, yaml.ScalarEvent | yaml.AliasEvent | starts):
+                continue
+            name: Any = None
+            if stack:
+                top = stack[-1]
+                if top[0] and top[2]:  # a mapping key
+                    top[2] = False
+                    top[3] = ev.value if isinstance(ev, yaml.ScalarEvent) else "?"
+                    if not isinstance(ev, starts):
+                        continue
+                    name = "?"
+                elif top[0]:
+                    top[2] = True
+                    name = top[3]
+                else:
+                    name = top[3]
+                    top[3] += 1
+            if isinstance(ev, starts):
+                stack.append([isinstance(ev, yaml.MappingStartEvent), name, True, 0])
+                names = [f[1] for f in stack[1:]]
+                # A container below MAX_DEPTH `children` lists (other than such a list) lies
+                # inside a node deeper than MAX_DEPTH.
+                tree = sum(1 for n in names if n == "children")
+                deep_node = tree >= MAX_DEPTH and names[-1] != "children"
+                if deep_node or len(stack) > _MAX_FILE_DEPTH:
+                    where = _short_path(_file_path(names))
+                    mark = ev.start_mark
+                    what = (f"task tree is nested more than {MAX_DEPTH} levels deep" if deep_node
+                            else f"file is nested more than {_MAX_FILE_DEPTH} levels deep")
+                    return HTMError(
+                        f"{path}: line {mark.line + 1}, column {mark.column + 1}: {what}, at "
+                        f"{where}; hrcjax accepts task trees of at most {MAX_DEPTH} levels "
+                        "(hrcjax.tasks.htm.MAX_DEPTH)"
+                    )
+    except yaml.YAMLError:
+        return None
+    return None
+
+
 def load_task(path: str | Path) -> Task:
-    """Loads a task from a ``.json`` or ``.yaml``/``.yml`` file."""
+    """Loads a task from a ``.json`` or ``.yaml``/``.yml`` file.
+
+    Raises :class:`HTMError` naming the file for text that does not parse, and the place in
+    the tree for a tree nested more than :data:`MAX_DEPTH` levels deep.
+    """
     path = Path(path)
     text = path.read_text()
     if _is_yaml(path):
         import yaml
 
-        data = yaml.safe_load(text)
+        too_deep = _nesting_error(text, path)
+        if too_deep is not None:
+            raise too_deep
+        try:
+            data = yaml.safe_load(text)
+        except yaml.YAMLError as e:
+            raise HTMError(f"{path}: not valid YAML ({e})") from e
+        except RecursionError:
+            raise HTMError(f"{path}: the file is nested too deeply to parse") from None
     else:
         try:
             data = json.loads(text)
         except json.JSONDecodeError as e:
             raise HTMError(f"{path}: not valid JSON ({e})") from e
-    return task_from_dict(data)
+        except RecursionError:
+            # The JSON parser recurses: find the place from the (iterative) event stream.
+            too_deep = _nesting_error(text, path)
+            raise too_deep or HTMError(
+                f"{path}: the file is nested too deeply to parse; hrcjax accepts task trees "
+                f"of at most {MAX_DEPTH} levels"
+            ) from None
+    try:
+        return task_from_dict(data)
+    except HTMError as e:
+        raise HTMError(f"{path}: {e}") from None
 
 
 def save_task(task: Task, path: str | Path) -> None:
