@@ -834,12 +834,14 @@ def load_task(path: str | Path) -> Task:
 
 
 def save_task(task: Task, path: str | Path) -> None:
-    """Saves a task as JSON, or YAML when the file name ends in ``.yaml``/``.yml``."""
+    """Saves a task as JSON, or YAML when the file name ends in ``.yaml``/``.yml`` (atomically)."""
     path = Path(path)
     data = task_to_dict(task)
+    from hrcjax.io.atomic import atomic_write  # lazy: hrcjax.io reads task files itself
+
     if _is_yaml(path):
         import yaml
 
-        path.write_text(yaml.safe_dump(data, sort_keys=False))
+        atomic_write(path, yaml.safe_dump(data, sort_keys=False))
     else:
-        path.write_text(json.dumps(data, indent=2) + "\n")
+        atomic_write(path, json.dumps(data, indent=2) + "\n")

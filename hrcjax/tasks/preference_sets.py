@@ -446,23 +446,46 @@ def preferences_from_dict(d: Mapping[str, Any]) -> PreferenceSet | JointPreferen
 
 
 def load_preferences(path: str | Path) -> PreferenceSet | JointPreferenceSet:
-    """Loads a preference set from ``.json`` or ``.yaml``/``.yml``."""
+    """Loads a preference set from ``.json`` or ``.yaml``/``.yml``.
+
+    Raises ``ValueError`` naming the file for text that does not parse, a file nested too
+    deeply for the parsers (they recurse; a preference file is a few levels deep), or content
+    that is not a valid preference set.
+    """
     path = Path(path)
     text = path.read_text()
-    if path.suffix.lower() in (".yaml", ".yml"):
-        import yaml
+    try:
+        if path.suffix.lower() in (".yaml", ".yml"):
+            import yaml
 
-        return preferences_from_dict(yaml.safe_load(text))
-    return preferences_from_dict(json.loads(text))
+            try:
+                data = yaml.safe_load(text)
+            except yaml.YAMLError as e:
+                raise ValueError(f"{path}: not valid YAML ({e})") from None
+        else:
+            try:
+                data = json.loads(text)
+            except json.JSONDecodeError as e:
+                raise ValueError(f"{path}: not valid JSON ({e})") from None
+    except RecursionError:
+        raise ValueError(f"{path}: the file is nested too deeply to parse") from None
+    try:
+        return preferences_from_dict(data)
+    except RecursionError:
+        raise ValueError(f"{path}: the file is nested too deeply") from None
+    except ValueError as e:
+        raise ValueError(f"{path}: {e}") from None
 
 
 def save_preferences(prefs: PreferenceSet | JointPreferenceSet, path: str | Path) -> None:
-    """Saves a preference set as JSON (YAML for ``.yaml``/``.yml``)."""
+    """Saves a preference set as JSON (YAML for ``.yaml``/``.yml``), atomically."""
     path = Path(path)
     data = preferences_to_dict(prefs)
+    from hrcjax.io.atomic import atomic_write  # lazy: hrcjax.io reads preference files
+
     if path.suffix.lower() in (".yaml", ".yml"):
         import yaml
 
-        path.write_text(yaml.safe_dump(data, sort_keys=False))
+        atomic_write(path, yaml.safe_dump(data, sort_keys=False))
     else:
-        path.write_text(json.dumps(data, indent=2) + "\n")
+        atomic_write(path, json.dumps(data, indent=2) + "\n")
