@@ -1,7 +1,15 @@
 """The personalised supportive-behaviour model of thesis Chapter 4 and how it is scored.
 
 * :mod:`hrcjax.support.preference_model` -- P(U_j | H = k) from the smoothed posteriors of a few
-  labelled trajectories (Eq 4.1) and the predicted behaviour probabilities (Eqs 4.2-4.4).
+  labelled trajectories (Eq 4.1), also as sufficient statistics that grow with every labelled
+  recording, and the predicted behaviour probabilities (Eqs 4.2-4.4).
+* :mod:`hrcjax.support.model` -- a fitted model from a user's own recordings
+  (:class:`~hrcjax.support.model.SupportModel`: HMM, Eq 4.1 sums, names, rule, ``dt``, fit
+  settings; Secs 4.1.3-4.1.4): ``fit_model``, ``add_labelled``, ``model_predictions``.
+* :mod:`hrcjax.support.online` -- the pure, jitted step API of a robot loop: ``init_belief``,
+  ``update`` (one normalised forward step), ``predict`` (Eqs 4.2-4.4), ``decide``, ``step``.
+* :mod:`hrcjax.support.model_file` -- ``save_model`` / ``load_model``: one versioned NPZ + JSON
+  file per model (``docs/model_file.md``).
 * :mod:`hrcjax.support.decisions` -- the decision rules of Secs 4.1 (single most probable
   behaviour) and 4.2 (every behaviour above 0.5); strict / parallel-tolerant / lenient error
   counts.
@@ -13,10 +21,43 @@ The HMM that supplies the posteriors is :mod:`hrcjax.hmm`; the preference *sets*
 wants) are :mod:`hrcjax.tasks.preference_sets`.
 """
 
-from hrcjax.support import baseline, calibrated, decisions, preference_model
-from hrcjax.support.preference_model import fit_preferences, label_mask, predict_behaviours
+from hrcjax.support import (
+    baseline,
+    calibrated,
+    decisions,
+    model,
+    model_file,
+    online,
+    preference_model,
+)
+from hrcjax.support.model import SupportModel, add_labelled, fit_model, model_predictions
+from hrcjax.support.model_file import MODEL_FORMAT_VERSION, load_model, save_model
+from hrcjax.support.preference_model import (
+    fit_preferences,
+    label_mask,
+    predict_behaviours,
+    preference_statistics,
+    preferences_from_statistics,
+)
 
 __all__ = [
+    "MODEL_FORMAT_VERSION",
+    "SupportModel",
+    "add_labelled",
     "baseline",
     "calibrated",
-    "decisions", "fit_preferences", "label_mask", "predict_behaviours", "preference_model"]
+    "decisions",
+    "fit_model",
+    "fit_preferences",
+    "label_mask",
+    "load_model",
+    "model",
+    "model_file",
+    "model_predictions",
+    "online",
+    "predict_behaviours",
+    "preference_model",
+    "preference_statistics",
+    "preferences_from_statistics",
+    "save_model",
+]
