@@ -21,12 +21,19 @@
   Eq 3.1): truncated beta process over L candidate primitives, Normal-Inverse-Gamma emissions,
   sticky per-recording transitions, a blocked Gibbs sampler (``fit``, chains vmapped) and the
   decoders ``training_states`` / ``decode``.
+* :mod:`hrcjax.hmm.sgd` -- gradient-based fitting of the Bernoulli HMM (``fit_sgd``): minibatch
+  MAP on the marginal log-likelihood through softmax / sigmoid logits with an optax optimizer,
+  for streams of recordings and for adapting a fitted model (``init_params=``); the same
+  objective and :class:`~hrcjax.hmm.core.FitResult` as ``fit_em`` (``docs/hmm_fitting.md``).
+* :mod:`hrcjax.hmm.selection` -- label-free choice of the number of hidden states
+  (``select_states``, thesis Sec 4.2.4 / Fig 4.12): k-fold held-out log-likelihood per step and
+  BIC for every candidate K, all fits of a padded size vmapped in one call.
 
 The Bernoulli API is re-exported here (``from hrcjax import hmm; hmm.fit_em(...)``), together
 with the engine's building blocks; the Gaussian model is ``hrcjax.hmm.gaussian``.
 """
 
-from hrcjax.hmm import bernoulli, bphmm, checks, core, gaussian
+from hrcjax.hmm import bernoulli, bphmm, checks, core, gaussian, selection, sgd
 from hrcjax.hmm.bernoulli import (
     BernoulliHMMParams,
     emission_log_likelihoods,
@@ -56,6 +63,8 @@ from hrcjax.hmm.core import (
     transition_power,
 )
 from hrcjax.hmm.gaussian import GaussianFitResult, GaussianHMMParams
+from hrcjax.hmm.selection import StateSelection, select_states
+from hrcjax.hmm.sgd import fit_sgd
 
 __all__ = [
     "BPHMMFit",
@@ -67,6 +76,7 @@ __all__ = [
     "GaussianFitResult",
     "GaussianHMMParams",
     "PosteriorStats",
+    "StateSelection",
     "bernoulli",
     "bphmm",
     "checks",
@@ -76,6 +86,7 @@ __all__ = [
     "emission_log_likelihoods",
     "filter",
     "fit_em",
+    "fit_sgd",
     "forward_backward",
     "forward_filter",
     "gaussian",
@@ -87,6 +98,9 @@ __all__ = [
     "predict_states",
     "random_params",
     "sample",
+    "select_states",
+    "selection",
+    "sgd",
     "smooth",
     "state_mask",
     "transition_power",
