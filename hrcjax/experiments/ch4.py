@@ -18,16 +18,34 @@ background while earlier ``K`` run). The runs axis can be sharded over devices
 with the :class:`Ch4RunConfig` that :mod:`hrcjax.experiments.runner` resolves (``--runs``: runs
 of every figure; ``--seeds`` does not apply, every run has its own key).
 
+Readings (docs/reproduction.md, Chapter 4). :data:`PROFILES` names two sets, applied by
+:class:`Ch4RunConfig` (``profile``, default ``"thesis"``); the :class:`Ch4Config` field defaults
+are the ``"previous"`` readings, so library calls with default arguments are unchanged:
+
+- ``first_row``: Eq 4.3 conditions on ``y_1..t``, so the thesis's first prediction is for leaf 2;
+  the thesis profile scores from leaf 2 (``first_row = 1``), the previous one also predicted
+  leaf 1 from the all-zero row 0.
+- ``init``: EM from a random start (previous) or the data-driven start of
+  :func:`hrcjax.hmm.bernoulli.data_params` (thesis profile, Sec 4.2 only: it counts exact
+  (observation, previous observation) pairs, which identify task states only for the
+  noise-free object features, "without introducing noise").
+- ``labelled``: labelled trajectories at random (previous) or, for the first ``cover_upto``
+  (5), the label-free greedy cover of :func:`hrcjax.support.labelled.select_labelled`
+  (thesis profile, Sec 4.2: "When training with three or five, we use a decided-upon set of
+  trajectories. These are chosen to cover different trajectories from our HTM"; more than
+  five are "pick[ed] at random"). Nested across label counts either way.
+- ``objects``: object presence cumulative over the task (both profiles; Chapter 5's "after we
+  have brought all the legs and the back, we know that the legs were executed first") or per
+  sub-assembly (``"block"``, an option).
+
 Protocol decisions (where the thesis is silent):
 
-- The labelled trajectories are drawn at random from the training set, nested across label
-  counts (the 3 labelled ones are among the 5, ...). The thesis picked a fixed covering set
-  of 3 / 5 in Sec 4.2 and notes random picks give similar results.
 - Each run is tested on ``num_test`` fresh trajectories (thesis: 1) and reports their mean.
-- EM runs a fixed budget of ``em_iters`` iterations from one random start (no tolerance stop,
-  which under ``vmap`` would not save time); ``restarts > 1`` keeps the best likelihood.
+- EM runs a fixed budget of ``em_iters`` iterations (no tolerance stop, which under ``vmap``
+  would not save time); ``restarts > 1`` keeps the best likelihood.
 - The random baseline draws, per step, a behaviour count from the label-size distribution of
-  the labelled trajectories and that many distinct behaviours uniformly (Sec 4.2).
+  the labelled trajectories and that many distinct behaviours uniformly (Sec 4.2); it is
+  scored on the same steps as the model (``first_row``).
 """
 
 from __future__ import annotations
@@ -57,6 +75,7 @@ from hrcjax.experiments.results import (
 )
 from hrcjax.sharding import shard_runs
 from hrcjax.support import baseline, calibrated, decisions
+from hrcjax.support.labelled import select_labelled
 from hrcjax.support.preference_model import fit_preferences, label_mask, predict_behaviours
 from hrcjax.tasks import get_preferences, get_task
 from hrcjax.tasks.datasets import generate_dataset
@@ -64,7 +83,8 @@ from hrcjax.tasks.htm import Task
 from hrcjax.tasks.observations import ObjectArrays, compile_objects, object_model
 from hrcjax.tasks.preference_sets import PreferenceArrays, candidate_labels, compile_preferences
 
-__all__ = ["Ch4Config", "Ch4RunConfig", "EXPERIMENTS", "STATE_BUCKETS", "default_config",
+__all__ = ["Ch4Config", "Ch4RunConfig", "EXPERIMENTS", "PROFILES", "DEFAULT_PROFILE",
+           "STATE_BUCKETS", "apply_profile", "default_config",
            "padded_size", "quick_config", "sweep", "sweep_states", "run", "run_config"]
 
 _POW2 = tuple(2**i for i in range(1, 9))  # 2 .. 256
@@ -92,6 +112,20 @@ class Ch4Config:
         num_features: signature features n.
         pseudocount: preference-model pseudo-count (0: Eq 4.1 as printed).
         baseline: also compute the random baseline (Sec 4.2).
+        init: EM start, ``"random"`` or ``"data"`` (:func:`hrcjax.hmm.bernoulli.data_params`).
+        labelled: ``"random"`` or ``"cover"``: how the labelled trajectories are chosen
+            (:func:`hrcjax.support.labelled.select_labelled`); with ``"cover"`` the first
+            ``cover_upto`` are the greedy cover and any further ones random (Sec 4.2: "When
+            training with three or five, we use a decided-upon set ... When training with more
+            than five ... we pick these at random").
+        cover_upto: how many labelled trajectories the cover chooses.
+        cover_history: previous observations in the cover's contexts (1: pairs; >= T: whole
+            observation prefixes, i.e. whole trajectories).
+        first_row: earliest observation row a scored prediction is made from
+            (:func:`hrcjax.support.decisions.align_predictions`): 0 scores leaf 1 from the
+            all-zero row 0, 1 scores from leaf 2 (Eq 4.3 conditions on ``y_1..t``).
+        objects: object-presence reading, ``"cumulative"`` or ``"block"``
+            (:func:`hrcjax.tasks.observations.compile_objects`).
     """
 
     name: str
@@ -113,6 +147,12 @@ class Ch4Config:
     num_features: int = 5
     pseudocount: float = 0.0
     baseline: bool = False
+    init: str = "random"
+    labelled: str = "random"
+    cover_upto: int = 5
+    cover_history: int = 1
+    first_row: int = 0
+    objects: str = "cumulative"
 
     def validate(self) -> None:
         if self.observation not in ("signature", "objects"):
@@ -123,6 +163,16 @@ class Ch4Config:
             raise ValueError(f"{self.name}: label counts must lie in 1..num_train")
         if min(self.states) < 1 or self.runs < 1 or self.num_test < 1 or self.dt < 1:
             raise ValueError(f"{self.name}: states, runs, num_test and dt must be >= 1")
+        if self.init not in ("random", "data"):
+            raise ValueError(f"{self.name}: init must be 'random' or 'data', got {self.init!r}")
+        if self.labelled not in ("random", "cover") or self.cover_upto < 1:
+            raise ValueError(f"{self.name}: labelled must be 'random' or 'cover' (cover_upto "
+                             f">= 1), got {self.labelled!r}, {self.cover_upto!r}")
+        if self.first_row not in (0, 1):
+            raise ValueError(f"{self.name}: first_row must be 0 or 1, got {self.first_row!r}")
+        if self.objects not in ("cumulative", "block"):
+            raise ValueError(f"{self.name}: objects must be 'cumulative' or 'block', "
+                             f"got {self.objects!r}")
 
 
 _SEC41 = dict(train_task="chair_simple", test_task="chair_simple", observation="signature",
@@ -154,7 +204,28 @@ EXPERIMENTS: dict[str, Ch4Config] = {
                                  "chair", "objects", "SB'", num_train=350, label_counts=(5,),
                                  states=(128,), rule="threshold", mode="tolerant"),
 }
-"""The thesis's Chapter 4 experiments at the thesis's sizes."""
+"""The thesis's Chapter 4 experiments at the thesis's sizes, with the field defaults (the
+``"previous"`` readings); :meth:`Ch4RunConfig.figures` applies a :data:`PROFILES` entry."""
+
+#: Named sets of readings (docs/reproduction.md, Chapter 4). ``"thesis"``: scoring from leaf 2
+#: (Eq 4.3 conditions on y_1..t) everywhere; in Sec 4.2 (object features) also the data-driven
+#: EM start and the covering labelled set ("chosen to cover different trajectories"); object
+#: presence stays cumulative (Ch 5 relies on it). ``"previous"``: the readings before,
+#: bit-identical to the earlier results.
+PROFILES: dict[str, dict[str, dict[str, Any]]] = {
+    "thesis": {"signature": {"first_row": 1},
+               "objects": {"first_row": 1, "init": "data", "labelled": "cover",
+                           "objects": "cumulative"}},
+    "previous": {"signature": {}, "objects": {}},
+}
+DEFAULT_PROFILE = "thesis"
+
+
+def apply_profile(cfg: Ch4Config, profile: str) -> Ch4Config:
+    """``cfg`` with the readings of :data:`PROFILES` ``[profile]`` for its observation kind."""
+    if profile not in PROFILES:
+        raise ValueError(f"profile must be one of {sorted(PROFILES)}, got {profile!r}")
+    return dataclasses.replace(cfg, **PROFILES[profile][cfg.observation])
 
 _FIGURES = {  # plot name -> (config, legend label) drawn in it; None: one curve per label count
     "fig4_5": (("fig4_5", None),),
@@ -186,15 +257,18 @@ class Ch4RunConfig:
             the thesis's 10, quick 3).
         devices: devices (or a mesh) to shard the runs over (Python API only; None: one device).
         quick: the ``--quick`` sizes (:func:`quick_config`; set by the runner, not an option).
+        profile: the readings, a key of :data:`PROFILES` (``"thesis"`` default, ``"previous"``).
     """
 
     runs: int | None = None
     devices: Any = None
     quick: bool = False
+    profile: str = DEFAULT_PROFILE
 
     def validate(self) -> None:
         """Refuses impossible values (:class:`hrcjax.experiments.runner.InvalidField`)."""
         runner.check(self.runs is None or self.runs >= 1, "runs", "must be >= 1")
+        runner.check(self.profile in PROFILES, "profile", f"must be one of {sorted(PROFILES)}")
         for cfg in self.figures().values():
             cfg.validate()
 
@@ -202,6 +276,7 @@ class Ch4RunConfig:
         """The figures' configurations with these options applied, by name."""
         out = {}
         for name, cfg in EXPERIMENTS.items():
+            cfg = apply_profile(cfg, self.profile)
             if self.quick:
                 cfg = quick_config(cfg)
             if self.runs is not None:
@@ -266,7 +341,7 @@ def _run_data(
                             objs_test, cfg.num_features)
     test_labels = test.labels[:, 1:]
     leaf_mask = test.mask[:, 1:]
-    idx = jax.random.permutation(k_lab, cfg.num_train)[: max(cfg.label_counts)]
+    idx = _labelled_indices(k_lab, train.obs, train.mask, cfg)
     out = {"train_obs": train.obs, "train_mask": train.mask, "lab_obs": train.obs[idx],
            "lab_labels": train.labels[idx], "lab_mask": train.mask[idx], "test_obs": test.obs,
            "test_mask": test.mask, "test_labels": test_labels}
@@ -279,11 +354,26 @@ def _run_data(
         sizes = baseline.label_size_distribution(train.labels[idx, 1:], lab_mask,
                                                   train.labels.shape[-1])
         chosen = baseline.random_choices(k_rand, sizes, leaf_mask.shape, test_labels.shape[-1])
-        _, ok = decisions.align_predictions(test.labels, test.mask, cfg.dt)
+        _, ok = decisions.align_predictions(test.labels, test.mask, cfg.dt, cfg.first_row)
         err, _ = decisions.step_errors(chosen, test_labels, ok, cfg.rule, cfg.mode, allowed,
                                        cands)
         out["baseline"] = err.sum(-1).mean()
     return out
+
+
+def _labelled_indices(key: jax.Array, obs: jax.Array, mask: jax.Array,
+                      cfg: Ch4Config) -> jax.Array:
+    """The labelled trajectories, nested across label counts: a random order, or the greedy
+    cover for the first ``cover_upto`` followed by the rest of the random order."""
+    n_lab = max(cfg.label_counts)
+    perm = jax.random.permutation(key, cfg.num_train)
+    if cfg.labelled == "random":
+        return perm[:n_lab]
+    m = min(cfg.cover_upto, n_lab)
+    cover = select_labelled(key, obs, mask, m, "cover", cfg.cover_history)
+    chosen = jnp.zeros(cfg.num_train, bool).at[cover].set(True)
+    rest = perm[jnp.argsort(chosen[perm], stable=True)][: n_lab - m]  # unchosen, random order
+    return jnp.concatenate([cover, rest])
 
 
 def _pad_steps(x: jax.Array, steps: int) -> jax.Array:
@@ -310,7 +400,7 @@ def _run_model(
     k_fit = jax.random.split(key, 6)[2]
     fit = hmm.fit_em(k_fit, data["train_obs"], data["train_mask"], num_states,
                      num_iters=cfg.em_iters, tol=None, num_restarts=cfg.restarts,
-                     padded_states=padded_states)
+                     padded_states=padded_states, init=cfg.init)
     params = fit.params
     # Filtered test posteriors and smoothed labelled posteriors from one batched pass.
     m_test, n_lab = data["test_obs"].shape[0], data["lab_obs"].shape[0]
@@ -333,7 +423,7 @@ def _run_model(
         used = lab_rows & (jnp.arange(n_lab) < count)[:, None]  # the first `count` labelled
         pref = fit_preferences(smoothed, data["lab_labels"], used, pseudocount=cfg.pseudocount)
         pred = predict_behaviours(filtered, params.transition, pref, cfg.dt)
-        pred, ok = decisions.align_predictions(pred, data["test_mask"], cfg.dt)
+        pred, ok = decisions.align_predictions(pred, data["test_mask"], cfg.dt, cfg.first_row)
         e = decisions.trajectory_errors(pred, data["test_labels"], ok, cfg.rule, cfg.mode,
                                         allowed, cands)
         out = {"errors": e.mean()}
@@ -359,10 +449,12 @@ def calibrated_reference(cfg: Ch4Config) -> dict[str, float] | None:
     task = get_task(cfg.test_task)
     arrays = compile_preferences(get_preferences(cfg.preferences), task)
     try:
-        out = {"mean": calibrated.calibrated_errors(task, arrays, cfg.rule, cfg.mode)["mean"]}
+        first = cfg.first_row + cfg.dt
+        out = {"mean": calibrated.calibrated_errors(task, arrays, cfg.rule, cfg.mode,
+                                                    first)["mean"]}
         if _with_lenient(cfg):
-            out["lenient"] = calibrated.calibrated_errors(task, arrays, cfg.rule,
-                                                         "lenient")["mean"]
+            out["lenient"] = calibrated.calibrated_errors(task, arrays, cfg.rule, "lenient",
+                                                         first)["mean"]
     except ValueError:
         return None
     return out
@@ -402,8 +494,8 @@ def _arrays(cfg: Ch4Config) -> tuple[Any, ...]:
     p_train = compile_preferences(prefs, train_task, _NUM_RULES)
     p_test = compile_preferences(prefs, test_task, _NUM_RULES)
     if cfg.observation == "objects":
-        o_train = compile_objects(object_model(train_task), train_task)
-        o_test = compile_objects(object_model(test_task), test_task)
+        o_train = compile_objects(object_model(train_task), train_task, cfg.objects)
+        o_test = compile_objects(object_model(test_task), test_task, cfg.objects)
     else:
         o_train = o_test = None
     return p_train, p_test, o_train, o_test

@@ -32,7 +32,7 @@ import importlib
 import os
 import types
 import typing
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -46,11 +46,14 @@ CLI_OPTIONS: dict[str, str] = {
     "runs": "independent runs per configuration",
     "seeds": "seeds of the checkpointed (one long run per seed) protocol",
     "primitives": "primitive learner: gaussian (finite Gaussian HMM) or bphmm (beta-process HMM)",
+    "profile": "the readings of the thesis: thesis (argued from the text, default) or previous "
+               "(the readings before issues 12 and 13)",
 }
 
 #: The value type of each of :data:`CLI_OPTIONS` (and, for strings, the allowed values).
-CLI_TYPES: dict[str, type] = {"runs": int, "seeds": int, "primitives": str}
-CLI_CHOICES: dict[str, tuple[str, ...]] = {"primitives": ("gaussian", "bphmm")}
+CLI_TYPES: dict[str, type] = {"runs": int, "seeds": int, "primitives": str, "profile": str}
+CLI_CHOICES: dict[str, tuple[str, ...]] = {"primitives": ("gaussian", "bphmm"),
+                                           "profile": ("thesis", "previous")}
 
 
 class OptionError(ValueError):
@@ -87,7 +90,8 @@ class Experiment:
         title: what it reproduces (thesis section).
         module: the module holding ``default_config``, ``run_config``, ``run`` and the config.
         config: the name of the config dataclass in ``module``.
-        cli: CLI option (a key of :data:`CLI_OPTIONS`) -> (config field, what it means here).
+        cli: CLI option (a key of :data:`CLI_OPTIONS`) -> (config field, what it means here),
+            optionally with a third element converting the option's value to the field's.
         refuses: CLI option -> why it does not apply to this experiment.
         sections: config fields holding a dataclass whose fields are also accepted as options
             (e.g. appA's ``sim``: ``noise_sd=0.05`` sets ``sim.noise_sd``).
@@ -99,7 +103,7 @@ class Experiment:
     title: str
     module: str
     config: str
-    cli: Mapping[str, tuple[str, str]]
+    cli: Mapping[str, tuple[str, str] | tuple[str, str, Callable[[Any], Any]]]
     refuses: Mapping[str, str]
     sections: tuple[str, ...] = ()
     prefixes: Mapping[str, str] = dataclasses.field(default_factory=dict)
@@ -116,7 +120,8 @@ EXPERIMENTS: dict[str, Experiment] = {
         "AppAConfig",
         cli={"runs": ("n_runs", "independent simulated agent pools (10; quick 2)")},
         refuses={"seeds": "its independent simulated agent pools are --runs",
-                 "primitives": "no motion primitives here (Ch 3 only)"},
+                 "primitives": "no motion primitives here (Ch 3 only)",
+                 "profile": "Appendix A has no alternative readings profile"},
         sections=("sim",)),
     "ch3": Experiment(
         "ch3", "Chapter 3: primitives, Table 3.2, granularity search, participants",
@@ -124,11 +129,14 @@ EXPERIMENTS: dict[str, Experiment] = {
         cli={"primitives": ("primitives", "gaussian: K-state Gaussian HMMs by EM (default); "
                                           "bphmm: the thesis's beta-process HMM (Sec 3.4.2)")},
         refuses={"runs": "one simulated data set and one evaluation, no repeated runs",
-                 "seeds": "one simulated data set and one evaluation, no repeated runs"}),
+                 "seeds": "one simulated data set and one evaluation, no repeated runs",
+                 "profile": "Chapter 3 has no alternative readings profile"}),
     "ch4": Experiment(
         "ch4", "Chapter 4: error vs hidden states, transfer, random baseline (Figs 4.5-4.13)",
         "hrcjax.experiments.ch4", "Ch4RunConfig",
-        cli={"runs": ("runs", "runs per (K, label count) of every figure (10; quick 3)")},
+        cli={"runs": ("runs", "runs per (K, label count) of every figure (10; quick 3)"),
+             "profile": ("profile", "Sec 4.2 scored from leaf 2, data-driven EM start, covering "
+                                    "labelled set (thesis, default) or the previous readings")},
         refuses={"seeds": "every run has its own seed; the number of runs is --runs",
                  "primitives": "no motion primitives here (Ch 3 only)"}),
     "ch5": Experiment(
@@ -136,7 +144,9 @@ EXPERIMENTS: dict[str, Experiment] = {
         "hrcjax.experiments.ch5", "Ch5Config",
         cli={"runs": ("runs", "independent runs per budget of the thesis protocol (3)"),
              "seeds": ("seeds", "seeds of the checkpointed protocol (100; quick 8, "
-                                "at least --runs)")},
+                                "at least --runs)"),
+             "profile": ("profiles", "run only this learner profile (default: both, thesis "
+                                     "first; quick: thesis)", lambda v: (v,))},
         refuses={"primitives": "no motion primitives here (Ch 3 only)"},
         prefixes={"hp_": "hp"}),
 }
@@ -160,7 +170,7 @@ def describe_options() -> str:
         lines.append(f"  {exp.name}: {exp.title}")
         for opt in CLI_OPTIONS:
             if opt in exp.cli:
-                field, what = exp.cli[opt]
+                field, what = exp.cli[opt][:2]
                 lines.append(f"    --{opt}: {what} [{exp.config}.{field}]")
             else:
                 lines.append(f"    --{opt}: does not apply ({exp.refuses[opt]})")
@@ -297,6 +307,8 @@ def resolve(name: str, quick: bool = False, options: Mapping[str, Any] | None = 
         if opt not in exp.cli:
             raise OptionError(exp.name, f"--{opt}", f"does not apply ({exp.refuses[opt]})")
         field = exp.cli[opt][0]
+        if len(exp.cli[opt]) > 2:
+            value = exp.cli[opt][2](value)
         origin[field] = f"--{opt} ({field})"
         cfg = _set(exp, cfg, field, value, origin[field])
     for key, value in (options or {}).items():

@@ -11,7 +11,9 @@
 * :mod:`hrcjax.hmm.bernoulli` -- the Bernoulli HMM of the task model (thesis Ch 4: problem in
   Sec 4.1.2, model in Sec 4.1.3): parameters, inference (``log_likelihood``, ``filter``,
   ``smooth``, ``posteriors``, ``viterbi``, ``predict``), ``sample``, ``random_params`` and
-  Baum-Welch ``fit_em`` with restarts;
+  Baum-Welch ``fit_em`` with restarts, from a random start or the data-driven one
+  (``fit_em(..., init="data")``, :func:`~hrcjax.hmm.bernoulli.data_params`: one state per
+  observed (observation, previous observation) context, Sec 4.2);
   ``fit_em(..., padded_states=)`` fits K real states inside a larger compiled shape (inert
   padding states), ``num_states=`` masks them in the inference functions.
 * :mod:`hrcjax.hmm.gaussian` -- the diagonal-Gaussian HMM of the motion primitives (thesis Ch 3,
@@ -36,10 +38,12 @@ with the engine's building blocks; the Gaussian model is ``hrcjax.hmm.gaussian``
 from hrcjax.hmm import bernoulli, bphmm, checks, core, gaussian, selection, sgd
 from hrcjax.hmm.bernoulli import (
     BernoulliHMMParams,
+    data_params,
     emission_log_likelihoods,
     filter,
     fit_em,
     log_likelihood,
+    observation_contexts,
     posteriors,
     predict,
     random_params,
@@ -81,6 +85,7 @@ __all__ = [
     "bphmm",
     "checks",
     "core",
+    "data_params",
     "em_loop",
     "em_tolerance",
     "emission_log_likelihoods",
@@ -92,6 +97,7 @@ __all__ = [
     "gaussian",
     "log_likelihood",
     "markov_m_step",
+    "observation_contexts",
     "posterior_stats",
     "posteriors",
     "predict",

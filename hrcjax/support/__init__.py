@@ -13,6 +13,9 @@
 * :mod:`hrcjax.support.decisions` -- the decision rules of Secs 4.1 (single most probable
   behaviour) and 4.2 (every behaviour above 0.5); strict / parallel-tolerant / lenient error
   counts.
+* :mod:`hrcjax.support.labelled` -- ``select_labelled``: which recordings to label, chosen
+  without labels (random, or a greedy cover of the observed contexts; Sec 4.2's "decided-upon
+  set of trajectories ... chosen to cover different trajectories").
 * :mod:`hrcjax.support.baseline` -- the knowledge-informed random agent of Sec 4.2.
 * :mod:`hrcjax.support.calibrated` -- the exact (Bayes) next-step probabilities of a small task
   and the errors of that perfectly calibrated predictor, the reference beside the Ch 4 figures.
@@ -25,11 +28,13 @@ from hrcjax.support import (
     baseline,
     calibrated,
     decisions,
+    labelled,
     model,
     model_file,
     online,
     preference_model,
 )
+from hrcjax.support.labelled import select_labelled
 from hrcjax.support.model import SupportModel, add_labelled, fit_model, model_predictions
 from hrcjax.support.model_file import MODEL_FORMAT_VERSION, load_model, save_model
 from hrcjax.support.preference_model import (
@@ -50,6 +55,7 @@ __all__ = [
     "fit_model",
     "fit_preferences",
     "label_mask",
+    "labelled",
     "load_model",
     "model",
     "model_file",
@@ -58,6 +64,7 @@ __all__ = [
     "predict_behaviours",
     "preference_model",
     "preference_statistics",
+    "select_labelled",
     "preferences_from_statistics",
     "save_model",
 ]

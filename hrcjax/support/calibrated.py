@@ -61,22 +61,31 @@ def exact_next_step_probabilities(
 
 
 def calibrated_errors(task: Task, arrays: PreferenceArrays, rule: Rule,
-                      mode: Mode = "strict") -> dict[str, float]:
+                      mode: Mode = "strict", first_step: int = 1) -> dict[str, float]:
     """Expected errors per trajectory of the exact one-step-ahead probabilities
     (:func:`exact_next_step_probabilities`) under ``rule`` and ``mode``: the score of a
     perfectly calibrated predictor that knows the past leaves. Under ``"threshold"`` it is the
     best any predictor can do in strict mode, but not in tolerant mode, where committing to
-    one branch of an open parallel choice can beat hedging below 0.5.
+    one branch of an open parallel choice can beat hedging below 0.5: at an open choice
+    between two equally likely branches the exact probabilities of branch-specific behaviours
+    are exactly 0.5, so the threshold rule takes neither branch and pays for it, whereas a
+    fitted model's probabilities are never exactly 0.5 and commit to one.
+
+    ``first_step``: the first leaf step scored (1: all; 2: from leaf 2, the thesis's first
+    prediction conditioned on an observation, Eq 4.3).
 
     Returns ``{"mean", "sd"}`` over the trajectories, weighted by their probabilities.
     """
     leaves, mask, w, labels, probs = exact_next_step_probabilities(task, arrays)
+    if first_step < 1:
+        raise ValueError(f"first_step must be >= 1, got {first_step}")
     allowed = cands = None
     if mode != "strict":
         allowed = allowed_leaves(task, jnp.asarray(leaves), jnp.asarray(mask))
         cands = candidate_labels(arrays, jnp.asarray(leaves), jnp.asarray(mask))
+    scored = mask & (np.arange(mask.shape[1]) >= first_step - 1)[None, :]
     e = np.asarray(trajectory_errors(jnp.asarray(probs), jnp.asarray(labels),
-                                     jnp.asarray(mask), rule, mode, allowed, cands), np.float64)
+                                     jnp.asarray(scored), rule, mode, allowed, cands), np.float64)
     w = w / w.sum()
     mean = float((w * e).sum())
     return {"mean": mean, "sd": float(np.sqrt((w * (e - mean) ** 2).sum()))}

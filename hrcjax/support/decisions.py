@@ -29,7 +29,15 @@ Two modes (SPEC §4):
 
 Alignment: observation rows are ``0..T`` (row 0 before the task); the behaviours of leaf row
 ``s`` (``1..T``) are predicted from the filtered posterior of row ``s - dt``. Rows ``s < dt``
-are not scored.
+are not scored, nor rows ``s < dt + first_row`` (``first_row = 1``: only predictions
+conditioned on an observation, Eq 4.3's ``y_1..t``; :func:`align_predictions`).
+
+Which count is the thesis's: Sec 4.2 says "For any parallel nodes (e.g., we can either start
+the assembly with the back or with the legs), either choice the agent performs is correct".
+The agent performs *one choice* (one set of behaviours) and it is correct if it is right for
+*either* branch: that is ``"tolerant"`` (the smallest error over the enabled leaves).
+``"lenient"`` also forgives a mixture of the branches that is right for neither, which the
+sentence does not say; it is reported beside the tolerant count, not instead of it.
 
 Shapes: ``N`` trajectories, ``T`` leaves (``T+1`` rows), ``L`` leaves of the task, ``B``
 behaviours.
@@ -50,6 +58,7 @@ __all__ = [
     "Rule",
     "Mode",
     "align_predictions",
+    "decide",
     "prefix_done",
     "allowed_leaves",
     "step_errors",
@@ -74,8 +83,8 @@ def _check_rule_mode(rule: str, mode: str) -> None:
         raise ValueError(f"mode must be 'strict', 'tolerant' or 'lenient', got {mode!r}")
 
 
-def align_predictions(predicted: jax.Array, mask: jax.Array, dt: int = 1) -> tuple[jax.Array,
-                                                                                     jax.Array]:
+def align_predictions(predicted: jax.Array, mask: jax.Array, dt: int = 1,
+                      first_row: int = 0) -> tuple[jax.Array, jax.Array]:
     """Shifts row-wise predictions so row ``s`` holds the prediction made at row ``s - dt``.
 
     Args:
@@ -83,6 +92,10 @@ def align_predictions(predicted: jax.Array, mask: jax.Array, dt: int = 1) -> tup
         mask: ``(N, T+1)`` valid rows.
         dt: anticipation (static Python int >= 1: it sets the shift; mark it static under
             ``jit``).
+        first_row: the earliest row a scored prediction may be made from (static int >= 0).
+            0 (default) scores leaf 1 from the all-zero row 0; 1 scores only predictions
+            conditioned on at least one observation, as Eq 4.3 (``P(h_{t+dt} | y_1..t)``, t >= 1)
+            reads: with ``dt = 1`` the first scored leaf is leaf 2.
 
     Returns:
         ``(N, T, B)`` predictions for leaf rows ``1..T`` and a ``(N, T)`` mask of the rows that
@@ -92,6 +105,8 @@ def align_predictions(predicted: jax.Array, mask: jax.Array, dt: int = 1) -> tup
         raise TypeError(f"dt must be a static Python int (mark it static under jit), got {dt!r}")
     if dt < 1:
         raise ValueError(f"dt must be >= 1 to predict a later step, got {dt}")
+    if not _is_static_int(first_row) or first_row < 0:
+        raise ValueError(f"first_row must be a static int >= 0, got {first_row!r}")
     if predicted.ndim != 3 or mask.shape != predicted.shape[:2]:
         raise ValueError(
             f"expected predicted (N, T+1, B) and mask (N, T+1); got {predicted.shape}, "
@@ -101,7 +116,7 @@ def align_predictions(predicted: jax.Array, mask: jax.Array, dt: int = 1) -> tup
     shifted = jnp.concatenate(
         [jnp.zeros((n, dt, b), predicted.dtype), predicted[:, : max(rows - dt, 0)]], axis=1
     )[:, 1:rows]
-    ok = mask[:, 1:] & (jnp.arange(1, rows) >= dt)[None, :]
+    ok = mask[:, 1:] & (jnp.arange(1, rows) >= dt + first_row)[None, :]
     return shifted, ok
 
 
@@ -127,6 +142,17 @@ def allowed_leaves(task: Task, leaves: jax.Array, mask: jax.Array) -> jax.Array:
     ``jit`` close over it (or pass it as a static argument); one compilation per (task, N, T).
     """
     return enabled_mask(task, prefix_done(leaves, mask, task.num_leaves)) & mask[..., None]
+
+
+def decide(probs: jax.Array, rule: Rule) -> jax.Array:
+    """The behaviours a rule offers: ``(..., B)`` probabilities -> ``(..., B)`` 0/1 (probs' dtype).
+
+    ``"single"``: the one most probable behaviour (Sec 4.1; ties: the lowest index);
+    ``"threshold"``: every behaviour with probability above 0.5 (Sec 4.2). Jittable.
+    """
+    if rule not in _RULES:
+        raise ValueError(f"rule must be one of {_RULES}, got {rule!r}")
+    return _decide(probs, rule)
 
 
 def _decide(probs: jax.Array, rule: Rule) -> jax.Array:

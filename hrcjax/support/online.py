@@ -237,7 +237,7 @@ def _decide_impl(om: OnlineModel, probs: Array) -> Array:
     if probs.shape[-1] == 0:
         return jnp.zeros(probs.shape, bool)
     if om.rule == "single":
-        return decisions._decide(probs, "single") > 0
+        return decisions.decide(probs, "single") > 0
     return probs > jnp.asarray(om.threshold, probs.dtype)
 
 

@@ -136,6 +136,12 @@ _CHAIR_OBJECTS = {
     },
     "hold": ["assemble seat", "assemble back"],
     "step_flags": ["back bracket", "front bracket"],
+    # The "block" reading of object presence (hrcjax.tasks.observations): what a finished
+    # sub-assembly takes out of the workspace after its assemble leaf.
+    "leaves_workspace": {
+        "assemble seat": {"dowel": 4, "front bracket": 2, "back bracket": 2, "seat": 1},
+        "assemble back": {"dowel": 2, "top bracket": 2, "long dowel": 1, "back": 1},
+    },
 }
 
 

@@ -19,10 +19,29 @@ this step" flag per flagged object. The chair's model (SPEC §2) gives 16 + 1 + 
 In the chair no leaf *needs* the screwdriver (the robot brings it as a supportive behaviour),
 so that feature stays 0 there; it is kept so the layout is the thesis's 19 features.
 
+**Two readings of "presence of objects in the workspace"** (Sec 4.2; :func:`compile_objects`'s
+``reading``):
+
+- ``"cumulative"`` (default): an object once brought stays present for the rest of the task
+  (an assembled seat is still in the workspace). Chapter 5, on the same task and features,
+  relies on this: "if the current state s encodes our position after we have brought all the
+  legs and the back, we know that the legs were executed first".
+- ``"block"``: the objects of a finished sub-assembly leave the workspace after the leaf that
+  finishes it (the model's ``leaves_workspace``: leaf -> objects that leave after it), so the
+  counts restart within each block. Then no state records which block came first, which
+  contradicts the Chapter 5 sentence; it is an option, not the default.
+
+In the chair, "gather parts seat" when the back block came first and "gather parts back top"
+when the legs came first give identical rows under the cumulative reading (every object
+brought, no hold, no bracket brought at that step); a task file can add flags (e.g.
+``"step_flags": [..., "seat", "back"]``) to tell them apart, at the cost of leaving the
+thesis's 19 features.
+
 A task file stores its object model under ``metadata["objects"]``::
 
     {"inventory": {"dowel": 6, ...}, "needs": {"gather parts leg 1": {"dowel": 1, ...}},
-     "hold": ["assemble seat", ...], "step_flags": ["back bracket", "front bracket"]}
+     "hold": ["assemble seat", ...], "step_flags": ["back bracket", "front bracket"],
+     "leaves_workspace": {"assemble seat": {"dowel": 4, ...}, ...}}
 """
 
 from __future__ import annotations
@@ -42,6 +61,7 @@ from hrcjax.tasks.htm import Task
 __all__ = [
     "ObjectModel",
     "ObjectArrays",
+    "OBJECT_READINGS",
     "object_model",
     "compile_objects",
     "object_feature_names",
@@ -59,6 +79,7 @@ class ObjectModel:
     needs: Mapping[str, Mapping[str, int]]
     hold: tuple[str, ...] = ()
     step_flags: tuple[str, ...] = ()
+    leaves_workspace: Mapping[str, Mapping[str, int]] = dataclasses.field(default_factory=dict)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "inventory", {str(k): int(v) for k, v in self.inventory.items()})
@@ -69,6 +90,17 @@ class ObjectModel:
         )
         object.__setattr__(self, "hold", tuple(self.hold))
         object.__setattr__(self, "step_flags", tuple(self.step_flags))
+        object.__setattr__(
+            self,
+            "leaves_workspace",
+            {k: {str(o): int(c) for o, c in v.items()} for k, v in self.leaves_workspace.items()},
+        )
+        for leaf, gone in self.leaves_workspace.items():
+            for obj, c in gone.items():
+                if obj not in self.inventory:
+                    raise ValueError(f"leaves_workspace of {leaf!r} names unknown object {obj!r}")
+                if c < 0:
+                    raise ValueError(f"leaves_workspace of {leaf!r}: negative count of {obj!r}")
         for obj, cap in self.inventory.items():
             if cap < 1:
                 raise ValueError(f"object {obj!r} must exist at least once, got {cap}")
@@ -90,6 +122,7 @@ class ObjectModel:
                 needs=d["needs"],
                 hold=tuple(d.get("hold", ())),
                 step_flags=tuple(d.get("step_flags", ())),
+                leaves_workspace=d.get("leaves_workspace", {}),
             )
         except KeyError as e:
             raise ValueError(f"object model has no {e.args[0]!r}") from None
@@ -100,6 +133,8 @@ class ObjectModel:
             "needs": {k: dict(v) for k, v in self.needs.items()},
             "hold": list(self.hold),
             "step_flags": list(self.step_flags),
+            **({"leaves_workspace": {k: dict(v) for k, v in self.leaves_workspace.items()}}
+               if self.leaves_workspace else {}),
         }
 
 
@@ -121,11 +156,27 @@ class ObjectArrays(struct.PyTreeNode):
     hold: jax.Array  # (L,) float32
     thresholds: jax.Array  # (D_cum, 2) int32: (object, k) of each "more than k" feature
     flags: jax.Array  # (F,) int32 object index of each "brought at this step" flag
+    removes: jax.Array  # (L, O) float32: copies that leave the workspace after each leaf
 
 
-def compile_objects(model: ObjectModel, task: Task) -> ObjectArrays:
-    """Arrays of ``model`` over ``task``'s leaves; unknown leaves raise."""
-    unknown = sorted((set(model.needs) | set(model.hold)) - set(task.leaf_names))
+OBJECT_READINGS = ("cumulative", "block")
+
+
+def compile_objects(model: ObjectModel, task: Task, reading: str = "cumulative") -> ObjectArrays:
+    """Arrays of ``model`` over ``task``'s leaves; unknown leaves raise.
+
+    Args:
+        model: the object model. task: the task whose leaves it names.
+        reading: ``"cumulative"`` (default: objects stay once brought; ``leaves_workspace`` is
+            ignored) or ``"block"`` (objects in ``model.leaves_workspace`` leave after their
+            leaf; see the module docstring).
+    """
+    if reading not in OBJECT_READINGS:
+        raise ValueError(f"reading must be one of {OBJECT_READINGS}, got {reading!r}")
+    if reading == "block" and not model.leaves_workspace:
+        raise ValueError("the 'block' reading needs the object model's leaves_workspace")
+    named = set(model.needs) | set(model.hold) | set(model.leaves_workspace)
+    unknown = sorted(named - set(task.leaf_names))
     if unknown:
         raise ValueError(f"object model names leaves task {task.name!r} lacks: {unknown}")
     objs = list(model.inventory)
@@ -137,12 +188,18 @@ def compile_objects(model: ObjectModel, task: Task) -> ObjectArrays:
     hold = np.zeros(task.num_leaves, np.float32)
     for leaf in model.hold:
         hold[task.leaf_index(leaf)] = 1.0
+    removes = np.zeros((task.num_leaves, len(objs)), np.float32)
+    if reading == "block":
+        for leaf, gone in model.leaves_workspace.items():
+            for obj, c in gone.items():
+                removes[task.leaf_index(leaf), oi[obj]] = c
     thresholds = [(oi[o], k) for o in objs for k in range(model.inventory[o])]
     return ObjectArrays(
         needs=jnp.asarray(needs),
         hold=jnp.asarray(hold),
         thresholds=jnp.asarray(np.array(thresholds, np.int32).reshape(-1, 2)),
         flags=jnp.asarray(np.array([oi[o] for o in model.step_flags], np.int32)),
+        removes=jnp.asarray(removes),
     )
 
 
@@ -159,7 +216,9 @@ def _objects_one(arrays: ObjectArrays, leaves: jax.Array, valid: jax.Array) -> j
     idx = jnp.clip(leaves, 0, L - 1)
     v = valid.astype(jnp.float32)[:, None]
     brought = arrays.needs[idx] * v  # (T, O)
-    counts = jnp.cumsum(brought, axis=0)
+    gone = arrays.removes[idx] * v
+    # Objects leave after their leaf: at row t the removals of leaves 1..t-1 apply.
+    counts = jnp.cumsum(brought, axis=0) - (jnp.cumsum(gone, axis=0) - gone)
     cum = counts[:, arrays.thresholds[:, 0]] > arrays.thresholds[:, 1]
     hold = arrays.hold[idx][:, None] * v
     now = brought[:, arrays.flags] > 0

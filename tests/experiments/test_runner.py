@@ -36,10 +36,13 @@ APPLIES = {
     "runs": ({"appA", "ch4", "ch5"}, _runs),
     "seeds": ({"ch5"}, lambda name, cfg: cfg.num_seeds),
     "primitives": ({"ch3"}, lambda name, cfg: cfg.primitives),
+    # ch4 reads one profile, ch5 a tuple of profiles to run: --profile runs that one only
+    "profile": ({"ch4", "ch5"},
+                lambda name, cfg: cfg.profile if name == "ch4" else "|".join(cfg.profiles)),
 }
 ARGV = {"runs": ["--runs", str(RUNS)], "seeds": ["--seeds", str(SEEDS)],
-        "primitives": ["--primitives", "bphmm"]}
-VALUE = {"runs": RUNS, "seeds": SEEDS, "primitives": "bphmm"}
+        "primitives": ["--primitives", "bphmm"], "profile": ["--profile", "previous"]}
+VALUE = {"runs": RUNS, "seeds": SEEDS, "primitives": "bphmm", "profile": "previous"}
 
 
 class Worked(Exception):
@@ -110,7 +113,7 @@ def test_all_applies_where_it_applies_and_notes_the_rest(calls, tmp_path, capsys
     assert [c[0] for c in calls] == sorted(MODULES)
     for name, cfg, _, _ in calls:
         for option, (where, read) in APPLIES.items():
-            if name in where:
+            if name in where and option in ("runs", "seeds", "primitives"):
                 assert read(name, cfg) == VALUE[option], (name, option)
     notes = [line for line in out.splitlines() if line.startswith("== note")]
     assert len(notes) == 3
@@ -193,6 +196,6 @@ def test_registry_matches_the_configs():
     for name, exp in runner.EXPERIMENTS.items():
         module = importlib.import_module(MODULES[name])
         fields = {f.name for f in dataclasses.fields(getattr(module, exp.config))}
-        assert {field for field, _ in exp.cli.values()} <= fields - set(exp.fixed)
+        assert {entry[0] for entry in exp.cli.values()} <= fields - set(exp.fixed)
         assert set(exp.cli) | set(exp.refuses) == set(runner.CLI_OPTIONS)
         assert not set(exp.cli) & set(exp.refuses)

@@ -234,3 +234,44 @@ def test_error_counts_compile_once_per_shape():
 def test_bad_input_names_the_argument(call, exc, match):
     with pytest.raises(exc, match=match):
         call()
+
+
+def test_align_predictions_first_row_by_hand():
+    """first_row = 1: a prediction made from row 0 (before any observation) is not scored, so
+    with dt = 1 leaf 1 drops out and leaf s is predicted from row s - 1 >= 1 (Eq 4.3)."""
+    pred = jnp.arange(1 * 4 * 1, dtype=jnp.float32).reshape(1, 4, 1)  # rows 0..3
+    mask = jnp.array([[True, True, True, False]])
+    shifted, ok0 = align_predictions(pred, mask, 1)
+    _, ok1 = align_predictions(pred, mask, 1, first_row=1)
+    np.testing.assert_array_equal(shifted[0, :, 0], [0.0, 1.0, 2.0])
+    np.testing.assert_array_equal(ok0, [[True, True, False]])
+    np.testing.assert_array_equal(ok1, [[False, True, False]])
+    _, ok2 = align_predictions(jnp.zeros((1, 5, 1)), jnp.ones((1, 5), bool), 2, first_row=1)
+    np.testing.assert_array_equal(ok2, [[False, False, True, True]])
+    with pytest.raises(ValueError, match="first_row"):
+        align_predictions(pred, mask, 1, first_row=-1)
+
+
+def test_step_two_scoring_with_both_counts_by_hand():
+    """Task (a || b) -> c with a: {x}, b: {y}, c: {z}; trajectory a, b, c. Predictions (rows
+    0, 1, 2) for leaves 1, 2, 3: leaf 1 {x, y} (a hedge at the open choice), leaf 2 {} (b is
+    then determined), leaf 3 {z}. Hand counts per leaf (tolerant, lenient): leaf 1 (1, 0):
+    {x, y} against a's {x} has 1 FP, against b's {y} 1 FP, lenient forgives both; leaf 2
+    (1, 1): misses y; leaf 3 (0, 0). Scored from leaf 1: 2 / 1; from leaf 2: 1 / 1."""
+    task = Task("par", Sequential((Parallel((Leaf("a"), Leaf("b"))), Leaf("c"))))
+    from hrcjax.tasks.preference_sets import PreferenceSet, candidate_labels, compile_preferences
+
+    arrays = compile_preferences(
+        PreferenceSet("p", ("x", "y", "z"), {"a": ("x",), "b": ("y",), "c": ("z",)}), task)
+    leaves = jnp.array([[task.leaf_index("a"), task.leaf_index("b"), task.leaf_index("c")]])
+    lmask = jnp.ones((1, 3), bool)
+    allowed, cands = allowed_leaves(task, leaves, lmask), candidate_labels(arrays, leaves, lmask)
+    labels = jnp.array([[[1.0, 0, 0], [0, 1, 0], [0, 0, 1]]])
+    rows = jnp.array([[[0.9, 0.9, 0.0], [0.1, 0.2, 0.0], [0.0, 0.0, 0.8], [0.0, 0, 0]]])
+    rmask = jnp.ones((1, 4), bool)
+    expect = {(0, "tolerant"): 2.0, (0, "lenient"): 1.0, (1, "tolerant"): 1.0,
+              (1, "lenient"): 1.0, (0, "strict"): 2.0, (1, "strict"): 1.0}
+    for (first, mode), want in expect.items():
+        pred, ok = align_predictions(rows, rmask, 1, first_row=first)
+        got = trajectory_errors(pred, labels, ok, "threshold", mode, allowed, cands)
+        assert float(got[0]) == want, (first, mode)

@@ -119,3 +119,45 @@ def test_counts_are_ordered_lenient_tolerant_strict_on_random_predictions():
          for m in ("strict", "tolerant", "lenient")}
     assert (e["lenient"] <= e["tolerant"]).all() and (e["tolerant"] <= e["strict"]).all()
     assert (e["lenient"] < e["tolerant"]).any() and (e["tolerant"] < e["strict"]).any()
+
+
+def test_scoring_from_step_two_drops_the_first_prediction():
+    """Eq 4.3 conditions on y_1..t: the first prediction is for leaf 2. On the parallel pair
+    the only error of the calibrated threshold predictor is at leaf 1 (the 0.5 tie), so
+    from leaf 2 it makes none; on the chair the first step's one error goes: 13/6 - 1."""
+    from hrcjax.tasks import get_preferences, get_task
+
+    task, arrays = _par_task()
+    for mode in ("strict", "tolerant"):
+        assert calibrated_errors(task, arrays, "threshold", mode, 2)["mean"] == 0.0
+    # single rule, strict: x is taken at the tie and wrong half the time, only at leaf 1
+    assert calibrated_errors(task, arrays, "single", "strict", 2)["mean"] == 0.0
+    chair = get_task("chair")
+    sb = compile_preferences(get_preferences("SB"), chair)
+    got = calibrated_errors(chair, sb, "threshold", "tolerant", 2)["mean"]
+    assert got == pytest.approx(13 / 6 - 1)
+    with pytest.raises(ValueError, match="first_step"):
+        calibrated_errors(task, arrays, "threshold", "strict", 0)
+
+
+def test_exact_ties_take_neither_branch_but_a_broken_tie_commits():
+    """The calibrated floor comes from exact 0.5 ties: at the open first step of the parallel
+    pair (a wants x, b wants y), p = (0.5, 0.5) takes nothing and pays 1 in tolerant mode; any
+    perturbation that puts one branch above 0.5 commits to it and pays 0 (tolerant) -- by
+    hand, against :func:`step_errors`."""
+    import jax.numpy as jnp
+
+    from hrcjax.support.decisions import allowed_leaves, trajectory_errors
+    from hrcjax.tasks.preference_sets import candidate_labels
+
+    task, arrays = _par_task()
+    leaves, mask, _, labels, probs = exact_next_step_probabilities(task, arrays)
+    lv, mk = jnp.asarray(leaves), jnp.asarray(mask)
+    allowed, cands = allowed_leaves(task, lv, mk), candidate_labels(arrays, lv, mk)
+    tied = trajectory_errors(jnp.asarray(probs), jnp.asarray(labels), mk, "threshold",
+                             "tolerant", allowed, cands)
+    broken = jnp.asarray(probs).at[:, 0, 0].add(0.01)
+    commit = trajectory_errors(broken, jnp.asarray(labels), mk, "threshold", "tolerant",
+                               allowed, cands)
+    np.testing.assert_array_equal(tied, [1.0, 1.0])
+    np.testing.assert_array_equal(commit, [0.0, 0.0])
