@@ -34,7 +34,9 @@ def test_reproduce_all_quick(tmp_path, capsys):
     assert {"mean", "sd", "ci95_low", "ci95_high", "values"} <= set(point)
     assert doc["config"]["runs"] == 2 and len(point["values"]) == 2  # --runs
     ref = doc["config"]["calibrated_reference"]  # exact Bayes probabilities, 96 trajectories
-    assert abs(ref["mean"] - 13 / 6) < 1e-9 and ref["lenient"] == 0.0
+    # 13/6 over all leaves; the thesis profile scores from leaf 2, where the first leaf's
+    # exact 0.5 tie (1 error per trajectory) is not scored: 13/6 - 1 = 7/6
+    assert abs(ref["mean"] - 7 / 6) < 1e-9 and ref["lenient"] == 0.0
     assert any(p["curve"].endswith("lenient count") for p in doc["points"])
     for fig in ("fig4_5", "fig4_6", "fig4_8", "fig4_9", "fig4_12", "fig4_13"):
         assert (ch4 / f"{fig}.png").exists()
