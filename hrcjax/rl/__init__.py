@@ -16,7 +16,10 @@
 - :mod:`hrcjax.rl.rng` -- the training key stream and the written-out threefry;
 - :mod:`hrcjax.rl.training` -- the jitted training sweeps through checkpoint budgets
   (:func:`train`, :func:`train_curves`);
-- :mod:`hrcjax.rl.evaluation` -- the Sec 5.6 evaluation and greedy rollouts.
+- :mod:`hrcjax.rl.evaluation` -- the Sec 5.6 evaluation and greedy rollouts;
+- :mod:`hrcjax.rl.gymnax_env` -- the environment as a gymnax ``Environment`` for any JAX
+  learner (:class:`HTMGymnaxEnv`, :func:`make_gymnax_env`; needs ``pip install 'hrcjax[gym]'``,
+  imported on first use of those names).
 
 Semantics: ``docs/rl_environment.md``.
 """
@@ -24,11 +27,13 @@ Semantics: ``docs/rl_environment.md``.
 from hrcjax.rl.builder import build_env
 from hrcjax.rl.configs import (
     ALGORITHMS,
+    DEFAULT_OBSERVATION,
     DEFAULT_PROFILE,
     LABELS,
     PROFILES,
     AlgoConfig,
     algorithm_config,
+    default_observation,
     make_env,
 )
 from hrcjax.rl.env import EnvParams, EnvState, HTMEnv, reset, step
@@ -37,8 +42,22 @@ from hrcjax.rl.options import OptionSet, chair_options
 from hrcjax.rl.policy import Learner, init_learner
 from hrcjax.rl.training import train, train_curves
 
+_GYMNAX_NAMES = ("GymnaxParams", "GymnaxState", "HTMGymnaxEnv", "make_gymnax_env",
+                 "policy_errors")
+
+
+def __getattr__(name: str):
+    # the gymnax adapter is imported on first use, so `import hrcjax` does not need gymnax
+    if name in _GYMNAX_NAMES:
+        from hrcjax.rl import gymnax_env
+
+        return getattr(gymnax_env, name)
+    raise AttributeError(f"module 'hrcjax.rl' has no attribute {name!r}")
+
+
 __all__ = [
     "ALGORITHMS",
+    "DEFAULT_OBSERVATION",
     "DEFAULT_PROFILE",
     "LABELS",
     "PROFILES",
@@ -50,6 +69,7 @@ __all__ = [
     "OptionSet",
     "algorithm_config",
     "build_env",
+    "default_observation",
     "chair_options",
     "evaluate",
     "greedy_rollout",

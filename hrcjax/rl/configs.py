@@ -7,7 +7,9 @@ Robot Watch / Communicative (Algs 2-4) and HMAB-RL Human Watch (Alg 5).
 readings: ``"thesis"`` (the training start state of Algs 1-5, the Sec 5.6 test inside options
 and the Sec 5.5.2 visit counter as the text argues them, the default) and ``"previous"`` (the
 readings before, kept bit-identical); :func:`algorithm_config` one algorithm under a profile
-with overrides; :func:`make_env` the environment an algorithm runs on. The learning rule is in
+with overrides; :func:`make_env` the environment an algorithm runs on (any task: a built-in,
+a :class:`Task` or a task file; a task without an object model observes its states exactly,
+:func:`default_observation`). The learning rule is in
 :mod:`hrcjax.rl.steps`, the training loops in :mod:`hrcjax.rl.training`.
 """
 
@@ -15,6 +17,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import os
 from typing import Any
 
 from hrcjax.rl.builder import build_env
@@ -22,11 +25,12 @@ from hrcjax.rl.env import HTMEnv
 from hrcjax.rl.options import OptionSet, chair_options
 from hrcjax.rl.paths import STARTS
 from hrcjax.rl.policy import check_unvisited
-from hrcjax.tasks import get_preferences, get_task
-from hrcjax.tasks.htm import Task
+from hrcjax.tasks import TASK_NAMES, get_preferences, get_task
+from hrcjax.tasks.htm import Task, load_task
 
-__all__ = ["ALGORITHMS", "LABELS", "PROFILES", "DEFAULT_PROFILE", "AlgoConfig",
-           "algorithm_config", "make_env"]
+__all__ = ["ALGORITHMS", "LABELS", "PROFILES", "DEFAULT_PROFILE", "DEFAULT_OBSERVATION",
+           "NO_OBJECTS_OBSERVATION", "AlgoConfig", "algorithm_config", "default_observation",
+           "make_env"]
 
 OPTION_TESTS = ("executed", "skip")
 FREQUENCIES = ("asked", "visits")
@@ -192,25 +196,73 @@ def algorithm_config(name: str, *, profile: str = DEFAULT_PROFILE,
     return AlgoConfig(name=name, **{**ALGORITHMS[name], **PROFILES[profile], **overrides})
 
 
+DEFAULT_OBSERVATION = "objects+last"
+"""The observation :func:`make_env` builds for a task with an object model
+(``metadata["objects"]``); a task without one gets :data:`NO_OBJECTS_OBSERVATION`."""
+
+NO_OBJECTS_OBSERVATION = "state"
+"""The observation :func:`make_env` builds for a task without an object model: every task
+state observed exactly (no object-presence features can be computed)."""
+
+
+def default_observation(task: Task) -> str:
+    """The observation :func:`make_env` uses for ``task`` unless told: ``"objects+last"``
+    (:data:`DEFAULT_OBSERVATION`) when the task carries an object model in
+    ``metadata["objects"]``, else ``"state"`` (:data:`NO_OBJECTS_OBSERVATION`)."""
+    has_objects = bool(task.metadata) and task.metadata.get("objects") is not None
+    return DEFAULT_OBSERVATION if has_objects else NO_OBJECTS_OBSERVATION
+
+
 @functools.lru_cache(maxsize=32)
-def _cached_env(cfg: AlgoConfig, task_name: str, max_steps: int | None) -> HTMEnv:
+def _cached_env(cfg: AlgoConfig, task_name: str, max_steps: int | None,
+                observation: str) -> HTMEnv:
     return build_env(
         get_task(task_name), get_preferences(cfg.preferences), cfg.scheme,
-        num_comm=cfg.num_comm, options=chair_options() if cfg.options else None,
+        observation=observation, num_comm=cfg.num_comm,
+        options=chair_options() if cfg.options else None,
         order_preference=cfg.order_preference, max_steps=max_steps,
     )
 
 
-def make_env(cfg: AlgoConfig, task: Task | str = "chair", prefs: Any = None, *,
-             options: OptionSet | None = None, max_steps: int | None = None) -> HTMEnv:
+def _resolve_task(task: Task | str | os.PathLike) -> Task:
+    """A :class:`Task` from a task, a built-in task name or a task file's path."""
+    if isinstance(task, Task):
+        return task
+    if isinstance(task, os.PathLike):
+        task = os.fspath(task)
+    if not isinstance(task, str):
+        raise TypeError("task must be a Task, a built-in task name or a task file's path, got "
+                        f"{type(task).__name__}")
+    if os.path.isfile(task):
+        return load_task(task)
+    try:
+        return get_task(task)
+    except KeyError:
+        raise ValueError(f"task {task!r} is neither a built-in task ({', '.join(TASK_NAMES)}) "
+                         "nor an existing task file") from None
+
+
+def make_env(cfg: AlgoConfig, task: Task | str | os.PathLike = "chair", prefs: Any = None, *,
+             options: OptionSet | None = None, max_steps: int | None = None,
+             observation: str | None = None) -> HTMEnv:
     """The environment of algorithm ``cfg``: its scheme, preference set (``cfg.preferences``
     unless ``prefs``), options (Tables 5.4-5.5 when ``cfg.options``, unless ``options``),
-    communicative actions and ordering preference, on ``task`` (a built-in task by name, the
-    chair by default; cached by name)."""
-    if isinstance(task, str) and prefs is None and options is None:
-        return _cached_env(cfg, task, max_steps)
-    t = get_task(task) if isinstance(task, str) else task
+    communicative actions and ordering preference, on ``task``: a :class:`Task`, a built-in
+    task by name (the chair by default; cached by name) or a task file's path (``.json``,
+    ``.yaml``, ``.yml``; read on every call).
+
+    ``observation`` is one of :data:`hrcjax.rl.env.OBSERVATIONS`; by default
+    :func:`default_observation`: ``"objects+last"`` for a task with an object model
+    (``metadata["objects"]``), ``"state"`` (every task state observed exactly) for a task
+    without one. A task without an object model has no object features, so it needs
+    ``prefs`` of its own leaves unless they are the chair's."""
+    if (isinstance(task, str) and not os.path.isfile(task) and prefs is None
+            and options is None):
+        obs = default_observation(_resolve_task(task)) if observation is None else observation
+        return _cached_env(cfg, task, max_steps, obs)
+    t = _resolve_task(task)
+    obs = default_observation(t) if observation is None else observation
     p = get_preferences(cfg.preferences) if prefs is None else prefs
     opts = options if options is not None else (chair_options() if cfg.options else None)
-    return build_env(t, p, cfg.scheme, num_comm=cfg.num_comm, options=opts,
+    return build_env(t, p, cfg.scheme, observation=obs, num_comm=cfg.num_comm, options=opts,
                      order_preference=cfg.order_preference, max_steps=max_steps)
