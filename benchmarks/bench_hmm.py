@@ -29,6 +29,13 @@ Quick smoke run::
     python benchmarks/bench_hmm.py --quick
 
 Needs the ``bench`` extra (dynamax, hmmlearn); a peer that is not installed is skipped.
+
+Where an iteration spends its time (issue 16)::
+
+    python benchmarks/bench_hmm.py --profile 256 --iters 20
+
+traces one steady-state hrcjax fit with the JAX profiler and prints the XLA CPU thunks
+(fusions, ``ynn_fusion`` dots, scans) that took the most time, summed over the fit.
 """
 
 from __future__ import annotations
@@ -162,6 +169,43 @@ def bench_hmmlearn(obs: np.ndarray, k: int, iters: int) -> dict | None:
     return {"ms": elapsed / done * 1e3, "compile_s": 0.0, "ll": ll / n, "iters": done}
 
 
+def profile_fit(obs: np.ndarray, k: int, iters: int, top: int = 25) -> None:
+    """Trace one steady-state hrcjax fit and print the XLA thunks that took the most time."""
+    import collections
+    import glob
+    import tempfile
+
+    from jax.profiler import ProfileData
+
+    def call(i: int):
+        return hmm.fit_em(jax.random.key(i), obs, None, k, num_iters=iters, tol=None)
+
+    jax.block_until_ready(call(0))
+    with tempfile.TemporaryDirectory() as d:
+        t0 = time.perf_counter()
+        with jax.profiler.trace(d):
+            jax.block_until_ready(call(1))
+        wall = time.perf_counter() - t0
+        pb = glob.glob(os.path.join(d, "**", "*.xplane.pb"), recursive=True)[0]
+        data = ProfileData.from_file(pb)
+    total: collections.Counter = collections.Counter()
+    count: collections.Counter = collections.Counter()
+    skip = ("ThunkExecutor", "$", "PjRt", "block_until_ready")
+    for plane in data.planes:
+        for line in plane.lines:
+            for ev in line.events:
+                if ev.name.startswith(skip):
+                    continue
+                total[ev.name] += ev.duration_ns
+                count[ev.name] += 1
+    n_e = iters + 1
+    print(f"# profile: K={k}, one fit of {iters} updates ({n_e} E-steps), {wall:.3f} s traced")
+    print("| thunk | ms per E-step | calls per E-step |")
+    print("|---|---:|---:|")
+    for name, ns in total.most_common(top):
+        print(f"| {name[:60]} | {ns / 1e6 / n_e:.3f} | {count[name] / n_e:g} |")
+
+
 def version(pkg: str) -> str:
     try:
         return md.version(pkg)
@@ -192,7 +236,16 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument(
         "--quick", action="store_true", help="small smoke run: K=4,16, N=50, 5 iterations, 1 repeat"
     )
+    ap.add_argument(
+        "--profile",
+        type=int,
+        default=0,
+        help="K: only profile one hrcjax fit at this K (JAX profiler) and print the top thunks",
+    )
     args = ap.parse_args(argv)
+    if args.profile:
+        profile_fit(make_data(args.n, args.t, args.d, seed=0), args.profile, args.iters)
+        return
     if args.quick:
         args.ks, args.n, args.iters, args.repeats = "4,16", 50, 5, 1
     ks = [int(x) for x in args.ks.split(",")]

@@ -162,7 +162,8 @@ def _emission_m_step(
     gamma_flat: Array, obs_flat: Array, prev: Array, alpha: Array, beta: Array
 ) -> Array:
     """Beta-MAP emission update: (sum gamma y + a) / (sum gamma + a + b)."""
-    num = gamma_flat.T @ obs_flat + alpha
+    # obs.T is the same every iteration (XLA hoists its transpose); gamma.T would be rebuilt.
+    num = (obs_flat.T @ gamma_flat).T + alpha
     den = gamma_flat.sum(0)[:, None] + alpha + beta
     # Clipped: float32 rounding can give 1 + 1 ulp, which the model file's check refuses.
     return jnp.where(den > 0, jnp.clip(num / jnp.where(den > 0, den, 1.0), 0.0, 1.0), prev)

@@ -23,9 +23,9 @@ Conventions
   the sum of the per-step log normalisers. Nothing underflows for long sequences (T = 10,000)
   or many features (D = 100).
 * Speed: at every step the forward and the backward recursion are one batched matrix product
-  over all sequences, ``(N, K) @ (K, K)``; the expected transition counts of all
-  (sequence, step) pairs are a single ``(K, N(T-1)) @ (N(T-1), K)`` matrix product. The flop
-  count of one E-step is about ``6 N T K^2``.
+  over all sequences, ``(N, K) @ (K, K)``; in the E-step the expected transition counts are
+  accumulated in the backward scan, one ``(K, N) @ (N, K)`` product per step (no transpose of
+  the whole forward array). The flop count of one E-step is about ``6 N T K^2``.
 * Internally the arrays are time-major, (T, N, K), so that ``lax.scan`` runs over the leading
   axis without transposes inside the loop; the ``*_time_major`` functions expose that layout to
   callers (such as an EM loop) that can transpose their data once, outside the loop.
@@ -204,11 +204,36 @@ def posterior_stats_time_major(
     Returns:
         :class:`PosteriorStats` with ``smoothed`` time-major (T, N, K).
     """
-    loglik, alpha, gamma, rs, _ = _forward_backward_tm(log_lik, mask, initial, transition, unroll)
+    b, m = _scaled_emissions(log_lik, mask)
+    alpha, c = _forward_scaled(b, initial, transition, unroll)
+    loglik = jnp.where(mask, jnp.log(c) + m, 0.0).sum(0)
+    transition_t = transition.T
+    maskf = mask[..., None].astype(alpha.dtype)
     k = transition.shape[-1]
-    # One matrix product over all (sequence, step) pairs: sum_t alpha_t^T r_t, times A.
-    xi_sum = transition * (alpha[:-1].reshape(-1, k).T @ rs.reshape(-1, k))
-    return PosteriorStats(loglik, gamma, gamma[0].sum(0), xi_sum)
+
+    # The expected transition counts are accumulated inside the backward scan, one
+    # (K, N) @ (N, K) product per step: sum_t alpha_t^T r_t with r_t = b_{t+1} beta_{t+1} /
+    # c_{t+1}, zero unless steps t and t+1 are both valid, times A. A single
+    # (K, N(T-1)) @ (N(T-1), K) product over all pairs has the same flops but makes XLA
+    # transpose the whole (T-1, N, K) alpha array in memory every E-step, which cost more than
+    # the product (measured in issue 16). The summation order differs from that single
+    # product, so the counts agree with it to float rounding, not bit for bit.
+    def step(
+        carry: tuple[Array, Array], xs: tuple[Array, Array, Array, Array]
+    ) -> tuple[tuple[Array, Array], Array]:
+        beta, xi = carry
+        b_next, c_next, alpha_t, m_pair = xs
+        r = b_next * beta / c_next[:, None]
+        beta_t = r @ transition_t
+        xi = xi + alpha_t.T @ (r * m_pair)
+        return (beta_t, xi), alpha_t * beta_t
+
+    init = (jnp.ones_like(alpha[0]), jnp.zeros((k, k), alpha.dtype))
+    (_, xi), gammas = lax.scan(
+        step, init, (b[1:], c[1:], alpha[:-1], maskf[:-1] * maskf[1:]), reverse=True, unroll=unroll
+    )
+    gamma = jnp.concatenate([gammas, alpha[-1:]], axis=0) * maskf
+    return PosteriorStats(loglik, gamma, gamma[0].sum(0), transition * xi)
 
 
 def _to_time_major(log_lik: Array, mask: Array | None) -> tuple[Array, Array]:
