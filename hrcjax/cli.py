@@ -278,7 +278,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
 def _cmd_fit(args: argparse.Namespace) -> int:
     import jax
-    import jax.numpy as jnp
+    import numpy as np
 
     from hrcjax.io.recordings import default_feature_names, read_labels, read_recordings
     from hrcjax.support.model import fit_model
@@ -325,12 +325,8 @@ def _cmd_fit(args: argparse.Namespace) -> int:
         num_iters=args.iters, tol=None if args.method == "sgd" else args.tol, rule=args.rule,
         threshold=args.threshold, dt=args.dt,
     )
-    # fit_em's float32 M-step can round an emission probability to 1 + 1 ulp, which the model
-    # file's reader refuses; clipping is a no-op otherwise.
-    emission = jnp.clip(model.hmm.emission, 0.0, 1.0)
-    model = model.replace(hmm=model.hmm._replace(emission=emission))
     save_model(out, model)
-    trace = [float(v) for v in model.log_likelihood_trace if v == v]
+    trace = [float(v) for v in np.asarray(model.log_likelihood_trace) if v == v]  # host copy
     what = (f"{int(labels.labelled.sum())} labelled recordings" if labels is not None
             else "no labels")
     print(f"fitted K = {model.num_states} states on {rec.num_recordings} recordings "
