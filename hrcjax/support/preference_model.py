@@ -49,6 +49,19 @@ Fallback = Literal["marginal", "zero"]
 _EMPTY = 1e-8  # a state's total posterior mass below this counts as "no mass"
 
 
+def _check_shapes(smoothed: jax.Array, labels: jax.Array, mask: jax.Array) -> None:
+    if smoothed.ndim != 3 or labels.ndim != 3 or mask.ndim != 2:
+        raise ValueError(
+            "expected smoothed (N, T, K), labels (N, T, B), mask (N, T); got "
+            f"{smoothed.shape}, {labels.shape}, {mask.shape}"
+        )
+    if smoothed.shape[:2] != labels.shape[:2] or smoothed.shape[:2] != mask.shape:
+        raise ValueError(
+            f"smoothed {smoothed.shape}, labels {labels.shape} and mask {mask.shape} must share "
+            "(N, T)"
+        )
+
+
 def label_mask(mask: jax.Array) -> jax.Array:
     """The labelled rows of an observation mask ``(N, T+1)``: every valid row but row 0.
 
@@ -87,16 +100,7 @@ def fit_preferences(
         pc = np.asarray(pseudocount)
         if pc.ndim != 0 or not bool(pc >= 0):
             raise ValueError(f"pseudocount must be a scalar >= 0, got {pseudocount!r}")
-    if smoothed.ndim != 3 or labels.ndim != 3 or mask.ndim != 2:
-        raise ValueError(
-            "expected smoothed (N, T, K), labels (N, T, B), mask (N, T); got "
-            f"{smoothed.shape}, {labels.shape}, {mask.shape}"
-        )
-    if smoothed.shape[:2] != labels.shape[:2] or smoothed.shape[:2] != mask.shape:
-        raise ValueError(
-            f"smoothed {smoothed.shape}, labels {labels.shape} and mask {mask.shape} must share "
-            "(N, T)"
-        )
+    _check_shapes(smoothed, labels, mask)
     m = mask.astype(smoothed.dtype)
     w = smoothed * m[..., None]
     num = jnp.einsum("ntk,ntb->kb", w, labels.astype(smoothed.dtype))
@@ -158,16 +162,7 @@ def preference_statistics(
         ``den[k] = sum_{n,t labelled} gamma_ntk``, in the dtype of ``smoothed``. Statistics of
         disjoint sets of recordings add up.
     """
-    if smoothed.ndim != 3 or labels.ndim != 3 or mask.ndim != 2:
-        raise ValueError(
-            "expected smoothed (N, T, K), labels (N, T, B), mask (N, T); got "
-            f"{smoothed.shape}, {labels.shape}, {mask.shape}"
-        )
-    if smoothed.shape[:2] != labels.shape[:2] or smoothed.shape[:2] != mask.shape:
-        raise ValueError(
-            f"smoothed {smoothed.shape}, labels {labels.shape} and mask {mask.shape} must share "
-            "(N, T)"
-        )
+    _check_shapes(smoothed, labels, mask)
     w = smoothed * mask.astype(smoothed.dtype)[..., None]
     # Labels at unlabelled rows may hold anything (NaN included): zero them, not just weight them.
     u = jnp.where(mask[..., None], labels, 0).astype(smoothed.dtype)
