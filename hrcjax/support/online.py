@@ -67,6 +67,7 @@ from jax import lax
 
 from hrcjax.hmm import core as hmm_core
 from hrcjax.support import decisions
+from hrcjax.tracing import is_concrete
 
 if TYPE_CHECKING:
     from hrcjax.support.model import SupportModel
@@ -285,6 +286,15 @@ def _shape(x: Any) -> tuple[int, ...]:
     return tuple(shape) if shape is not None else np.shape(x)
 
 
+def _check_last_axis(x: Any, name: str, n: int, axis: str, what: str) -> None:
+    """Raises naming ``name`` unless ``x`` has shape ``(..., n)``."""
+    shape = _shape(x)
+    if len(shape) < 1 or shape[-1] != n:
+        raise ValueError(
+            f"{name} must have shape (..., {axis}) with {axis} = {n} {what}, got {tuple(shape)}"
+        )
+
+
 def _check_model(model: Any) -> None:
     if isinstance(model, OnlineModel):
         k = model.initial.shape
@@ -300,12 +310,7 @@ def _check_model(model: Any) -> None:
 
 
 def _check_belief(model: SupportModel | OnlineModel, belief: Any) -> Array:
-    shape = _shape(belief)
-    k = model.num_states
-    if len(shape) < 1 or shape[-1] != k:
-        raise ValueError(
-            f"belief must have shape (..., K) with K = {k} states, got {tuple(shape)}"
-        )
+    _check_last_axis(belief, "belief", model.num_states, "K", "states")
     if isinstance(belief, np.ndarray | list | tuple):
         # Beliefs made by init_belief / update are trusted; hand-made ones are checked.
         b = np.asarray(belief, np.float64)
@@ -319,14 +324,9 @@ def _check_belief(model: SupportModel | OnlineModel, belief: Any) -> Array:
 
 
 def _check_obs_t(model: SupportModel | OnlineModel, obs_t: Any) -> Any:
-    shape = _shape(obs_t)
-    d = model.num_features
-    if len(shape) < 1 or shape[-1] != d:
-        raise ValueError(
-            f"obs_t must have shape (..., D) with D = {d} features (the model's "
-            f"feature_names), got {tuple(shape)}"
-        )
-    if isinstance(obs_t, jax.core.Tracer):
+    _check_last_axis(obs_t, "obs_t", model.num_features, "D",
+                     "features (the model's feature_names)")
+    if not is_concrete(obs_t):
         return obs_t
     o = np.asarray(obs_t)
     kind = o.dtype.kind
@@ -350,7 +350,7 @@ def _check_obs_t(model: SupportModel | OnlineModel, obs_t: Any) -> Any:
 def _check_dt(model: SupportModel | OnlineModel, dt: Any) -> Any:
     if dt is None:
         return model.dt
-    if not isinstance(dt, jax.core.Tracer):
+    if is_concrete(dt):
         d = np.asarray(dt)
         if d.ndim != 0 or not np.issubdtype(d.dtype, np.integer) or d < 0:
             raise ValueError(f"dt must be an integer >= 0, got {dt!r}")
@@ -358,12 +358,7 @@ def _check_dt(model: SupportModel | OnlineModel, dt: Any) -> Any:
 
 
 def _check_probs(model: SupportModel | OnlineModel, probs: Any) -> Any:
-    shape = _shape(probs)
-    b = model.num_behaviours
-    if len(shape) < 1 or shape[-1] != b:
-        raise ValueError(
-            f"probs must have shape (..., B) with B = {b} behaviours, got {tuple(shape)}"
-        )
+    _check_last_axis(probs, "probs", model.num_behaviours, "B", "behaviours")
     if isinstance(probs, np.ndarray | list | tuple):  # predict's own output is trusted
         p = np.asarray(probs)
         if not np.all(np.isfinite(p)):
