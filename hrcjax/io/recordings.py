@@ -550,6 +550,16 @@ def _align(path: Path, rec: Recordings, cells: np.ndarray, lines: np.ndarray,
     return idx, steps
 
 
+def _read_step_csv(p: Path, what: str, column: str) -> tuple[list[str], np.ndarray, np.ndarray]:
+    """A ``recording, step, <column>`` CSV (labels, leaves): suffix, header and rows checked."""
+    if p.suffix.lower() != ".csv":
+        raise RecordingsError(f"{p}: {what} files are CSV (.csv), got {p.suffix!r}")
+    header, cells, lines = _read_csv(p)
+    _check_header(p, header, ("recording", "step", column), exact=True)
+    _need_rows(p, cells)
+    return header, cells, lines
+
+
 def read_labels(path: PathLike, recordings: Recordings,
                 behaviour_names: Sequence[str]) -> Labels:
     """Reads a labels CSV (format in the module docstring) aligned with ``recordings``.
@@ -567,11 +577,7 @@ def read_labels(path: PathLike, recordings: Recordings,
             rows, missing or unexpected columns, an empty file -- naming line and column.
     """
     p = Path(path)
-    if p.suffix.lower() != ".csv":
-        raise RecordingsError(f"{p}: labels files are CSV (.csv), got {p.suffix!r}")
-    header, cells, lines = _read_csv(p)
-    _check_header(p, header, ("recording", "step", "behaviour"), exact=True)
-    _need_rows(p, cells)
+    header, cells, lines = _read_step_csv(p, "labels", "behaviour")
     names = tuple(behaviour_names)
     col = _column(p, header, "behaviour")
     beh = cells[:, col]
@@ -605,11 +611,7 @@ def read_leaves(path: PathLike, recordings: Recordings, task: Any) -> np.ndarray
     from hrcjax.tasks.htm import enabled_mask
 
     p = Path(path)
-    if p.suffix.lower() != ".csv":
-        raise RecordingsError(f"{p}: leaves files are CSV (.csv), got {p.suffix!r}")
-    header, cells, lines = _read_csv(p)
-    _check_header(p, header, ("recording", "step", "leaf"), exact=True)
-    _need_rows(p, cells)
+    header, cells, lines = _read_step_csv(p, "leaves", "leaf")
     col = _column(p, header, "leaf")
     leaf = cells[:, col]
     known = np.isin(leaf, np.array(task.leaf_names, dtype=str))
