@@ -763,13 +763,18 @@ def write_labels(path: PathLike, labels: Any, mask: Any, behaviour_names: Sequen
     rows.sort(key=lambda r: (r[0], r[1]))  # stable: behaviours stay in their order
     if not rows:
         raise ValueError("no labelled recording to write")
+    _write_step_csv(path, "labels", "behaviour", [(rid[i], s, name) for i, s, name in rows])
+
+
+def _write_step_csv(path: PathLike, what: str, column: str, rows: Sequence[Sequence[Any]]) -> None:
+    """Writes a ``recording, step, <column>`` CSV atomically (the readers' format)."""
     p = Path(path)
     if p.suffix.lower() != ".csv":
-        raise ValueError(f"labels files are CSV (.csv), got {p}")
+        raise ValueError(f"{what} files are CSV (.csv), got {p}")
     with atomic_open(p, "w", newline="") as f:
         w = csv.writer(f, lineterminator="\n")
-        w.writerow(["recording", "step", "behaviour"])
-        w.writerows([(rid[i], s, name) for i, s, name in rows])
+        w.writerow(["recording", "step", column])
+        w.writerows(rows)
 
 
 def write_leaves(path: PathLike, leaves: Any, mask: Any, leaf_names: Sequence[str], *,
@@ -796,10 +801,4 @@ def write_leaves(path: PathLike, leaves: Any, mask: Any, leaf_names: Sequence[st
     names = np.array(leaf_names, dtype=object)
     table = np.column_stack([np.array(rid, dtype=object)[nn], (tt + 1).astype(str),
                              names[lv[nn, tt]]])
-    p = Path(path)
-    if p.suffix.lower() != ".csv":
-        raise ValueError(f"leaves files are CSV (.csv), got {p}")
-    with atomic_open(p, "w", newline="") as f:
-        w = csv.writer(f, lineterminator="\n")
-        w.writerow(["recording", "step", "leaf"])
-        w.writerows(table.tolist())
+    _write_step_csv(path, "leaves", "leaf", table.tolist())
