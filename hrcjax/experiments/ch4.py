@@ -84,8 +84,9 @@ from hrcjax.tasks.observations import ObjectArrays, compile_objects, object_mode
 from hrcjax.tasks.preference_sets import PreferenceArrays, candidate_labels, compile_preferences
 
 __all__ = ["Ch4Config", "Ch4RunConfig", "EXPERIMENTS", "PROFILES", "DEFAULT_PROFILE",
-           "STATE_BUCKETS", "apply_profile", "default_config",
-           "padded_size", "quick_config", "sweep", "sweep_states", "run", "run_config"]
+           "STATE_BUCKETS", "TRAINING_FIELDS", "apply_profile", "default_config",
+           "group_configs", "padded_size", "precompile_groups", "quick_config", "sweep",
+           "sweep_group_states", "sweep_states", "run", "run_config", "training_key"]
 
 _POW2 = tuple(2**i for i in range(1, 9))  # 2 .. 256
 _NUM_RULES = 4  # rule arrays padded so preference sets share compilations
@@ -108,6 +109,10 @@ class Ch4Config:
         num_test: test trajectories per run.
         rule, mode: decision rule and error mode (:mod:`hrcjax.support.decisions`).
         em_iters, restarts: EM budget and random restarts.
+        em_tol: EM stops early when the mean log-likelihood per step gains less than this
+            (None: always ``em_iters`` iterations; under ``vmap`` a stop saves no time).
+        em_pseudocounts: EM's Dirichlet / Beta pseudo-counts ``(initial, transition,
+            emission)`` (:func:`hrcjax.hmm.fit_em`; 0: maximum likelihood).
         dt: anticipation (Eq 4.2-4.4).
         num_features: signature features n.
         pseudocount: preference-model pseudo-count (0: Eq 4.1 as printed).
@@ -153,6 +158,8 @@ class Ch4Config:
     cover_history: int = 1
     first_row: int = 0
     objects: str = "cumulative"
+    em_tol: float | None = None
+    em_pseudocounts: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     def validate(self) -> None:
         if self.observation not in ("signature", "objects"):
@@ -170,6 +177,13 @@ class Ch4Config:
                              f">= 1), got {self.labelled!r}, {self.cover_upto!r}")
         if self.first_row not in (0, 1):
             raise ValueError(f"{self.name}: first_row must be 0 or 1, got {self.first_row!r}")
+        if self.em_iters < 1 or self.restarts < 1:
+            raise ValueError(f"{self.name}: em_iters and restarts must be >= 1")
+        if self.em_tol is not None and not self.em_tol > 0:
+            raise ValueError(f"{self.name}: em_tol must be > 0 or None, got {self.em_tol!r}")
+        if len(self.em_pseudocounts) != 3 or min(self.em_pseudocounts) < 0:
+            raise ValueError(f"{self.name}: em_pseudocounts must be three values >= 0, "
+                             f"got {self.em_pseudocounts!r}")
         if self.objects not in ("cumulative", "block"):
             raise ValueError(f"{self.name}: objects must be 'cumulative' or 'block', "
                              f"got {self.objects!r}")
@@ -221,11 +235,19 @@ PROFILES: dict[str, dict[str, dict[str, Any]]] = {
 DEFAULT_PROFILE = "thesis"
 
 
+#: The fields a profile sets (the rest of a :class:`Ch4Config` is the experiment's design).
+READING_FIELDS: tuple[str, ...] = ("first_row", "init", "labelled", "objects")
+
+
 def apply_profile(cfg: Ch4Config, profile: str) -> Ch4Config:
-    """``cfg`` with the readings of :data:`PROFILES` ``[profile]`` for its observation kind."""
+    """``cfg`` with the readings of :data:`PROFILES` ``[profile]`` for its observation kind:
+    every field of :data:`READING_FIELDS` is first reset to its :class:`Ch4Config` default
+    (the previous reading), then the profile's values are set."""
     if profile not in PROFILES:
         raise ValueError(f"profile must be one of {sorted(PROFILES)}, got {profile!r}")
-    return dataclasses.replace(cfg, **PROFILES[profile][cfg.observation])
+    defaults = {f.name: f.default for f in dataclasses.fields(Ch4Config)
+                if f.name in READING_FIELDS}
+    return dataclasses.replace(cfg, **{**defaults, **PROFILES[profile][cfg.observation]})
 
 _FIGURES = {  # plot name -> (config, legend label) drawn in it; None: one curve per label count
     "fig4_5": (("fig4_5", None),),
@@ -258,12 +280,16 @@ class Ch4RunConfig:
         devices: devices (or a mesh) to shard the runs over (Python API only; None: one device).
         quick: the ``--quick`` sizes (:func:`quick_config`; set by the runner, not an option).
         profile: the readings, a key of :data:`PROFILES` (``"thesis"`` default, ``"previous"``).
+        fresh: discard units that ``out_dir/.units`` holds from a run with other options
+            (``--fresh``; otherwise such a cache is refused,
+            :class:`hrcjax.experiments.units.StaleUnitsError`).
     """
 
     runs: int | None = None
     devices: Any = None
     quick: bool = False
     profile: str = DEFAULT_PROFILE
+    fresh: bool = False
 
     def validate(self) -> None:
         """Refuses impossible values (:class:`hrcjax.experiments.runner.InvalidField`)."""
@@ -273,9 +299,14 @@ class Ch4RunConfig:
             cfg.validate()
 
     def figures(self) -> dict[str, Ch4Config]:
-        """The figures' configurations with these options applied, by name."""
+        """The figures' configurations, read from the package's sweep configs
+        (:data:`hrcjax.experiments.sweep_config.CH4_CONFIGS`, the same code path as ``hrcjax
+        sweep``), with these options applied, by name."""
+        from hrcjax.experiments.sweep_config import CH4_CONFIGS, load_sweep, shipped
+
         out = {}
-        for name, cfg in EXPERIMENTS.items():
+        for cfg in (c for n in CH4_CONFIGS for c in load_sweep(shipped(n)).ch4_configs()):
+            name = cfg.name
             cfg = apply_profile(cfg, self.profile)
             if self.quick:
                 cfg = quick_config(cfg)
@@ -383,24 +414,38 @@ def _pad_steps(x: jax.Array, steps: int) -> jax.Array:
     return jnp.pad(x, pad)
 
 
-def _run_model(
+def _fit_task_model(
     key: jax.Array,
     data: dict[str, jax.Array],
     num_states: jax.Array,
     *,
     cfg: Ch4Config,
     padded_states: int,
+) -> Any:
+    """EM on one run's unlabelled training trajectories (K real states in ``padded_states``):
+    the user-independent task model, shared by every preference set and test task scored on
+    it (:func:`training_key`)."""
+    k_fit = jax.random.split(key, 6)[2]
+    return hmm.fit_em(k_fit, data["train_obs"], data["train_mask"], num_states,
+                      num_iters=cfg.em_iters, tol=cfg.em_tol, num_restarts=cfg.restarts,
+                      padded_states=padded_states, init=cfg.init,
+                      initial_pseudocount=cfg.em_pseudocounts[0],
+                      transition_pseudocount=cfg.em_pseudocounts[1],
+                      emission_pseudocount=cfg.em_pseudocounts[2])
+
+
+def _score(
+    fit: Any,
+    data: dict[str, jax.Array],
+    num_states: jax.Array,
+    *,
+    cfg: Ch4Config,
 ) -> dict[str, jax.Array]:
-    """The K-dependent part of one run: EM (K real states in ``padded_states``), one
-    forward-backward pass over the test and the labelled trajectories, Eq 4.1 for every label
-    count (vectorised, nested subsets as masks), Eq 4.4 and the errors.
+    """One forward-backward pass of the task model over the test and the labelled trajectories,
+    Eq 4.1 for every label count (vectorised, nested subsets as masks), Eq 4.4 and the errors.
 
     Returns ``errors`` (C,), [``errors_lenient`` (C,)] and ``log_likelihood`` ().
     """
-    k_fit = jax.random.split(key, 6)[2]
-    fit = hmm.fit_em(k_fit, data["train_obs"], data["train_mask"], num_states,
-                     num_iters=cfg.em_iters, tol=None, num_restarts=cfg.restarts,
-                     padded_states=padded_states, init=cfg.init)
     params = fit.params
     # Filtered test posteriors and smoothed labelled posteriors from one batched pass.
     m_test, n_lab = data["test_obs"].shape[0], data["lab_obs"].shape[0]
@@ -434,6 +479,35 @@ def _run_model(
 
     return {**jax.vmap(errors_for)(counts),
             "log_likelihood": fit.final_objective[fit.best_restart]}
+
+
+def _run_model(
+    key: jax.Array,
+    data: dict[str, jax.Array],
+    num_states: jax.Array,
+    *,
+    cfg: Ch4Config,
+    padded_states: int,
+) -> dict[str, jax.Array]:
+    """The K-dependent part of one run: the task model (:func:`_fit_task_model`) and its
+    scores (:func:`_score`)."""
+    fit = _fit_task_model(key, data, num_states, cfg=cfg, padded_states=padded_states)
+    return _score(fit, data, num_states, cfg=cfg)
+
+
+def _run_group_model(
+    key: jax.Array,
+    datas: tuple[dict[str, jax.Array], ...],
+    num_states: jax.Array,
+    *,
+    cfgs: tuple[Ch4Config, ...],
+    padded_states: int,
+) -> tuple[dict[str, jax.Array], ...]:
+    """:func:`_run_model` for configurations sharing one :func:`training_key`: the task model
+    is trained once (on the first member's training trajectories, which every member's data
+    stage draws identically from the same run key) and each member is scored on it."""
+    fit = _fit_task_model(key, datas[0], num_states, cfg=cfgs[0], padded_states=padded_states)
+    return tuple(_score(fit, d, num_states, cfg=c) for d, c in zip(datas, cfgs, strict=True))
 
 
 def _with_lenient(cfg: Ch4Config) -> bool:
@@ -486,6 +560,33 @@ def _compiled_data(cfg: Ch4Config):
 def _compiled_model(cfg: Ch4Config, padded_states: int):
     fn = functools.partial(_run_model, cfg=cfg, padded_states=padded_states)
     return jax.jit(jax.vmap(fn, in_axes=(0, 0, None)), compiler_options=_MODEL_COMPILER_OPTIONS)
+
+
+@functools.lru_cache(maxsize=64)
+def _compiled_group_model(cfgs: tuple[Ch4Config, ...], padded_states: int):
+    fn = functools.partial(_run_group_model, cfgs=cfgs, padded_states=padded_states)
+    return jax.jit(jax.vmap(fn, in_axes=(0, 0, None)), compiler_options=_MODEL_COMPILER_OPTIONS)
+
+
+#: The :class:`Ch4Config` fields that define the user-independent task model of a run (Sec 4.1:
+#: the HMM is trained on unlabelled trajectories; only Eq 4.1 uses a user's labels):
+#: configurations equal in these (and in the master seed) share one trained HMM per (K, run).
+TRAINING_FIELDS: tuple[str, ...] = ("train_task", "observation", "objects", "num_features",
+                                    "num_train", "runs", "em_iters", "em_tol", "restarts",
+                                    "init", "em_pseudocounts")
+
+
+def training_key(cfg: Ch4Config) -> tuple[Any, ...]:
+    """The values of :data:`TRAINING_FIELDS`: equal keys, one shared task model."""
+    return tuple(getattr(cfg, f) for f in TRAINING_FIELDS)
+
+
+def group_configs(cfgs: Sequence[Ch4Config]) -> list[tuple[Ch4Config, ...]]:
+    """``cfgs`` grouped by :func:`training_key`, groups and members in first-seen order."""
+    groups: dict[tuple[Any, ...], list[Ch4Config]] = {}
+    for c in cfgs:
+        groups.setdefault(training_key(c), []).append(c)
+    return [tuple(g) for g in groups.values()]
 
 
 def _arrays(cfg: Ch4Config) -> tuple[Any, ...]:
@@ -543,6 +644,104 @@ def sweep_states(
     if "baseline" in data:
         out = {**out, "baseline": data["baseline"]}
     return {name: np.asarray(v) for name, v in out.items()}
+
+
+def sweep_group_states(
+    cfgs: Sequence[Ch4Config],
+    num_states: int,
+    keys: jax.Array,
+    devices: Sequence[jax.Device] | jax.sharding.Mesh | None = None,
+    *,
+    buckets: Sequence[int] | None = None,
+) -> list[dict[str, np.ndarray]]:
+    """:func:`sweep_states` for configurations that share one task model: each run's HMM is
+    trained once and every member (preference set, test task, label counts, rule, ...) is
+    scored on it, in one jitted call (plus one data-stage call per member).
+
+    Args:
+        cfgs: configurations with equal :func:`training_key` (else ValueError).
+        num_states, keys, devices, buckets: as :func:`sweep_states`.
+
+    Returns:
+        One :func:`sweep_states` result per member, in order; for the same keys the errors
+        equal those of training each member separately.
+    """
+    cfgs = tuple(cfgs)
+    if not cfgs:
+        raise ValueError("sweep_group_states needs at least one configuration")
+    for c in cfgs:
+        c.validate()
+        if training_key(c) != training_key(cfgs[0]):
+            diff = [f for f in TRAINING_FIELDS if getattr(c, f) != getattr(cfgs[0], f)]
+            raise ValueError(f"{c.name}: cannot share {cfgs[0].name}'s task model, it differs "
+                             f"in {', '.join(diff)}")
+    shape_cfgs = tuple(_shape_cfg(c) for c in cfgs)
+    k = int(num_states)
+    model_fn = _compiled_group_model(shape_cfgs, padded_size(k, buckets))
+    k_arr = jnp.asarray(k, jnp.int32)
+    datas = []
+    for c, sc in zip(cfgs, shape_cfgs, strict=True):
+        data_fn, arrays = _compiled_data(sc), _arrays(c)
+        if devices is None:
+            datas.append(data_fn(keys, *arrays))
+        else:
+            datas.append(shard_runs(lambda ks, f=data_fn, a=arrays: f(ks, *a), keys,
+                                    devices=devices))
+    datas = tuple(datas)
+    if devices is None:
+        outs = model_fn(keys, datas, k_arr)
+    else:
+        outs = shard_runs(lambda b: model_fn(*b, k_arr), (keys, datas), devices=devices)
+    results = []
+    for data, out in zip(datas, outs, strict=True):
+        if "baseline" in data:
+            out = {**out, "baseline": data["baseline"]}
+        results.append({name: np.asarray(v) for name, v in out.items()})
+    return results
+
+
+def precompile_groups(
+    pool: ThreadPoolExecutor,
+    plan: Sequence[tuple[Sequence[Ch4Config], int]],
+    batch: int,
+    buckets: Sequence[int] | None = None,
+) -> dict[tuple[Any, ...], list[Future]]:
+    """Traces the compiled stages of :func:`sweep_group_states` for every ``(members, K)`` of
+    ``plan`` at ``batch`` runs and submits their XLA compilations to ``pool`` (they run while
+    earlier units execute; XLA compiles without the GIL, and the later calls find the
+    executables in JAX's in-memory cache). Returns ``{(member names, K): futures to wait
+    for}``; shapes already submitted are skipped."""
+    keys = jax.ShapeDtypeStruct((batch,), jax.random.key(0).dtype)
+    k_shape = jax.ShapeDtypeStruct((), jnp.int32)
+    ready: dict[tuple[Any, ...], list[Future]] = {}
+    data_done: dict[Ch4Config, tuple[Future | None, Any]] = {}
+    for members, k in plan:
+        members = tuple(members)
+        shape_cfgs = tuple(_shape_cfg(c) for c in members)
+        kp = padded_size(k, buckets)
+        futs: list[Future] = []
+        shapes = []
+        for c, sc in zip(members, shape_cfgs, strict=True):
+            if sc not in data_done:
+                data_fn, arrays = _compiled_data(sc), _arrays(c)
+                tag = ("data", sc, batch)
+                fut = None
+                if tag not in _SUBMITTED:
+                    fut = pool.submit(data_fn.trace(keys, *arrays).lower().compile)
+                    _SUBMITTED.add(tag)
+                data_done[sc] = (fut, jax.eval_shape(data_fn, keys, *arrays))
+            fut, shape = data_done[sc]
+            if fut is not None:
+                futs.append(fut)
+            shapes.append(shape)
+        tag = ("group", shape_cfgs, kp, batch)
+        if tag not in _SUBMITTED:
+            lowered = _compiled_group_model(shape_cfgs, kp).trace(
+                keys, tuple(shapes), k_shape).lower()
+            futs.append(pool.submit(lowered.compile))
+            _SUBMITTED.add(tag)
+        ready[(tuple(c.name for c in members), k)] = futs
+    return ready
 
 
 def sweep(
@@ -614,7 +813,7 @@ def _start_compiles(
     return ready
 
 
-_SUBMITTED: set[tuple[Ch4Config, int, int]] = set()  # shapes already compiled in background
+_SUBMITTED: set[tuple[Any, ...]] = set()  # shapes already compiled in background
 
 
 # --------------------------------------------------------------------------------------------
@@ -683,24 +882,37 @@ def run(out_dir: Path, quick: bool = False, seed: int = 0, **options: Any) -> di
 
 def run_config(out_dir: Path, run_cfg: Ch4RunConfig, seed: int = 0) -> dict[str, Any]:
     """The work of :func:`run` for a resolved, validated ``run_cfg``."""
+    from hrcjax import __version__
+    from hrcjax.experiments import sweep as sweeps
+    from hrcjax.experiments.units import UnitStore
+
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
+    figures = run_cfg.figures()
+    digest = sweeps.config_digest({"ch4": [dataclasses.asdict(c) for c in figures.values()],
+                                   "seed": seed, "hrcjax": __version__})
+    store = UnitStore(out_dir, digest, fresh=run_cfg.fresh,
+                      meta={"reproduce": "ch4", "profile": run_cfg.profile, "seed": seed})
+    t0 = time.perf_counter()
+    swept = sweeps.run_supportive_configs(list(figures.values()), seed, store,
+                                          devices=run_cfg.devices)
     summary: dict[str, Any] = {}
     results: dict[str, tuple[Ch4Config, dict[str, Any]]] = {}
-    for name, cfg in run_cfg.figures().items():
-        t0 = time.perf_counter()
-        res = sweep(cfg, seed=seed, devices=run_cfg.devices)
+    for name, cfg in figures.items():
+        res = swept[name]
         ref = calibrated_reference(cfg)
         write_results(out_dir, name, _rows(cfg, res),
-                      {**dataclasses.asdict(cfg), "calibrated_reference": ref}, seed)
+                      {**dataclasses.asdict(cfg), "calibrated_reference": ref}, seed,
+                      created=False)  # a resumed run writes byte-identical files
         results[name] = (cfg, {**res, "calibrated": ref})
         mean = res["errors"].mean(axis=1)
         summary[name] = {"states": list(cfg.states), "label_counts": list(cfg.label_counts),
-                         "mean": mean.tolist(), "seconds": time.perf_counter() - t0,
-                         "calibrated_reference": ref}
+                         "mean": mean.tolist(), "calibrated_reference": ref}
         best = np.unravel_index(np.argmin(mean), mean.shape)
         log("ch4", f"{name}: best mean {mean[best]:.2f} errors at K={cfg.states[best[0]]}, "
-            f"{cfg.label_counts[best[1]]} labelled ({summary[name]['seconds']:.1f} s)")
+            f"{cfg.label_counts[best[1]]} labelled")
+    log("ch4", f"all figures in {time.perf_counter() - t0:.1f} s (units already in "
+        f"{store.root} are not recomputed)")
     ylabel = {"single": "errors per trajectory", "threshold": "errors per trajectory (FP + FN)"}
     for fig, members in _FIGURES.items():
         curves = []

@@ -183,18 +183,20 @@ def format_table_5_3(env, trace: dict) -> str:
 
 
 def _plot(path: pathlib.Path, budgets, curves: dict, title: str, band: str,
-          xlabel: str = "training episodes", xs: dict | None = None) -> None:
+          xlabel: str = "training episodes", xs: dict | None = None,
+          labels: dict | None = None) -> None:
+    labels = LABELS if labels is None else labels
     fig, ax = new_figure((7, 4.2))
     for name, pts in curves.items():
         x = np.asarray(xs[name] if xs else budgets, float)
         m = np.array([p["mean"] for p in pts])
         if band == "sd":
             sd = np.array([p["sd"] for p in pts])
-            ax.errorbar(x, m, yerr=sd, capsize=3, marker="o", ms=3, label=LABELS[name])
+            ax.errorbar(x, m, yerr=sd, capsize=3, marker="o", ms=3, label=labels[name])
         else:
             lo = np.array([p["ci95_low"] for p in pts])
             hi = np.array([p["ci95_high"] for p in pts])
-            ax.plot(x, m, marker="o", ms=3, label=LABELS[name])
+            ax.plot(x, m, marker="o", ms=3, label=labels[name])
             ax.fill_between(x, np.nan_to_num(lo, nan=m), np.nan_to_num(hi, nan=m), alpha=0.2)
     ax.axhline(HUMAN_LEVEL, color="grey", ls="--", lw=1, label="human level (Sec 4.2)")
     ax.set_xscale("log")

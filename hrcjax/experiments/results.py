@@ -112,6 +112,8 @@ def write_results(
     config: Mapping[str, Any],
     seed: int,
     summary: Mapping[str, Any] | None = None,
+    *,
+    created: bool = True,
 ) -> tuple[Path, Path]:
     """Writes ``out_dir/name.json`` and ``out_dir/name.csv`` (each atomically).
 
@@ -121,6 +123,8 @@ def write_results(
         config: the experiment's configuration (sizes, hyperparameters).
         seed: the master seed.
         summary: an optional ``summary`` block for the JSON file (e.g. Fig 5.2's order).
+        created: record the creation time (False: the files depend on the results only, so
+            a resumed sweep writes byte-identical files).
 
     Returns:
         The two paths.
@@ -136,7 +140,7 @@ def write_results(
         "seed": seed,
         "config": {k: _plain(v) for k, v in config.items()},
         "versions": package_versions(),
-        "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+        **({"created": time.strftime("%Y-%m-%dT%H:%M:%S%z")} if created else {}),
         "points": points,
     }
     if summary is not None:

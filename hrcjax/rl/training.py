@@ -290,6 +290,7 @@ def train_curves(
     inner: str = "while",
     devices: Any = None,
     return_learner: bool = False,
+    first_seed: int = 0,
 ) -> dict[str, np.ndarray]:
     """Errors-vs-episodes curves of ``n_seeds`` seeds in one jitted call.
 
@@ -304,6 +305,8 @@ def train_curves(
             budget ``B`` uses ``fold_in(fold_in(key, i), B)``).
         inner: ``"while"`` or ``"scan"`` (see :func:`run_episodes`).
         devices: a device list or mesh to shard the seeds across (None: default device).
+        first_seed: the seeds are ``first_seed .. first_seed + n_seeds - 1`` (a block of a
+            larger sweep gives exactly the rows of the whole sweep's call).
 
     Returns:
         numpy arrays: ``errors (n_seeds, K, n_test)`` errors per test trajectory, ``asks``
@@ -319,7 +322,10 @@ def train_curves(
         raise ValueError(f"n_test must be >= 1, got {n_test}")
     if protocol not in ("checkpoint", "independent"):
         raise ValueError(f"protocol must be 'checkpoint' or 'independent', got {protocol!r}")
-    keys = jax.vmap(lambda i: jax.random.fold_in(key, i))(jnp.arange(n_seeds))
+    if first_seed < 0:
+        raise ValueError(f"first_seed must be >= 0, got {first_seed}")
+    keys = jax.vmap(lambda i: jax.random.fold_in(key, i))(
+        jnp.arange(first_seed, first_seed + n_seeds))
 
     def call(ks, bud):
         bud = jnp.asarray(bud)
