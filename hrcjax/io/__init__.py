@@ -11,20 +11,24 @@ results and fitted models leave it without half-written files.
 The model file itself is :mod:`hrcjax.support.model_file`.
 """
 
+from typing import Any
+
 from hrcjax.io.atomic import atomic_open, atomic_write
-from hrcjax.io.recordings import (
-    Labels,
-    Recordings,
-    RecordingsError,
-    check_features,
-    default_feature_names,
-    read_labels,
-    read_leaves,
-    read_recordings,
-    write_labels,
-    write_leaves,
-    write_recordings,
-)
+
+# The recording readers need JAX / flax; importing them on first use keeps
+# ``hrcjax.io.atomic`` (used by every result writer and the unit cache) a light import.
+_RECORDINGS = ("Labels", "Recordings", "RecordingsError", "check_features",
+               "default_feature_names", "read_labels", "read_leaves", "read_recordings",
+               "write_labels", "write_leaves", "write_recordings")
+
+
+def __getattr__(name: str) -> Any:
+    if name in _RECORDINGS:
+        from hrcjax.io import recordings
+
+        return getattr(recordings, name)
+    raise AttributeError(f"module 'hrcjax.io' has no attribute {name!r}")
+
 
 __all__ = [
     "Labels",
