@@ -162,12 +162,56 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     for note in plan.notes:
         print(f"== note: {note}", flush=True)
     _enable_compilation_cache()
+    from hrcjax.experiments.units import Interrupted, StaleUnitsError
+
     for name, cfg in plan.configs.items():
         out = Path(args.out) / name
         print(f"== reproduce {name} -> {out}" + (" (quick)" if args.quick else ""), flush=True)
         start = time.perf_counter()
-        runner.run_resolved(name, cfg, out, seed=args.seed)
+        try:
+            runner.run_resolved(name, cfg, out, seed=args.seed)
+        except Interrupted as e:
+            print(f"hrcjax: {e}", file=sys.stderr)
+            return 130
+        except StaleUnitsError as e:
+            print(f"hrcjax: error: {e}", file=sys.stderr)
+            return 2
         print(f"== {name} done in {time.perf_counter() - start:.1f} s", flush=True)
+    return 0
+
+
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    if args.example:
+        from hrcjax.experiments.sweep_config import example
+
+        print(example(args.example), end="")
+        return 0
+    if args.config is None:
+        raise ValueError("sweep: give a CONFIG file (or --example supportive|learning)")
+    from hrcjax import distributed
+
+    # Before any other JAX work: a multi-process run needs jax.distributed first.
+    multi = distributed.initialize(args.coordinator, args.num_processes, args.process_id)
+    from hrcjax.experiments.sweep import run_sweep
+    from hrcjax.experiments.sweep_config import load_sweep
+    from hrcjax.experiments.units import Interrupted, StaleUnitsError
+
+    sweep = load_sweep(args.config)  # validated before any work
+    out = Path(args.out) if args.out else Path("sweeps") / sweep.name
+    _enable_compilation_cache()
+    devices = None
+    if multi:
+        import jax
+
+        devices = jax.devices()
+    try:
+        run_sweep(sweep, out, fresh=args.fresh, quiet=args.quiet, devices=devices)
+    except Interrupted as e:
+        print(f"hrcjax: {e}", file=sys.stderr)
+        return 130
+    except StaleUnitsError as e:
+        print(f"hrcjax: error: {e}", file=sys.stderr)
+        return 2
     return 0
 
 
@@ -549,11 +593,36 @@ def _parser() -> argparse.ArgumentParser:
     for opt, what in runner.CLI_OPTIONS.items():
         where = ", ".join(n for n, e in sorted(runner.EXPERIMENTS.items()) if opt in e.cli)
         kind = runner.CLI_TYPES[opt]
+        if kind is bool:
+            rep.add_argument(f"--{opt}", action="store_const", const=True, default=None,
+                             help=f"{what} (applies to {where})")
+            continue
         rep.add_argument(f"--{opt}", type=kind, default=None,
                          choices=runner.CLI_CHOICES.get(opt),
                          metavar="N" if kind is int else None,
                          help=f"{what} (applies to {where}; see below)")
     rep.set_defaults(func=_cmd_reproduce)
+
+    swp = sub.add_parser("sweep", help="run a sweep from a config file (supportive: Ch 4 "
+                         "type; learning: Ch 5 type), resumable", description=(
+                             "Runs every unit of CONFIG (YAML or JSON, validated before any "
+                             "work), caching each finished unit in OUT/.units: rerun the same "
+                             "command to resume after Ctrl-C or a crash. Start from "
+                             "'hrcjax sweep --example supportive' (or learning)."))
+    swp.add_argument("config", nargs="?", help="sweep config file (.yaml, .yml or .json)")
+    swp.add_argument("--out", help="output folder (default: sweeps/<config name>)")
+    swp.add_argument("--example", choices=("supportive", "learning"),
+                     help="print a commented starting config and exit")
+    swp.add_argument("--fresh", action="store_true",
+                     help="discard units cached in OUT by another configuration")
+    swp.add_argument("--quiet", action="store_true", help="no progress bar")
+    swp.add_argument("--coordinator", metavar="HOST:PORT",
+                     help="jax.distributed coordinator (process 0's address) of a "
+                     "multi-process run (docs/cluster.md); default: JAX's / SLURM's "
+                     "environment variables, else one process")
+    swp.add_argument("--num-processes", type=int, metavar="P", help="processes in the run")
+    swp.add_argument("--process-id", type=int, metavar="I", help="this process, 0..P-1")
+    swp.set_defaults(func=_cmd_sweep)
 
     sim = sub.add_parser("simulate", help="simulated recordings, labels and leaves of a task "
                          "(docs/file_formats.md)")

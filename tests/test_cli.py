@@ -70,5 +70,6 @@ def test_reproduce_help_states_the_options_per_experiment(capsys):
     applies = {name: {ln.split(":")[0] for ln in lines if "does not apply" not in ln}
                for name, lines in blocks.items() if name != "all"}
     assert applies == {"appA": {"--runs"}, "ch3": {"--primitives"},
-                       "ch4": {"--runs", "--profile"}, "ch5": {"--runs", "--seeds", "--profile"}}
-    assert all(len(lines) == 4 for name, lines in blocks.items() if name != "all")
+                       "ch4": {"--runs", "--profile", "--fresh"},
+                       "ch5": {"--runs", "--seeds", "--profile"}}
+    assert all(len(lines) == 5 for name, lines in blocks.items() if name != "all")

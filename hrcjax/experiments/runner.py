@@ -48,10 +48,13 @@ CLI_OPTIONS: dict[str, str] = {
     "primitives": "primitive learner: gaussian (finite Gaussian HMM) or bphmm (beta-process HMM)",
     "profile": "the readings of the thesis: thesis (argued from the text, default) or previous "
                "(the readings before issues 12 and 13)",
+    "fresh": "discard the unit cache (--out/.units) of a run with other options instead of "
+             "refusing it",
 }
 
 #: The value type of each of :data:`CLI_OPTIONS` (and, for strings, the allowed values).
-CLI_TYPES: dict[str, type] = {"runs": int, "seeds": int, "primitives": str, "profile": str}
+CLI_TYPES: dict[str, type] = {"runs": int, "seeds": int, "primitives": str, "profile": str,
+                              "fresh": bool}
 CLI_CHOICES: dict[str, tuple[str, ...]] = {"primitives": ("gaussian", "bphmm"),
                                            "profile": ("thesis", "previous")}
 
@@ -121,7 +124,8 @@ EXPERIMENTS: dict[str, Experiment] = {
         cli={"runs": ("n_runs", "independent simulated agent pools (10; quick 2)")},
         refuses={"seeds": "its independent simulated agent pools are --runs",
                  "primitives": "no motion primitives here (Ch 3 only)",
-                 "profile": "Appendix A has no alternative readings profile"},
+                 "profile": "Appendix A has no alternative readings profile",
+                 "fresh": "it keeps no unit cache (resumable units: ch4)"},
         sections=("sim",)),
     "ch3": Experiment(
         "ch3", "Chapter 3: primitives, Table 3.2, granularity search, participants",
@@ -130,13 +134,15 @@ EXPERIMENTS: dict[str, Experiment] = {
                                           "bphmm: the thesis's beta-process HMM (Sec 3.4.2)")},
         refuses={"runs": "one simulated data set and one evaluation, no repeated runs",
                  "seeds": "one simulated data set and one evaluation, no repeated runs",
-                 "profile": "Chapter 3 has no alternative readings profile"}),
+                 "profile": "Chapter 3 has no alternative readings profile",
+                 "fresh": "it keeps no unit cache (resumable units: ch4)"}),
     "ch4": Experiment(
         "ch4", "Chapter 4: error vs hidden states, transfer, random baseline (Figs 4.5-4.13)",
         "hrcjax.experiments.ch4", "Ch4RunConfig",
         cli={"runs": ("runs", "runs per (K, label count) of every figure (10; quick 3)"),
              "profile": ("profile", "Sec 4.2 scored from leaf 2, data-driven EM start, covering "
-                                    "labelled set (thesis, default) or the previous readings")},
+                                    "labelled set (thesis, default) or the previous readings"),
+             "fresh": ("fresh", "discard units cached by a run with other options")},
         refuses={"seeds": "every run has its own seed; the number of runs is --runs",
                  "primitives": "no motion primitives here (Ch 3 only)"}),
     "ch5": Experiment(
@@ -147,7 +153,8 @@ EXPERIMENTS: dict[str, Experiment] = {
                                 "at least --runs)"),
              "profile": ("profiles", "run only this learner profile (default: both, thesis "
                                      "first; quick: thesis)", lambda v: (v,))},
-        refuses={"primitives": "no motion primitives here (Ch 3 only)"},
+        refuses={"primitives": "no motion primitives here (Ch 3 only)",
+                 "fresh": "it keeps no unit cache (resumable units: ch4)"},
         prefixes={"hp_": "hp"}),
 }
 """The reproductions, by name."""
