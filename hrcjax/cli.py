@@ -193,10 +193,13 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     # Before any other JAX work: a multi-process run needs jax.distributed first.
     multi = distributed.initialize(args.coordinator, args.num_processes, args.process_id)
     from hrcjax.experiments.sweep import run_sweep
-    from hrcjax.experiments.sweep_config import load_sweep
+    from hrcjax.experiments.sweep_config import SHIPPED, load_sweep, shipped
     from hrcjax.experiments.units import Interrupted, StaleUnitsError
 
-    sweep = load_sweep(args.config)  # validated before any work
+    path = args.config
+    if not Path(path).exists() and Path(path).stem in SHIPPED and not Path(path).parent.name:
+        path = shipped(path)  # a config shipped with hrcjax, e.g. ch4_sec41
+    sweep = load_sweep(path)  # validated before any work
     out = Path(args.out) if args.out else Path("sweeps") / sweep.name
     _enable_compilation_cache()
     devices = None
@@ -609,7 +612,9 @@ def _parser() -> argparse.ArgumentParser:
                              "work), caching each finished unit in OUT/.units: rerun the same "
                              "command to resume after Ctrl-C or a crash. Start from "
                              "'hrcjax sweep --example supportive' (or learning)."))
-    swp.add_argument("config", nargs="?", help="sweep config file (.yaml, .yml or .json)")
+    swp.add_argument("config", nargs="?", help="sweep config file (.yaml, .yml or .json), or "
+                     "the name of a config shipped with hrcjax (ch4_sec41, ch4_fig4_8_self, "
+                     "ch4_fig4_9_self, ch4_sec42, ch5_learning)")
     swp.add_argument("--out", help="output folder (default: sweeps/<config name>)")
     swp.add_argument("--example", choices=("supportive", "learning"),
                      help="print a commented starting config and exit")
