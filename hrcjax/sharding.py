@@ -1,4 +1,4 @@
-"""Sharding a batched computation's leading (runs / seeds) axis across devices.
+"""Sharding a batched computation's leading (runs / seeds) axis across devices and processes.
 
 Infrastructure shared by the Ch 4 sweeps (:mod:`hrcjax.experiments.ch4`) and the Ch 5 learners
 (:mod:`hrcjax.rl`); it implements no thesis section itself.
@@ -7,9 +7,22 @@ Sweeps in hrcjax are functions vmapped over a leading axis of independent runs (
 per run). :func:`shard_runs` runs such a function with that axis split across a list of devices
 (or a 1-D mesh): it pads the axis to a multiple of the device count by repeating the last run,
 places the inputs with a ``NamedSharding`` over a ``"runs"`` mesh axis, calls the jitted
-function (its computation follows the inputs' sharding), and cuts the padding off again. Each
-run computes exactly what it computes on one device, so results are identical to the unsharded
-call for the same keys.
+function (its computation follows the inputs' sharding), and cuts the padding off again.
+
+The devices may belong to several processes (a ``jax.distributed`` job, see
+:mod:`hrcjax.distributed` and ``docs/cluster.md``): every process then makes the same call
+with the same, whole inputs; each builds the global input arrays from its copy (placing the
+rows of its own devices, no communication), and every process gets the whole output back (an
+all-gather), as NumPy arrays.
+
+What a run computes does not depend on the other runs, but its float rounding can depend on
+how many runs one device computes together: XLA compiles a vmapped reduction (e.g. a sum over
+a run's ``(104, 16)`` array) into different code for different batch shapes, so a run's float
+sums can differ in the last bits between ``R`` runs on one device and ``R / n`` on each of
+``n``. Integers and other exact results are identical. ``runs_per_device=B`` makes every device
+compute exactly ``B`` runs per call (the runs are computed in consecutive steps of ``B`` per
+device), so results are bit-identical for any number of devices and processes with the same
+``B``, and to the unsharded call with batches of ``B`` runs.
 
 Test it on a CPU-only machine with forced host devices::
 
@@ -18,6 +31,7 @@ Test it on a CPU-only machine with forced host devices::
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -32,7 +46,8 @@ _AXIS = "runs"
 
 
 def make_mesh(devices: Sequence[jax.Device] | Mesh | None = None) -> Mesh:
-    """A 1-D mesh named ``"runs"`` over ``devices`` (default: all local devices)."""
+    """A 1-D mesh named ``"runs"`` over ``devices`` (default: ``jax.devices()``, every device
+    of every process)."""
     if isinstance(devices, Mesh):
         if devices.axis_names != (_AXIS,):
             # Flatten any mesh into a 1-D runs mesh over the same devices.
@@ -50,11 +65,80 @@ def _pad(x: Any, n_pad: int) -> Any:
     return jnp.concatenate([x, jnp.repeat(x[-1:], n_pad, axis=0)], axis=0)
 
 
+def _spans_processes(mesh: Mesh) -> bool:
+    """Whether ``mesh`` holds devices this process cannot address (other processes')."""
+    me = jax.process_index()
+    return any(d.process_index != me for d in mesh.devices.flat)
+
+
+def _is_key(x: Any) -> bool:
+    return isinstance(x, jax.Array) and jax.dtypes.issubdtype(x.dtype, jax.dtypes.prng_key)
+
+
+def _host(x: Any) -> np.ndarray:
+    """The whole of ``x`` as a NumPy array on this process (PRNG keys: their key data)."""
+    if _is_key(x):
+        x = jax.random.key_data(x)
+    if isinstance(x, jax.Array) and not x.is_fully_addressable:
+        from jax.experimental import multihost_utils
+
+        return multihost_utils.process_allgather(x, tiled=True)
+    return np.asarray(x)
+
+
+def _global_input(data: np.ndarray, sharding: NamedSharding, impl: Any) -> jax.Array:
+    """The global array, split along the runs axis, of ``data``, which every process holds
+    whole (identically): each process places the rows of its own devices. ``impl``: the PRNG
+    implementation when ``data`` is key data, else None."""
+    arr = jax.make_array_from_callback(data.shape, sharding, lambda idx: data[idx])
+    return arr if impl is None else jax.random.wrap_key_data(arr, impl=impl)
+
+
+@functools.lru_cache(maxsize=256)
+def _replicate_fn(mesh: Mesh, is_key: tuple[bool, ...]) -> Callable[[list], list]:
+    """A jitted copy of every output to every device of ``mesh`` (so to every process), PRNG
+    keys as key data; cached, so repeat calls reuse its compilation."""
+
+    def replicate(leaves: list) -> list:
+        return [jax.random.key_data(x) if k else x for x, k in zip(leaves, is_key, strict=True)]
+
+    return jax.jit(replicate, out_shardings=NamedSharding(mesh, PartitionSpec()))
+
+
+def _shard_across_processes(fn: Callable[..., Any], batched: Any, static_args: tuple,
+                            mesh: Mesh, r: int, step: int) -> Any:
+    sharding = NamedSharding(mesh, PartitionSpec(_AXIS))
+    leaves, treedef = jax.tree.flatten(batched)
+    impls = [jax.random.key_impl(x) if _is_key(x) else None for x in leaves]
+    n_pad = (-r) % step
+    host = []
+    for x in leaves:
+        data = _host(x)
+        if n_pad:
+            data = np.concatenate([data, np.repeat(data[-1:], n_pad, axis=0)], axis=0)
+        host.append(data)
+    parts = []
+    for start in range(0, r + n_pad, step):
+        chunk = [_global_input(h[start:start + step], sharding, impl)
+                 for h, impl in zip(host, impls, strict=True)]
+        out_leaves, out_tree = jax.tree.flatten(fn(jax.tree.unflatten(treedef, chunk),
+                                                   *static_args))
+        out_impls = [jax.random.key_impl(x) if _is_key(x) else None for x in out_leaves]
+        # Dispatch every step before waiting for any result.
+        parts.append(_replicate_fn(mesh, tuple(i is not None for i in out_impls))(out_leaves))
+    outs = [np.concatenate([np.asarray(x.addressable_data(0)) for x in p], axis=0)[:r]
+            for p in zip(*parts, strict=True)]
+    outs = [o if impl is None else jax.random.wrap_key_data(o, impl=impl)
+            for o, impl in zip(outs, out_impls, strict=True)]
+    return jax.tree.unflatten(out_tree, outs)
+
+
 def shard_runs(
     fn: Callable[..., Any],
     batched: Any,
     *static_args: Any,
     devices: Sequence[jax.Device] | Mesh | None = None,
+    runs_per_device: int | None = None,
 ) -> Any:
     """Calls ``fn(batched, *static_args)`` with ``batched``'s leading axis split across devices.
 
@@ -65,11 +149,18 @@ def shard_runs(
             calls reuse its compilation. The remaining arguments are passed through unchanged.
         batched: pytree of arrays with leading axis ``R``.
         *static_args: further arguments of ``fn``.
-        devices: device list or mesh; ``None`` uses every local device. With one device this
-            is a plain jitted call.
+        devices: device list or mesh; ``None`` uses every device (``jax.devices()``: all
+            processes' in a multi-process run). With one device this is a plain jitted call.
+        runs_per_device: ``B``: call ``fn`` on ``B`` runs per device at a time (consecutive
+            steps of ``B * n_devices`` runs, the last padded), so the results do not depend on
+            the number of devices or processes, even in float rounding (module docstring).
+            ``None``: one call with ``ceil(R / n_devices)`` runs per device.
 
     Returns:
-        ``fn``'s output, leading axis ``R``, identical to the unsharded call.
+        ``fn``'s output, leading axis ``R``. When the devices span several processes
+        (:mod:`hrcjax.distributed`), every process must make the same call with the same
+        ``batched`` (each holds it whole); each then gets the whole output as NumPy arrays
+        (PRNG keys as key arrays on its default device).
     """
     mesh = make_mesh(devices)
     n_dev = mesh.devices.size
@@ -77,10 +168,26 @@ def shard_runs(
     if len(sizes) != 1:
         raise ValueError(f"all batched inputs need the same leading axis, got sizes {sizes}")
     (r,) = sizes
-    n_pad = (-r) % n_dev
-    padded = jax.tree.map(lambda x: _pad(x, n_pad), batched)
+    if runs_per_device is not None and int(runs_per_device) < 1:
+        raise ValueError(f"runs_per_device must be >= 1, got {runs_per_device}")
+    per_device = max(1, -(-r // n_dev)) if runs_per_device is None else int(runs_per_device)
+    step = n_dev * per_device  # runs per call of fn
+    if _spans_processes(mesh):
+        if r == 0:
+            raise ValueError("shard_runs across processes needs at least one run")
+        return _shard_across_processes(fn, batched, static_args, mesh, r, step)
     sharding = NamedSharding(mesh, PartitionSpec(_AXIS))
-    padded = jax.device_put(padded, sharding)
-    # A jitted ``fn`` compiles once per input sharding and follows the inputs' placement.
-    out = fn(padded, *static_args)
-    return jax.tree.map(lambda x: x[:r], out)
+    n_pad = (-r) % step
+    padded = jax.tree.map(lambda x: _pad(x, n_pad), batched)
+    if runs_per_device is None or step == r + n_pad:
+        padded = jax.device_put(padded, sharding)
+        # A jitted ``fn`` compiles once per input sharding and follows the inputs' placement.
+        out = fn(padded, *static_args)
+        return jax.tree.map(lambda x: x[:r], out)
+    parts = []
+    for start in range(0, r + n_pad, step):
+        # dynamic_slice: one compilation for every step (a static slice compiles per start)
+        chunk = jax.tree.map(lambda x, s=start: jax.lax.dynamic_slice_in_dim(x, s, step),
+                             padded)
+        parts.append(fn(jax.device_put(chunk, sharding), *static_args))
+    return jax.tree.map(lambda *p: jnp.concatenate(p, axis=0)[:r], *parts)

@@ -28,6 +28,54 @@ SCRIPT = textwrap.dedent("""
 """)
 
 
+STEPS_SCRIPT = textwrap.dedent("""
+    import jax, jax.numpy as jnp, numpy as np
+    from jax import monitoring
+    from hrcjax.sharding import shard_runs
+    assert len(jax.devices()) == 4, jax.devices()
+    compiles = []
+    monitoring.register_event_duration_secs_listener(
+        lambda ev, d, **kw: compiles.append(ev)
+        if ev == "/jax/core/compile/backend_compile_duration" else None)
+    def per_run(b):
+        x = jax.random.normal(b["key"], (104, 16)) + b["shift"]   # a long reduction per run
+        return {"sum": x.sum(), "key": jax.random.split(b["key"])[0]}
+    f = jax.jit(jax.vmap(per_run))
+    def batch(seed, r=7):
+        return {"key": jax.random.split(jax.random.key(seed), r),
+                "shift": jnp.arange(r, dtype=jnp.float32)}
+    def plain_in_twos(b):   # one device, runs two at a time, no shard_runs
+        outs = [f(jax.tree.map(lambda x: x[i:i + 2], b)) for i in range(0, 7, 2)]
+        return {"sum": np.concatenate([np.asarray(o["sum"]) for o in outs]),
+                "key": np.concatenate([np.asarray(jax.random.key_data(o["key"])) for o in outs])}
+    ref = plain_in_twos(batch(0))
+    for devs in (jax.devices(), jax.devices()[:2], jax.devices()[:1]):
+        out = shard_runs(f, batch(0), devices=devs, runs_per_device=2)
+        assert out["sum"].shape == (7,) and out["key"].shape == (7,)
+        np.testing.assert_array_equal(np.asarray(out["sum"]), ref["sum"])
+        np.testing.assert_array_equal(np.asarray(jax.random.key_data(out["key"])), ref["key"])
+    # Repeat calls with the same shapes compile nothing (with and without runs_per_device).
+    for rpd in (None, 2):
+        shard_runs(f, batch(1), devices=jax.devices(), runs_per_device=rpd)
+        n = len(compiles)
+        again = shard_runs(f, batch(2), devices=jax.devices(), runs_per_device=rpd)
+        jax.block_until_ready(again)
+        assert len(compiles) == n, (rpd, compiles[n:])
+    try:
+        shard_runs(f, batch(0), devices=jax.devices(), runs_per_device=0)
+    except ValueError as e:
+        assert "runs_per_device" in str(e)
+    else:
+        raise AssertionError("runs_per_device=0 must raise")
+    print("OK")
+""")
+
+
+def test_runs_per_device_is_independent_of_the_device_count_and_compiles_once():
+    res = run_with_host_devices(STEPS_SCRIPT, 4, timeout=300)
+    assert res.returncode == 0 and "OK" in res.stdout, res.stderr[-3000:]
+
+
 def test_sharded_equals_single_device_on_forced_host_devices():
     res = run_with_host_devices(SCRIPT, 4, timeout=300)
     assert res.returncode == 0 and "OK" in res.stdout, res.stderr[-3000:]
