@@ -188,6 +188,8 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         return 0
     if args.config is None:
         raise ValueError("sweep: give a CONFIG file (or --example supportive|learning)")
+    if args.runs_per_device is not None and args.runs_per_device < 1:
+        raise ValueError(f"sweep: --runs-per-device must be >= 1, got {args.runs_per_device}")
     from hrcjax import distributed
 
     # Before any other JAX work: a multi-process run needs jax.distributed first.
@@ -208,7 +210,8 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
 
         devices = jax.devices()
     try:
-        run_sweep(sweep, out, fresh=args.fresh, quiet=args.quiet, devices=devices)
+        run_sweep(sweep, out, fresh=args.fresh, quiet=args.quiet, devices=devices,
+                  runs_per_device=args.runs_per_device)
     except Interrupted as e:
         print(f"hrcjax: {e}", file=sys.stderr)
         return 130
@@ -627,6 +630,10 @@ def _parser() -> argparse.ArgumentParser:
                      "environment variables, else one process")
     swp.add_argument("--num-processes", type=int, metavar="P", help="processes in the run")
     swp.add_argument("--process-id", type=int, metavar="I", help="this process, 0..P-1")
+    swp.add_argument("--runs-per-device", type=int, metavar="B",
+                     help="each device computes B runs (seeds) per call, so results are "
+                     "bit-identical for any number of processes and devices (without it the "
+                     "errors are too; a log-likelihood's last bits may not be)")
     swp.set_defaults(func=_cmd_sweep)
 
     sim = sub.add_parser("simulate", help="simulated recordings, labels and leaves of a task "

@@ -12,7 +12,8 @@ errors for every label count at once (:mod:`hrcjax.support.decisions`). ``K`` se
 :func:`sweep` loops over it in Python; ``K`` is padded with inert states to a few compiled
 sizes (:data:`STATE_BUCKETS`) and the compiled functions are cached (and compiled in the
 background while earlier ``K`` run). The runs axis can be sharded over devices
-(``devices=``), with identical results.
+(``devices=``, also of several processes), with identical errors (the log-likelihood's float
+rounding can depend on the runs per device unless ``runs_per_device`` fixes it).
 
 ``hrcjax reproduce ch4 [--quick] [--runs N] [--seed S] [--out DIR]`` runs :func:`run_config`
 with the :class:`Ch4RunConfig` that :mod:`hrcjax.experiments.runner` resolves (``--runs``: runs
@@ -609,6 +610,7 @@ def sweep_states(
     devices: Sequence[jax.Device] | jax.sharding.Mesh | None = None,
     *,
     buckets: Sequence[int] | None = None,
+    runs_per_device: int | None = None,
 ) -> dict[str, np.ndarray]:
     """Every run and label count for one number of hidden states: two jitted, vmapped calls.
 
@@ -621,6 +623,10 @@ def sweep_states(
         keys: ``(R,)`` one PRNG key per run.
         devices: device list or mesh to shard the runs over (default: one device).
         buckets: state padding sizes (default :data:`STATE_BUCKETS`; ``()``: no padding).
+        runs_per_device: with ``devices``, runs per device per call
+            (:func:`hrcjax.sharding.shard_runs`: fixed, the float rounding of
+            ``log_likelihood`` does not depend on the number of devices or processes; the
+            errors never do).
 
     Returns:
         ``errors`` ``(R, len(label_counts))`` mean errors per test trajectory (for tolerant
@@ -639,8 +645,10 @@ def sweep_states(
         data = data_fn(keys, *arrays)
         out = model_fn(keys, data, k_arr)
     else:
-        data = shard_runs(lambda ks: data_fn(ks, *arrays), keys, devices=devices)
-        out = shard_runs(lambda b: model_fn(*b, k_arr), (keys, data), devices=devices)
+        data = shard_runs(lambda ks: data_fn(ks, *arrays), keys, devices=devices,
+                          runs_per_device=runs_per_device)
+        out = shard_runs(lambda b: model_fn(*b, k_arr), (keys, data), devices=devices,
+                         runs_per_device=runs_per_device)
     if "baseline" in data:
         out = {**out, "baseline": data["baseline"]}
     return {name: np.asarray(v) for name, v in out.items()}
@@ -653,6 +661,7 @@ def sweep_group_states(
     devices: Sequence[jax.Device] | jax.sharding.Mesh | None = None,
     *,
     buckets: Sequence[int] | None = None,
+    runs_per_device: int | None = None,
 ) -> list[dict[str, np.ndarray]]:
     """:func:`sweep_states` for configurations that share one task model: each run's HMM is
     trained once and every member (preference set, test task, label counts, rule, ...) is
@@ -660,7 +669,7 @@ def sweep_group_states(
 
     Args:
         cfgs: configurations with equal :func:`training_key` (else ValueError).
-        num_states, keys, devices, buckets: as :func:`sweep_states`.
+        num_states, keys, devices, buckets, runs_per_device: as :func:`sweep_states`.
 
     Returns:
         One :func:`sweep_states` result per member, in order; for the same keys the errors
@@ -686,12 +695,13 @@ def sweep_group_states(
             datas.append(data_fn(keys, *arrays))
         else:
             datas.append(shard_runs(lambda ks, f=data_fn, a=arrays: f(ks, *a), keys,
-                                    devices=devices))
+                                    devices=devices, runs_per_device=runs_per_device))
     datas = tuple(datas)
     if devices is None:
         outs = model_fn(keys, datas, k_arr)
     else:
-        outs = shard_runs(lambda b: model_fn(*b, k_arr), (keys, datas), devices=devices)
+        outs = shard_runs(lambda b: model_fn(*b, k_arr), (keys, datas), devices=devices,
+                          runs_per_device=runs_per_device)
     results = []
     for data, out in zip(datas, outs, strict=True):
         if "baseline" in data:

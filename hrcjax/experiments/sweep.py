@@ -117,6 +117,7 @@ def run_supportive_configs(
     quiet: bool = False,
     buckets: Sequence[int] | None = None,
     precompile: bool = True,
+    runs_per_device: int | None = None,
 ) -> dict[str, dict[str, np.ndarray]]:
     """Every configuration of ``cfgs`` (Ch4Configs, distinct names), task models shared.
 
@@ -131,6 +132,9 @@ def run_supportive_configs(
         buckets: state padding (:data:`hrcjax.experiments.ch4.STATE_BUCKETS` by default).
         precompile: compile the units' shapes on background threads while earlier units run
             (single process, no ``devices``).
+        runs_per_device: runs per device per call (:func:`hrcjax.sharding.shard_runs`): the
+            results, float rounding included, then do not depend on the number of devices or
+            processes. Without ``devices``, this process's devices are used.
 
     Returns:
         ``{name: {"errors": (S, R, C), "log_likelihood": (S, R), ["errors_lenient"],
@@ -138,6 +142,8 @@ def run_supportive_configs(
     """
     from hrcjax.experiments import ch4
 
+    if runs_per_device is not None and devices is None:
+        devices = jax.local_devices()
     names = [c.name for c in cfgs]
     if len(set(names)) != len(names):
         raise ValueError(f"configuration names must be distinct, got {names}")
@@ -165,7 +171,7 @@ def run_supportive_configs(
                 fut.result()
         keys = jax.random.split(jax.random.fold_in(master, u.states), u.members[0].runs)
         outs = ch4.sweep_group_states(u.members, u.states, keys[u.start:u.stop], devices,
-                                      buckets=buckets)
+                                      buckets=buckets, runs_per_device=runs_per_device)
         return {f"{c.name}/{field}": v for c, out in zip(u.members, outs, strict=True)
                 for field, v in out.items()}
 
@@ -257,9 +263,10 @@ def _learning_units(sweep: Any) -> list[tuple[str, int, tuple[int, ...], int, in
     return out
 
 
-def run_learning(sweep: Any, store: Any, *, devices: Any = None,
-                 quiet: bool = False) -> dict[str, dict[str, np.ndarray]]:
-    """Every algorithm of a :class:`~hrcjax.experiments.sweep_config.LearningSweep`.
+def run_learning(sweep: Any, store: Any, *, devices: Any = None, quiet: bool = False,
+                 runs_per_device: int | None = None) -> dict[str, dict[str, np.ndarray]]:
+    """Every algorithm of a :class:`~hrcjax.experiments.sweep_config.LearningSweep`
+    (``devices``, ``runs_per_device``: as :func:`run_supportive_configs`, over seeds).
 
     Returns ``{label: {"errors": (seeds, budgets, n_test), "decisions", "primitive_steps",
     "completed", "order_ok": (seeds, budgets), "asks": (seeds, budgets, n_test)}}``
@@ -268,6 +275,8 @@ def run_learning(sweep: Any, store: Any, *, devices: Any = None,
     from hrcjax.rl import make_env, train_curves
     from hrcjax.tasks import get_preferences
 
+    if runs_per_device is not None and devices is None:
+        devices = jax.local_devices()
     units = _learning_units(sweep)
     by_id = {u[0]: u for u in units}
     master = jax.random.key(sweep.seed)
@@ -287,10 +296,10 @@ def run_learning(sweep: Any, store: Any, *, devices: Any = None,
         if sweep.protocol == "checkpoint":
             return train_curves(jax.random.fold_in(k_alg, 1), env, cfg, budgets, b - a,
                                 sweep.n_test, protocol="checkpoint", devices=devices,
-                                first_seed=a)
+                                first_seed=a, runs_per_device=runs_per_device)
         return train_curves(jax.random.fold_in(k_alg, 0), env, cfg, budgets, b - a,
                             sweep.n_test, protocol="independent", devices=devices,
-                            first_seed=a)
+                            first_seed=a, runs_per_device=runs_per_device)
 
     done = _run_units([u[0] for u in units], compute, store, "learning units", quiet)
     if len(done) < len(units):
@@ -350,9 +359,10 @@ def _learning_files(out_dir: Path, sweep: Any, results: Mapping[str, Any],
 
 
 def run_sweep(sweep: Any, out_dir: str | Path, *, fresh: bool = False, quiet: bool = False,
-              devices: Any = None) -> list[Path]:
+              devices: Any = None, runs_per_device: int | None = None) -> list[Path]:
     """Runs a validated sweep (:func:`hrcjax.experiments.sweep_config.load_sweep`) into
     ``out_dir``: units cached in ``out_dir/.units``, result files and plots (process 0 only).
+    ``devices`` / ``runs_per_device``: as :func:`run_supportive_configs`.
 
     Returns the files written (empty on other processes). Raises
     :class:`hrcjax.experiments.units.StaleUnitsError` for a cache of another configuration
@@ -379,11 +389,12 @@ def run_sweep(sweep: Any, out_dir: str | Path, *, fresh: bool = False, quiet: bo
         cfgs = sweep.ch4_configs()
         results = run_supportive_configs(cfgs, sweep.seed, store,
                                          runs_per_unit=sweep.runs_per_unit, devices=devices,
-                                         quiet=quiet)
+                                         quiet=quiet, runs_per_device=runs_per_device)
         files = _supportive_files(out_dir, cfgs, results, sweep.seed, provenance) \
             if writer and results else []
     else:
-        results = run_learning(sweep, store, devices=devices, quiet=quiet)
+        results = run_learning(sweep, store, devices=devices, quiet=quiet,
+                               runs_per_device=runs_per_device)
         files = _learning_files(out_dir, sweep, results, provenance) \
             if writer and results else []
     if writer:

@@ -291,6 +291,7 @@ def train_curves(
     devices: Any = None,
     return_learner: bool = False,
     first_seed: int = 0,
+    runs_per_device: int | None = None,
 ) -> dict[str, np.ndarray]:
     """Errors-vs-episodes curves of ``n_seeds`` seeds in one jitted call.
 
@@ -307,6 +308,9 @@ def train_curves(
         devices: a device list or mesh to shard the seeds across (None: default device).
         first_seed: the seeds are ``first_seed .. first_seed + n_seeds - 1`` (a block of a
             larger sweep gives exactly the rows of the whole sweep's call).
+        runs_per_device: with ``devices``, seeds per device per call
+            (:func:`hrcjax.sharding.shard_runs`; fixed, results do not depend on the number of
+            devices or processes even in float rounding).
 
     Returns:
         numpy arrays: ``errors (n_seeds, K, n_test)`` errors per test trajectory, ``asks``
@@ -334,7 +338,8 @@ def train_curves(
         from hrcjax.sharding import shard_runs
 
         # The module-level jitted batch, so a repeat sharded call reuses its compilation.
-        return shard_runs(_train_batch, ks, bud, env, cfg, int(n_test), inner, devices=devices)
+        return shard_runs(_train_batch, ks, bud, env, cfg, int(n_test), inner, devices=devices,
+                          runs_per_device=runs_per_device)
 
     if protocol == "checkpoint":
         outs, learner = call(keys, b)

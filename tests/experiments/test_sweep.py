@@ -121,7 +121,9 @@ def _files(out: Path) -> dict[str, bytes]:
 
 def test_resume_after_sigkill_gives_identical_files(tmp_path):
     cfg = tmp_path / "sweep.yaml"
-    cfg.write_text(_SUPPORTIVE.format(task="chair_simple", states="[2, 3, 4, 5, 6, 7]", runs=2,
+    # K = 3 (padded to 16 states), 20 (64), 70, 90: each later K waits for a compilation of
+    # seconds, so the kill after the first units lands mid-sweep.
+    cfg.write_text(_SUPPORTIVE.format(task="chair_simple", states="[3, 20, 70, 90]", runs=2,
                                       per_unit=1))
     env = {**os.environ, "HRCJAX_CACHE": "off"}
     whole = tmp_path / "whole"
@@ -132,13 +134,59 @@ def test_resume_after_sigkill_gives_identical_files(tmp_path):
     deadline = time.monotonic() + 300
     units = cut / ".units"
     while time.monotonic() < deadline and proc.poll() is None:
-        if units.is_dir() and len(list(units.glob("*.npz"))) >= 3:
+        if units.is_dir() and len(list(units.glob("*.npz"))) >= 2:
             break
-        time.sleep(0.05)
+        time.sleep(0.01)
     proc.send_signal(signal.SIGKILL)
     proc.wait(timeout=30)
     kept = len(list(units.glob("*.npz")))
-    assert 1 <= kept < 12, f"the kill should land mid-sweep ({kept} of 12 units stored)"
+    assert 1 <= kept < 8, f"the kill should land mid-sweep ({kept} of 8 units stored)"
     assert not (cut / "mine.json").exists()
     subprocess.run(_sweep_cmd(cfg, cut), check=True, env=env, timeout=600)
     assert _files(cut) == _files(whole)
+
+
+def _free_port() -> int:
+    import socket
+
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _clean_env() -> dict[str, str]:
+    env = {k: v for k, v in os.environ.items()
+           if not k.startswith(("JAX_", "SLURM_", "OMPI_")) and k != "XLA_FLAGS"}
+    return {**env, "JAX_PLATFORMS": "cpu", "HRCJAX_CACHE": "off"}
+
+
+@pytest.mark.parametrize("kind", ["supportive", "learning"])
+def test_two_processes_write_the_files_of_one(tmp_path, kind):
+    """2 processes on 127.0.0.1 (jax.distributed, CPU collectives) against 1 process: the
+    same result files, byte for byte (a fixed number of runs per device)."""
+    cfg = tmp_path / "sweep.yaml"
+    if kind == "supportive":
+        cfg.write_text(_SUPPORTIVE.format(task="chair_simple", states="[3, 5]", runs=4,
+                                          per_unit="null"))
+    else:
+        cfg.write_text("kind: learning\nname: mine\nalgorithms: [human_watch, hmab]\n"
+                       "budgets: [1, 3]\nseeds: 4\nn_test: 2\n")
+    env = _clean_env()
+    one = tmp_path / "one"
+    subprocess.run(_sweep_cmd(cfg, one) + ["--runs-per-device", "1"], check=True, env=env,
+                   timeout=300)
+    two = tmp_path / "two"
+    port = _free_port()
+    procs = [subprocess.Popen(_sweep_cmd(cfg, two) + [
+        "--runs-per-device", "1", "--coordinator", f"127.0.0.1:{port}", "--num-processes", "2",
+        "--process-id", str(i)], env=env, stderr=subprocess.PIPE, text=True) for i in (0, 1)]
+    try:
+        for p in procs:
+            _, err = p.communicate(timeout=300)
+            assert p.returncode == 0, err
+    finally:
+        for p in procs:
+            if p.poll() is None:
+                p.kill()
+    files = _files(one)
+    assert "mine.json" in files and _files(two) == files
