@@ -184,7 +184,7 @@ def format_table_5_3(env, trace: dict) -> str:
 
 def _plot(path: pathlib.Path, budgets, curves: dict, title: str, band: str,
           xlabel: str = "training episodes", xs: dict | None = None,
-          labels: dict | None = None) -> None:
+          labels: dict | None = None, human_level: float | None = HUMAN_LEVEL) -> None:
     labels = LABELS if labels is None else labels
     fig, ax = new_figure((7, 4.2))
     for name, pts in curves.items():
@@ -198,7 +198,8 @@ def _plot(path: pathlib.Path, budgets, curves: dict, title: str, band: str,
             hi = np.array([p["ci95_high"] for p in pts])
             ax.plot(x, m, marker="o", ms=3, label=labels[name])
             ax.fill_between(x, np.nan_to_num(lo, nan=m), np.nan_to_num(hi, nan=m), alpha=0.2)
-    ax.axhline(HUMAN_LEVEL, color="grey", ls="--", lw=1, label="human level (Sec 4.2)")
+    if human_level is not None:
+        ax.axhline(human_level, color="grey", ls="--", lw=1, label="human level (Sec 4.2)")
     ax.set_xscale("log")
     ax.set_xlabel(xlabel)
     ax.set_ylabel("errors per test trajectory")

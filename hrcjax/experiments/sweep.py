@@ -92,12 +92,42 @@ def _distributed_todo(units: Sequence[str], store: Any) -> list[str]:
     return [u for u, t in zip(units, todo, strict=True) if t]
 
 
+class _Pipeline:
+    """Computes unit ``i + 1`` on a second thread while unit ``i`` runs (one process, one
+    device): one unit's XLA computation keeps about 1.5 of 2 CPU cores busy (small products,
+    sequential scans), two keep both. Each unit computes exactly what it computes alone, so
+    results are unchanged; a unit in flight at a stop request is finished, then dropped."""
+
+    def __init__(self, compute: Callable[[str], Mapping[str, Any]], order: Sequence[str]):
+        self._compute, self._order = compute, list(order)
+        self._pos = {u: i for i, u in enumerate(self._order)}
+        self._pool = ThreadPoolExecutor(max_workers=1)
+        self._futures: dict[str, Any] = {}
+
+    def __call__(self, uid: str) -> Mapping[str, Any]:
+        i = self._pos[uid]
+        for u in self._order[i:i + 2]:
+            if u not in self._futures:
+                self._futures[u] = self._pool.submit(self._compute, u)
+        return self._futures.pop(uid).result()
+
+    def close(self) -> None:
+        self._pool.shutdown(wait=True, cancel_futures=True)
+
+
 def _run_units(units: Sequence[str], compute: Callable[[str], Mapping[str, Any]], store: Any,
-               desc: str, quiet: bool) -> dict[str, dict[str, np.ndarray]]:
+               desc: str, quiet: bool, pipeline: bool = False
+               ) -> dict[str, dict[str, np.ndarray]]:
     from hrcjax import distributed
     from hrcjax.experiments.units import run_units
 
     multi = distributed.process_count() > 1
+    if pipeline and not multi:
+        pipe = _Pipeline(compute, [u for u in units if not store.has(u)])
+        try:
+            return run_units(units, pipe, store, desc=desc, quiet=quiet)
+        finally:
+            pipe.close()
     if multi:
         todo = set(_distributed_todo(units, store))
         out = {u: store.load(u) for u in units if u not in todo and store.has(u)}
@@ -176,7 +206,8 @@ def run_supportive_configs(
                 for field, v in out.items()}
 
     try:
-        done = _run_units([u.id for u in units], compute, store, "supportive units", quiet)
+        done = _run_units([u.id for u in units], compute, store, "supportive units", quiet,
+                          pipeline=devices is None)
     finally:
         if pool is not None:
             pool.shutdown(wait=True, cancel_futures=True)
@@ -301,7 +332,8 @@ def run_learning(sweep: Any, store: Any, *, devices: Any = None, quiet: bool = F
                             sweep.n_test, protocol="independent", devices=devices,
                             first_seed=a, runs_per_device=runs_per_device)
 
-    done = _run_units([u[0] for u in units], compute, store, "learning units", quiet)
+    done = _run_units([u[0] for u in units], compute, store, "learning units", quiet,
+                      pipeline=devices is None)
     if len(done) < len(units):
         return {}
     results = {}
@@ -322,10 +354,13 @@ def run_learning(sweep: Any, store: Any, *, devices: Any = None, quiet: bool = F
 def _learning_files(out_dir: Path, sweep: Any, results: Mapping[str, Any],
                     provenance: Mapping[str, Any]) -> list[Path]:
     """``<name>.json/csv`` (per-seed mean errors per algorithm and budget), ``<name>.png``
-    (errors vs episodes, log x, 95% intervals over seeds, human level) and summary.json."""
+    (errors vs episodes, log x, 95% intervals over seeds; the thesis's human level on the
+    chair) and summary.json."""
     from hrcjax.experiments import ch5
 
     budgets = list(sweep.budgets)
+    # The thesis's human level (Sec 4.2) was measured on the chair only.
+    human = ch5.HUMAN_LEVEL if sweep.task == "chair" else None
     rows, curves, summary = [], {}, {}
     for alg in sweep.algorithms:
         r = results[alg.label]
@@ -338,15 +373,17 @@ def _learning_files(out_dir: Path, sweep: Any, results: Mapping[str, Any],
             pts.append(summarise(vals))
         curves[alg.label] = pts
         m = [p["mean"] for p in pts]
-        hit = [b for b, v in zip(budgets, m, strict=True) if v <= ch5.HUMAN_LEVEL]
-        summary[alg.label] = {"mean": m, "human_level_at": hit[0] if hit else None}
+        summary[alg.label] = {"mean": m}
+        if human is not None:
+            hit = [b for b, v in zip(budgets, m, strict=True) if v <= human]
+            summary[alg.label]["human_level_at"] = hit[0] if hit else None
         log("sweep", f"{alg.label}: mean errors by budget "
             + ", ".join(f"{b}: {v:.2f}" for b, v in zip(budgets, m, strict=True)))
     written = list(write_results(out_dir, sweep.name, rows, {"sweep": provenance}, sweep.seed,
                                  created=False))
     ch5._plot(out_dir / f"{sweep.name}.png", budgets, curves,
               f"{sweep.name} ({sweep.seeds} seeds, {sweep.protocol} protocol, 95% CI)", "ci",
-              labels={a.label: a.label for a in sweep.algorithms})
+              labels={a.label: a.label for a in sweep.algorithms}, human_level=human)
     written.append(out_dir / f"{sweep.name}.png")
     write_json(out_dir / "summary.json", {"seed": sweep.seed, "budgets": budgets,
                                           "sweep": provenance, "algorithms": summary})

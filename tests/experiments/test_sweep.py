@@ -190,3 +190,26 @@ def test_two_processes_write_the_files_of_one(tmp_path, kind):
                 p.kill()
     files = _files(one)
     assert "mine.json" in files and _files(two) == files
+
+
+def test_ctrl_c_stops_after_the_current_unit_and_names_what_is_kept(tmp_path):
+    cfg = tmp_path / "sweep.yaml"
+    cfg.write_text(_SUPPORTIVE.format(task="chair_simple", states="[3, 20, 70, 90]", runs=2,
+                                      per_unit=1))
+    env = {**os.environ, "HRCJAX_CACHE": "off"}
+    out = tmp_path / "out"
+    proc = subprocess.Popen(_sweep_cmd(cfg, out), env=env, stderr=subprocess.PIPE, text=True)
+    units = out / ".units"
+    deadline = time.monotonic() + 300
+    while time.monotonic() < deadline and proc.poll() is None:
+        if units.is_dir() and list(units.glob("*.npz")):
+            break
+        time.sleep(0.01)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=300)
+    kept = len(list(units.glob("*.npz")))
+    assert proc.returncode == 130, err
+    assert "stopped after unit" in err and f"{kept} of 8 units kept in {units}" in err, err
+    assert kept < 8 and not (out / "mine.json").exists()
+    subprocess.run(_sweep_cmd(cfg, out), check=True, env=env, timeout=600)
+    assert len(list(units.glob("*.npz"))) == 8 and (out / "mine.json").is_file()
