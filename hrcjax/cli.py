@@ -154,6 +154,9 @@ def _enable_compilation_cache() -> None:
 
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
+    from hrcjax.sharding import use_cpu_cores
+
+    use_cpu_cores()  # before any JAX computation: Ch 4 shards its runs over the CPU cores
     from hrcjax.experiments import runner
 
     # Every experiment's options are validated (runner.OptionError) before the first one runs.
@@ -162,21 +165,31 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     for note in plan.notes:
         print(f"== note: {note}", flush=True)
     _enable_compilation_cache()
-    from hrcjax.experiments.units import Interrupted, StaleUnitsError
-
     for name, cfg in plan.configs.items():
         out = Path(args.out) / name
         print(f"== reproduce {name} -> {out}" + (" (quick)" if args.quick else ""), flush=True)
         start = time.perf_counter()
-        try:
-            runner.run_resolved(name, cfg, out, seed=args.seed)
-        except Interrupted as e:
-            print(f"hrcjax: {e}", file=sys.stderr)
-            return 130
-        except StaleUnitsError as e:
-            print(f"hrcjax: error: {e}", file=sys.stderr)
-            return 2
+        rc = _resumable(lambda name=name, cfg=cfg, out=out: runner.run_resolved(
+            name, cfg, out, seed=args.seed))
+        if rc:
+            return rc
         print(f"== {name} done in {time.perf_counter() - start:.1f} s", flush=True)
+    return 0
+
+
+def _resumable(work: Any) -> int:
+    """Runs ``work()`` (a resumable sweep); 130 after a stop request (Ctrl-C / SIGTERM, the
+    units done are kept), 2 for a unit cache of another configuration, else 0."""
+    from hrcjax.experiments.units import Interrupted, StaleUnitsError
+
+    try:
+        work()
+    except Interrupted as e:
+        print(f"hrcjax: {e}", file=sys.stderr)
+        return 130
+    except StaleUnitsError as e:
+        print(f"hrcjax: error: {e}", file=sys.stderr)
+        return 2
     return 0
 
 
@@ -191,12 +204,13 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     if args.runs_per_device is not None and args.runs_per_device < 1:
         raise ValueError(f"sweep: --runs-per-device must be >= 1, got {args.runs_per_device}")
     from hrcjax import distributed
+    from hrcjax.sharding import use_cpu_cores
 
-    # Before any other JAX work: a multi-process run needs jax.distributed first.
+    # Before any other JAX work: the CPU devices, then jax.distributed for many processes.
+    use_cpu_cores()
     multi = distributed.initialize(args.coordinator, args.num_processes, args.process_id)
     from hrcjax.experiments.sweep import run_sweep
     from hrcjax.experiments.sweep_config import SHIPPED, load_sweep, shipped
-    from hrcjax.experiments.units import Interrupted, StaleUnitsError
 
     path = args.config
     if not Path(path).exists() and Path(path).stem in SHIPPED and not Path(path).parent.name:
@@ -209,16 +223,8 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         import jax
 
         devices = jax.devices()
-    try:
-        run_sweep(sweep, out, fresh=args.fresh, quiet=args.quiet, devices=devices,
-                  runs_per_device=args.runs_per_device)
-    except Interrupted as e:
-        print(f"hrcjax: {e}", file=sys.stderr)
-        return 130
-    except StaleUnitsError as e:
-        print(f"hrcjax: error: {e}", file=sys.stderr)
-        return 2
-    return 0
+    return _resumable(lambda: run_sweep(sweep, out, fresh=args.fresh, quiet=args.quiet,
+                                        devices=devices, runs_per_device=args.runs_per_device))
 
 
 # --------------------------------------------------------------------------------------------

@@ -40,7 +40,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
-__all__ = ["make_mesh", "shard_runs"]
+__all__ = ["default_devices", "make_mesh", "shard_runs", "use_cpu_cores"]
 
 _AXIS = "runs"
 
@@ -57,6 +57,37 @@ def make_mesh(devices: Sequence[jax.Device] | Mesh | None = None) -> Mesh:
     if not devs:
         raise ValueError("shard_runs needs at least one device")
     return Mesh(np.asarray(devs), (_AXIS,))
+
+
+def default_devices() -> list[jax.Device] | None:
+    """This process's devices when it has more than one (several GPUs, or CPU devices made by
+    :func:`use_cpu_cores`), else None (a plain one-device call)."""
+    devs = jax.local_devices()
+    return list(devs) if len(devs) > 1 else None
+
+
+def use_cpu_cores(num_devices: int | None = None) -> int:
+    """Splits the host CPU into ``num_devices`` JAX devices (default: ``$HRCJAX_CPU_DEVICES``,
+    else 2 on a machine with at least 2 cores), so that a sweep sharded over them
+    (:func:`default_devices`) keeps every core busy: one device's computation of a Ch 4 unit
+    (sequential scans of batched products) used 1.5 of 2 cores, two devices 1.9
+    (docs/benchmarks.md, issue 15). A no-op (returning the current count) when the user has
+    set the CPU device count (``XLA_FLAGS``' ``xla_force_host_platform_device_count``,
+    ``JAX_NUM_CPU_DEVICES``) or JAX's backends have already started; call it before any JAX
+    computation. ``HRCJAX_CPU_DEVICES=1`` keeps one device."""
+    import os
+
+    if num_devices is None:
+        text = os.environ.get("HRCJAX_CPU_DEVICES", "")
+        num_devices = int(text) if text.strip() else min(2, os.cpu_count() or 1)
+    user_set = ("xla_force_host_platform_device_count" in os.environ.get("XLA_FLAGS", "")
+                or "JAX_NUM_CPU_DEVICES" in os.environ)
+    if num_devices > 1 and not user_set:
+        try:
+            jax.config.update("jax_num_cpu_devices", int(num_devices))
+        except RuntimeError:  # backends already initialised: keep them as they are
+            pass
+    return int(jax.config.jax_num_cpu_devices)
 
 
 def _pad(x: Any, n_pad: int) -> Any:

@@ -278,7 +278,10 @@ class Ch4RunConfig:
     Attributes:
         runs: runs per (K, label count) of every figure (``--runs``; None: each figure's own,
             the thesis's 10, quick 3).
-        devices: devices (or a mesh) to shard the runs over (Python API only; None: one device).
+        devices: devices (or a mesh) to shard the runs over (Python API only; None:
+            :func:`hrcjax.sharding.default_devices`, this process's devices when it has several,
+            e.g. the CPU devices ``hrcjax reproduce`` makes with
+            :func:`hrcjax.sharding.use_cpu_cores`).
         quick: the ``--quick`` sizes (:func:`quick_config`; set by the runner, not an option).
         profile: the readings, a key of :data:`PROFILES` (``"thesis"`` default, ``"previous"``).
         fresh: discard units that ``out_dir/.units`` holds from a run with other options
@@ -904,8 +907,10 @@ def run_config(out_dir: Path, run_cfg: Ch4RunConfig, seed: int = 0) -> dict[str,
     store = UnitStore(out_dir, digest, fresh=run_cfg.fresh,
                       meta={"reproduce": "ch4", "profile": run_cfg.profile, "seed": seed})
     t0 = time.perf_counter()
-    swept = sweeps.run_supportive_configs(list(figures.values()), seed, store,
-                                          devices=run_cfg.devices)
+    from hrcjax.sharding import default_devices
+
+    devices = run_cfg.devices if run_cfg.devices is not None else default_devices()
+    swept = sweeps.run_supportive_configs(list(figures.values()), seed, store, devices=devices)
     summary: dict[str, Any] = {}
     results: dict[str, tuple[Ch4Config, dict[str, Any]]] = {}
     for name, cfg in figures.items():

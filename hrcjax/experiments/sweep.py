@@ -92,42 +92,12 @@ def _distributed_todo(units: Sequence[str], store: Any) -> list[str]:
     return [u for u, t in zip(units, todo, strict=True) if t]
 
 
-class _Pipeline:
-    """Computes unit ``i + 1`` on a second thread while unit ``i`` runs (one process, one
-    device): one unit's XLA computation keeps about 1.5 of 2 CPU cores busy (small products,
-    sequential scans), two keep both. Each unit computes exactly what it computes alone, so
-    results are unchanged; a unit in flight at a stop request is finished, then dropped."""
-
-    def __init__(self, compute: Callable[[str], Mapping[str, Any]], order: Sequence[str]):
-        self._compute, self._order = compute, list(order)
-        self._pos = {u: i for i, u in enumerate(self._order)}
-        self._pool = ThreadPoolExecutor(max_workers=1)
-        self._futures: dict[str, Any] = {}
-
-    def __call__(self, uid: str) -> Mapping[str, Any]:
-        i = self._pos[uid]
-        for u in self._order[i:i + 2]:
-            if u not in self._futures:
-                self._futures[u] = self._pool.submit(self._compute, u)
-        return self._futures.pop(uid).result()
-
-    def close(self) -> None:
-        self._pool.shutdown(wait=True, cancel_futures=True)
-
-
 def _run_units(units: Sequence[str], compute: Callable[[str], Mapping[str, Any]], store: Any,
-               desc: str, quiet: bool, pipeline: bool = False
-               ) -> dict[str, dict[str, np.ndarray]]:
+               desc: str, quiet: bool) -> dict[str, dict[str, np.ndarray]]:
     from hrcjax import distributed
     from hrcjax.experiments.units import run_units
 
     multi = distributed.process_count() > 1
-    if pipeline and not multi:
-        pipe = _Pipeline(compute, [u for u in units if not store.has(u)])
-        try:
-            return run_units(units, pipe, store, desc=desc, quiet=quiet)
-        finally:
-            pipe.close()
     if multi:
         todo = set(_distributed_todo(units, store))
         out = {u: store.load(u) for u in units if u not in todo and store.has(u)}
@@ -206,8 +176,7 @@ def run_supportive_configs(
                 for field, v in out.items()}
 
     try:
-        done = _run_units([u.id for u in units], compute, store, "supportive units", quiet,
-                          pipeline=devices is None)
+        done = _run_units([u.id for u in units], compute, store, "supportive units", quiet)
     finally:
         if pool is not None:
             pool.shutdown(wait=True, cancel_futures=True)
@@ -332,8 +301,7 @@ def run_learning(sweep: Any, store: Any, *, devices: Any = None, quiet: bool = F
                             sweep.n_test, protocol="independent", devices=devices,
                             first_seed=a, runs_per_device=runs_per_device)
 
-    done = _run_units([u[0] for u in units], compute, store, "learning units", quiet,
-                      pipeline=devices is None)
+    done = _run_units([u[0] for u in units], compute, store, "learning units", quiet)
     if len(done) < len(units):
         return {}
     results = {}
@@ -399,7 +367,8 @@ def run_sweep(sweep: Any, out_dir: str | Path, *, fresh: bool = False, quiet: bo
               devices: Any = None, runs_per_device: int | None = None) -> list[Path]:
     """Runs a validated sweep (:func:`hrcjax.experiments.sweep_config.load_sweep`) into
     ``out_dir``: units cached in ``out_dir/.units``, result files and plots (process 0 only).
-    ``devices`` / ``runs_per_device``: as :func:`run_supportive_configs`.
+    ``devices`` / ``runs_per_device``: as :func:`run_supportive_configs` (``devices=None``:
+    :func:`hrcjax.sharding.default_devices`, this process's devices when it has several).
 
     Returns the files written (empty on other processes). Raises
     :class:`hrcjax.experiments.units.StaleUnitsError` for a cache of another configuration
@@ -421,6 +390,10 @@ def run_sweep(sweep: Any, out_dir: str | Path, *, fresh: bool = False, quiet: bo
         distributed.barrier("hrcjax-sweep-store")
     if not writer:
         store = UnitStore(out_dir, digest, writer=False)
+    if devices is None:
+        from hrcjax.sharding import default_devices
+
+        devices = default_devices()
     provenance = {"config": doc, "source": str(sweep.source), "digest": digest}
     if sweep.kind == "supportive":
         cfgs = sweep.ch4_configs()

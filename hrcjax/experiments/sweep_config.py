@@ -87,7 +87,7 @@ import os
 import re
 import types
 import typing
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, NoReturn
 
@@ -537,43 +537,36 @@ class _Reader:
             self.fail(key, f"not a file: {full}")
         return full
 
+    def _load(self, value: Any, key: str, what: str, kind: str, names: Sequence[str],
+              get: Callable[[str], Any], cache: dict[str, Any]) -> tuple[str, Any]:
+        """(built-in name or absolute path, the loaded object) of a task / preference set."""
+        full = self._reference(value, key, what)
+        if full is None:
+            try:
+                obj = get(value)
+            except KeyError:
+                self.fail(key, f"unknown {kind} {value!r}; built-in: {', '.join(names)}, or a "
+                          ".json/.yaml/.yml file")
+            return obj.name, obj  # the canonical name of an alias (task0 -> chair_simple)
+        if full not in cache:
+            try:
+                cache[full] = get(full)
+            except Exception as e:  # any loader failure is the file's problem
+                self.fail(key, f"not a valid {what} file: {e}")
+        return full, cache[full]
+
     def task(self, value: Any, key: str) -> tuple[str, Any]:
         """(built-in name or absolute path, the loaded task)."""
         from hrcjax.tasks import TASK_NAMES, get_task
 
-        full = self._reference(value, key, "task")
-        if full is None:
-            try:
-                task = get_task(value)
-            except KeyError:
-                self.fail(key, f"unknown task {value!r}; built-in tasks: "
-                          f"{', '.join(TASK_NAMES)}, or a .json/.yaml/.yml task file")
-            return task.name, task  # the canonical name of an alias (task0 -> chair_simple)
-        if full not in self._tasks:
-            try:
-                self._tasks[full] = get_task(full)
-            except Exception as e:  # any loader failure is the file's problem
-                self.fail(key, f"not a valid task file: {e}")
-        return full, self._tasks[full]
+        return self._load(value, key, "task", "task", TASK_NAMES, get_task, self._tasks)
 
     def preferences(self, value: Any, key: str) -> tuple[str, Any]:
         """(built-in name or absolute path, the loaded preference set)."""
         from hrcjax.tasks import PREFERENCE_NAMES, get_preferences
 
-        full = self._reference(value, key, "preference")
-        if full is None:
-            try:
-                prefs = get_preferences(value)
-            except KeyError:
-                self.fail(key, f"unknown preference set {value!r}; built-in sets: "
-                          f"{', '.join(PREFERENCE_NAMES)}, or a .json/.yaml/.yml file")
-            return prefs.name, prefs
-        if full not in self._prefs:
-            try:
-                self._prefs[full] = get_preferences(full)
-            except Exception as e:  # any loader failure is the file's problem
-                self.fail(key, f"not a valid preference file: {e}")
-        return full, self._prefs[full]
+        return self._load(value, key, "preference", "preference set", PREFERENCE_NAMES,
+                          get_preferences, self._prefs)
 
 
 def _join(where: str, k: str) -> str:

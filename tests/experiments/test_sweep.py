@@ -119,24 +119,32 @@ def _files(out: Path) -> dict[str, bytes]:
     return {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()}
 
 
-def test_resume_after_sigkill_gives_identical_files(tmp_path):
+def _slow_sweep(tmp_path: Path) -> tuple[Path, dict[str, str]]:
+    """8 units: K = 3 (padded to 16 states), 20 (64), 70, 90, 2 runs each; each later K waits
+    for a compilation of seconds, so a signal after the first units lands mid-sweep."""
     cfg = tmp_path / "sweep.yaml"
-    # K = 3 (padded to 16 states), 20 (64), 70, 90: each later K waits for a compilation of
-    # seconds, so the kill after the first units lands mid-sweep.
     cfg.write_text(_SUPPORTIVE.format(task="chair_simple", states="[3, 20, 70, 90]", runs=2,
                                       per_unit=1))
-    env = {**os.environ, "HRCJAX_CACHE": "off"}
+    return cfg, {**os.environ, "HRCJAX_CACHE": "off"}
+
+
+def _wait_for_units(proc: subprocess.Popen, units: Path, n: int) -> None:
+    deadline = time.monotonic() + 300
+    while time.monotonic() < deadline and proc.poll() is None:
+        if units.is_dir() and len(list(units.glob("*.npz"))) >= n:
+            return
+        time.sleep(0.01)
+
+
+def test_resume_after_sigkill_gives_identical_files(tmp_path):
+    cfg, env = _slow_sweep(tmp_path)
     whole = tmp_path / "whole"
     subprocess.run(_sweep_cmd(cfg, whole), check=True, env=env, timeout=600)
 
     cut = tmp_path / "cut"
     proc = subprocess.Popen(_sweep_cmd(cfg, cut), env=env, stderr=subprocess.DEVNULL)
-    deadline = time.monotonic() + 300
     units = cut / ".units"
-    while time.monotonic() < deadline and proc.poll() is None:
-        if units.is_dir() and len(list(units.glob("*.npz"))) >= 2:
-            break
-        time.sleep(0.01)
+    _wait_for_units(proc, units, 2)
     proc.send_signal(signal.SIGKILL)
     proc.wait(timeout=30)
     kept = len(list(units.glob("*.npz")))
@@ -193,18 +201,11 @@ def test_two_processes_write_the_files_of_one(tmp_path, kind):
 
 
 def test_ctrl_c_stops_after_the_current_unit_and_names_what_is_kept(tmp_path):
-    cfg = tmp_path / "sweep.yaml"
-    cfg.write_text(_SUPPORTIVE.format(task="chair_simple", states="[3, 20, 70, 90]", runs=2,
-                                      per_unit=1))
-    env = {**os.environ, "HRCJAX_CACHE": "off"}
+    cfg, env = _slow_sweep(tmp_path)
     out = tmp_path / "out"
     proc = subprocess.Popen(_sweep_cmd(cfg, out), env=env, stderr=subprocess.PIPE, text=True)
     units = out / ".units"
-    deadline = time.monotonic() + 300
-    while time.monotonic() < deadline and proc.poll() is None:
-        if units.is_dir() and list(units.glob("*.npz")):
-            break
-        time.sleep(0.01)
+    _wait_for_units(proc, units, 1)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=300)
     kept = len(list(units.glob("*.npz")))
