@@ -13,7 +13,7 @@ wall time) and the cells each method visits:
 dtaidistance is run with ``parallel=True`` (OpenMP threads) and ``parallel=False``; the
 speed-up is quoted against its best. tslearn runs on a subset of pairs (it is slow).
 
-Run (separate venv with the peers, see docs/benchmarks_dtw.md)::
+Run (separate venv with the peers, see docs/benchmarks.md, "DTW distance matrices")::
 
     PYTHONPATH=. /work/dtw-bench-venv/bin/python benchmarks/bench_dtw.py [--quick]
 """
@@ -32,6 +32,14 @@ import jax.numpy as jnp
 import numpy as np
 
 from hrcjax.primitives.dtw import dtw_cells, dtw_distance_matrix, dtw_visited_cells
+
+
+def loadavg() -> str:
+    try:
+        with open("/proc/loadavg") as fh:
+            return fh.read().strip()
+    except OSError:
+        return "n/a"
 
 
 def uptime() -> str:
@@ -183,7 +191,10 @@ def main() -> None:
     ap.add_argument("--out", default=None, help="write rows as JSON here")
     args = ap.parse_args()
 
+    wall0, cpu0 = time.perf_counter(), time.process_time()
     info = dict(
+        date_utc=time.strftime("%Y-%m-%d %H:%M:%S", time.gmtime()),
+        loadavg_before=loadavg(),
         uptime_before=uptime(),
         cpus=os.cpu_count(),
         machine=platform.processor(),
@@ -220,8 +231,13 @@ def main() -> None:
             rows += run_config(L, band, M, N, tsub, args.repeats, args.peers, rng)
             print(fmt_table(rows[-6:]), flush=True)
     info["uptime_after"] = uptime()
+    info["loadavg_after"] = loadavg()
+    info["wall_s"] = round(time.perf_counter() - wall0, 1)
+    info["cpu_s"] = round(time.process_time() - cpu0, 1)  # all threads of this process
     print("\n" + fmt_table(rows))
     print(f"\nuptime before: {info['uptime_before']}\nuptime after:  {info['uptime_after']}")
+    print(f"/proc/loadavg before: {info['loadavg_before']}  after: {info['loadavg_after']}")
+    print(f"wall {info['wall_s']} s, CPU {info['cpu_s']} s (this process, all threads)")
     for L in args.lengths:
         a = [r for r in rows if r["L"] == L and r["method"] == "hrcjax f64"]
         if len(a) == 2:

@@ -28,23 +28,35 @@ This module computes the full test x train DTW distance matrix in one jitted cal
 each step updates a whole anti-diagonal for a block of ``bm x bn`` (test, train) pairs at
 once, the pair block being the trailing (vector) axes. Only allowed cells are computed:
 
-* without a band the shorter series lies along the wavefront and consecutive pair blocks are
-  *pipelined*: the rising half of block ``b + 1``'s DP shares each wavefront vector with the
-  falling half of block ``b``'s, so every computed lane is a real DP cell (``L1 * L2`` cells
-  per pair, no masked full matrix); only the first period's and the final drain's empty
-  halves are idle, one block's worth per call, i.e. a ``1 / n_blocks`` overhead
-  (:func:`dtw_visited_cells` counts every computed lane);
-* with a band the wavefront is stored in band coordinates (width about
-  ``r + |L1 - L2| / 2 + 1``: a wavefront crosses the band's ``2r + |L1 - L2| + 1``
-  diagonals on every other one) and the scan is cut into ``nseg`` segments whose widths
-  follow the band near the corners, so the work is ``L * (2r + 1)`` cells per pair plus a
-  few percent (see :func:`dtw_cells`, :func:`dtw_visited_cells`).
+* with a band, and without one for short series (``min(L1, L2)`` up to 466 in float64,
+  935 in float32), the wavefront is stored in band coordinates: lane ``p`` is row
+  ``lo_k + p``, width about ``r + |L1 - L2| / 2 + 1`` with a band (a wavefront crosses the
+  band's ``2r + |L1 - L2| + 1`` diagonals on every other one), up to ``min(L1, L2)``
+  without. The scan is cut into at most ``nseg`` segments whose widths follow the wavefront
+  lengths near the corners (equal widths are merged, so a narrow band is one loop), so the
+  work is the DP's cells plus a few percent with a band, about 25% without (see
+  :func:`dtw_cells`, :func:`dtw_visited_cells`). The default pair block is small (one
+  wavefront at most ``_BAND_BYTES``, 120 kB): its loop stays on one core (XLA splits larger
+  loops over threads, a hand-off per step that cost more than the second core gave) with its
+  wavefronts in that core's L2 cache, and the minimum of the three predecessors is a
+  compare-and-select (``_min``) rather than the NaN-propagating ``jnp.minimum``; that
+  select also keeps XLA from fusing consecutive steps, so ``unroll`` steps per iteration
+  rotate the wavefront buffers without copies. Together 1.7-3.4x the cells per second of the
+  earlier 1.5 MB blocks (docs/benchmarks.md, issue 16);
+* without a band for longer series the shorter series lies along the wavefront and
+  consecutive pair blocks are *pipelined*: the rising half of block ``b + 1``'s DP shares
+  each wavefront vector with the falling half of block ``b``'s, so every computed lane is a
+  real DP cell (``L1 * L2`` cells per pair, no masked full matrix); only the first period's
+  and the final drain's empty halves are idle, one block's worth per call, i.e. a
+  ``1 / n_blocks`` overhead. Its blocks are large (1.5 MB wavefronts, split over the cores
+  by XLA) and each loop iteration runs three steps, the first two ending in a division by a
+  traced 1.0 (exact), which keeps XLA from fusing consecutive steps, so three buffers rotate
+  through the two carried wavefronts without copies (see ``_wavefront_scan``). The 1.0 is an
+  argument of the internal jitted function; called inside an outer ``jax.jit`` it becomes a
+  constant that XLA may fold away, which only costs speed.
 
-Each loop iteration runs three wavefront steps, the first two ending in a division by a traced
-1.0 (exact): XLA then keeps every step in its own fused loop and rotates three buffers through
-the two carried wavefronts without copies (about 1.3-2x on CPU; see ``_wavefront_scan``).
-The 1.0 is an argument of the internal jitted function; called inside an outer ``jax.jit`` it
-becomes a constant that XLA may fold away, which only costs speed.
+Both kernels compute ``c + min(up, left, diag)`` with the same local cost, so they return the
+same values bit for bit.
 
 Memory is bounded by the pair block (a few wavefronts of ``width x bm x bn``) plus the inputs
 and the ``(M, N)`` output, so thousands x thousands of pairs fit; the blocks are iterated inside
@@ -138,6 +150,13 @@ def _is_full_band(L1: int, L2: int, radius: int | None) -> bool:
     return dlo == -(L1 - 1) and dhi == L2 - 1
 
 
+def _pipelined(L1: int, L2: int, radius: int | None, itemsize: int) -> bool:
+    """Whether the pipelined kernel runs: no band, and series too long for a 32-pair block of
+    the banded kernel's wavefronts (``min(L1, L2)`` lanes wide) to fit ``_BAND_BYTES``."""
+    width = min(L1, L2) + 2
+    return _is_full_band(L1, L2, radius) and width * 32 * itemsize > _BAND_BYTES
+
+
 def dtw_cells(L1: int, L2: int, radius: int | None = None) -> int:
     """Number of DP cells of one ``L1 x L2`` DTW with Sakoe-Chiba ``radius`` (None: all)."""
     dlo, dhi = _band_limits(L1, L2, radius)
@@ -168,16 +187,25 @@ def _channels(a: jax.Array, axis: int = 1) -> tuple[jax.Array, ...]:
     return tuple(jnp.take(a, c, axis=axis) for c in range(a.shape[axis]))
 
 
+def _min(a: jax.Array, b: jax.Array) -> jax.Array:
+    """Elementwise minimum of NaN-free arrays.
+
+    ``jnp.minimum`` propagates NaN (``llvm.minimum``: several instructions per vector on x86);
+    the DP values are finite or +inf, for which a compare-and-select gives the same value.
+    Reading each operand twice also keeps XLA from fusing (and recomputing) the previous
+    wavefront step into this one.
+    """
+    return jnp.where(a < b, a, b)
+
+
 def _wavefront_scan(step, carry, xs, group: int):
     """``lax.scan`` of ``step(carry, x, fence) -> carry`` with ``group`` steps per iteration.
 
-    The carry holds the last two wavefronts. A plain one-step loop makes XLA copy wavefront
-    buffers every step to rotate them. With three steps per iteration three buffers rotate
-    through the two carry slots without copies, provided XLA keeps the steps in separate
-    fused loops: ``fence=True`` asks the step to end in a division by a runtime 1.0, an op
-    XLA treats as expensive and so does not duplicate into the next step's loop (the
-    division by exactly 1.0 leaves every value unchanged). Leftover ``n % group`` steps run
-    inline after the loop.
+    The carry holds the last two wavefronts; a one-step body makes XLA copy a wavefront every
+    step to rotate them, several steps per body rotate the buffers in place provided XLA keeps
+    the steps in separate fused loops. ``fence`` is True for all but the last step of a body,
+    for a step that needs to force that (see :func:`_pipelined_matrix`). Leftover
+    ``n % group`` steps run inline after the loop.
     """
     n = jax.tree_util.tree_leaves(xs)[0].shape[0]
     group = max(1, min(group, n))
@@ -294,12 +322,16 @@ def _pipelined_visited(L1: int, L2: int, n_blocks: int, pairs_per_block: int) ->
 
 
 # --------------------------------------------------------------------------------------------
-# band: wavefronts in band coordinates, segmented widths
+# wavefronts in band coordinates, segmented widths
 # --------------------------------------------------------------------------------------------
 
 
-def _band_plan(L1: int, L2: int, radius: int | None, nseg: int) -> dict:
-    """Static schedule: per wavefront k its first row lo_k, cell count, shifts; segments."""
+def _band_plan(L1: int, L2: int, radius: int | None, nseg: int, group: int) -> dict:
+    """Static schedule: per wavefront k its first row lo_k, cell count, shifts; segments.
+
+    At most ``nseg`` segments (fewer for short scans), inner boundaries on multiples of
+    ``group`` so that the ``group``-step loop bodies leave no tail steps.
+    """
     dlo, dhi = _band_limits(L1, L2, radius)
     k = np.arange(L1 + L2 - 1)
     lo = np.maximum.reduce([np.zeros_like(k), k - L2 + 1, -((dhi - k) // 2)])
@@ -308,10 +340,10 @@ def _band_plan(L1: int, L2: int, radius: int | None, nseg: int) -> dict:
     lo_prev = np.concatenate([[0, 0], lo[:-1]])  # lo_{k-1} with lo_{-1} = lo_{-2} = 0
     s1 = lo - lo_prev[1:]
     s2 = lo_prev[1:] - lo_prev[:-1]
-    # short scans: fewer segments (compile time matters more than a few padded lanes);
-    # inner boundaries on multiples of 3 so that the 3-step loop bodies leave no tail steps
+    # short scans: fewer segments (compile time matters more than a few padded lanes)
     nseg = max(1, min(nseg, len(k) // 64))
-    inner = 3 * np.round(np.linspace(0, len(k), nseg + 1)[1:-1] / 3).astype(int)
+    g = max(1, group)
+    inner = g * np.round(np.linspace(0, len(k), nseg + 1)[1:-1] / g).astype(int)
     bounds = np.unique(np.concatenate([[0], inner, [len(k)]]))
     segs: list[tuple[int, int, int]] = []
     for a, b in zip(bounds[:-1], bounds[1:], strict=True):
@@ -334,9 +366,9 @@ def _band_plan(L1: int, L2: int, radius: int | None, nseg: int) -> dict:
 
 
 def _banded_block(
-    xb: jax.Array, yb: jax.Array, one: jax.Array, plan: dict, cost: str, unroll: int
+    xb: jax.Array, yb: jax.Array, plan: dict, cost: str, unroll: int
 ) -> jax.Array:
-    """Banded DTW of a block, before any sqrt.
+    """DTW of a block in band coordinates (any band, or none), before any sqrt.
 
     xb: (L1, C, *bx), yb: (L2, C, *by) with bx, by broadcasting to the pair shape B:
     (bm, 1) and (1, bn) for a cross block, (P,) and (P,) for P independent pairs.
@@ -370,6 +402,7 @@ def _banded_block(
         lanes = jnp.arange(w).reshape((w,) + (1,) * nb)
 
         def step(carry, inp, fence, w=w, lanes=lanes):
+            del fence  # not needed: _min keeps XLA from fusing consecutive steps
             F1, F2 = carry
             k, lo, cnt, s1, s2 = inp
             xi = [jax.lax.dynamic_slice_in_dim(a, lo, w, axis=0) for a in xp]
@@ -378,10 +411,8 @@ def _banded_block(
             up = jax.lax.dynamic_slice_in_dim(F1, s1, w, axis=0)  # (i-1, j)
             left = jax.lax.dynamic_slice_in_dim(F1, s1 + 1, w, axis=0)  # (i, j-1)
             diag = jax.lax.dynamic_slice_in_dim(F2, s1 + s2, w, axis=0)  # (i-1, j-1)
-            new = c + jnp.minimum(jnp.minimum(up, left), diag)
+            new = c + _min(_min(up, left), diag)
             new = jnp.where(lanes < cnt, new, inf)
-            if fence:
-                new = new / one
             row_inf = jnp.full((1, *B), inf, dt)
             return (jnp.concatenate([row_inf, new, row_inf], axis=0), F1)
 
@@ -390,15 +421,10 @@ def _banded_block(
 
 
 def _banded_matrix(
-    X: jax.Array,
-    Y: jax.Array,
-    one: jax.Array,
-    bm: int,
-    bn: int,
-    plan: dict,
-    cost: str,
-    unroll: int,
+    X: jax.Array, Y: jax.Array, bm: int, bn: int, plan: dict, cost: str, unroll: int
 ) -> jax.Array:
+    """DTW of every (test, train) pair: X (L1, C, Mp), Y (L2, C, Np), Mp = nbm*bm,
+    Np = nbn*bn, one ``bm x bn`` block per ``lax.map`` step. Returns (Mp, Np), before sqrt."""
     L1, C, Mp = X.shape
     L2, _, Np = Y.shape
     nbm, nbn = Mp // bm, Np // bn
@@ -407,7 +433,7 @@ def _banded_matrix(
         bi, bj = b // nbn, b % nbn
         xb = jax.lax.dynamic_slice_in_dim(X, bi * bm, bm, axis=2)
         yb = jax.lax.dynamic_slice_in_dim(Y, bj * bn, bn, axis=2)
-        return _banded_block(xb[..., None], yb[:, :, None, :], one, plan, cost, unroll)
+        return _banded_block(xb[..., None], yb[:, :, None, :], plan, cost, unroll)
 
     outs = jax.lax.map(one_block, jnp.arange(nbm * nbn, dtype=jnp.int32))
     return outs.reshape(nbm, nbn, bm, bn).transpose(0, 2, 1, 3).reshape(Mp, Np)
@@ -418,28 +444,51 @@ def _banded_matrix(
 # --------------------------------------------------------------------------------------------
 
 
-def _even_split(n: int, target: int) -> int:
-    """Block size near ``target`` (within [target/2, 2 target]) that pads n the least."""
+def _even_split(n: int, target: int, grow: bool = True) -> int:
+    """Block size near ``target`` (within [target/2, 2 target], or [target/2, target] without
+    ``grow``) that pads n the least."""
     target = max(1, min(target, n))
-    cands = range(max(1, target // 2), min(n, 2 * target) + 1)
+    cands = range(max(1, target // 2), min(n, 2 * target if grow else target) + 1)
     return min(cands, key=lambda b: (-(-n // b) * b - n, abs(b - target)))
+
+
+# Pair blocks: the banded kernel's default block keeps one wavefront under _BAND_BYTES, so the
+# step's loop stays below XLA's threshold for splitting a loop over threads (about 128 KiB of
+# output) and its few wavefronts stay in the core's L2 cache: its steps are short (microseconds)
+# and a thread hand-off per step cost more than the second core gave. The pipelined kernel
+# (no band, long series) has longer steps, which XLA splits over the cores.
+_BAND_BYTES = 120_000
+_PIPELINED_BYTES = 1_500_000
+_UNROLL = 3  # wavefront steps per loop iteration
+_NSEG = 8  # at most this many scan segments of the banded kernel
 
 
 def _default_block(
     width: int, M: int, N: int, itemsize: int, pipelined: bool = False
 ) -> tuple[int, int]:
-    """Pairs per block so that one wavefront of the block is about 1.5 MB.
+    """Default ``(bm, bn)`` for wavefronts of ``width`` lanes.
 
-    The pipelined (no band) kernel idles one block's worth of lanes per call, so there the
-    block is shrunk (down to 32 pairs) until the matrix has at least 4 blocks.
+    Banded kernel: 32 train series along the vector axis (``N`` if smaller, split evenly),
+    then as many test series as keep one wavefront (``width + 2`` lanes, ``bm x bn`` pairs)
+    within ``_BAND_BYTES``, then, if every test series fits, a wider train axis.
+    Pipelined kernel: about ``_PIPELINED_BYTES`` per wavefront, shrunk (down to 32 pairs)
+    until the matrix has at least 4 blocks, since that kernel idles one block's worth of
+    lanes per call.
     """
-    pairs = int(np.clip(1.5e6 / (max(width, 1) * itemsize), 64, 4096))
+    if not pipelined:
+        lane_bytes = (max(width, 1) + 2) * itemsize
+        bn = _even_split(N, min(32, N), grow=False)
+        bm = _even_split(M, int(np.clip(_BAND_BYTES // (lane_bytes * bn), 1, M)), grow=False)
+        if bm == M and bn < N:
+            bn = _even_split(N, int(np.clip(_BAND_BYTES // (lane_bytes * bm), bn, N)), False)
+        return bm, bn
+    pairs = int(np.clip(_PIPELINED_BYTES / (max(width, 1) * itemsize), 64, 4096))
     bn = int(min(32 if itemsize == 8 else 64, N))
     bm = int(max(1, min(M, pairs // max(bn, 1))))
     if bm * bn < pairs and bn < N:  # few test items: widen the train axis instead
         bn = int(min(N, max(bn, pairs // bm)))
     bm, bn = _even_split(M, bm), _even_split(N, bn)
-    while pipelined and -(-M // bm) * -(-N // bn) < 4 and bm * bn >= 64:
+    while -(-M // bm) * -(-N // bn) < 4 and bm * bn >= 64:
         if bm > 1:
             bm = _even_split(M, -(-bm // 2))
         else:
@@ -457,8 +506,12 @@ def _matrix_impl(
     unroll: int,
     nseg: int,
     swap: bool,
+    pipelined: bool,
 ) -> jax.Array:
-    if swap:  # DTW is symmetric: put the shorter series along the wavefront
+    """x (M, L1, C), y (N, L2, C) -> (M, N) distances; ``one`` a traced 1.0 (see
+    :func:`_pipelined_matrix`), every argument after it static; ``pipelined`` picks the
+    no-band kernel (only valid without a band)."""
+    if swap:  # DTW is symmetric: put the shorter series along the pipelined wavefront
         x, y = y, x
     M, L1, C = x.shape
     N, L2, _ = y.shape
@@ -466,11 +519,11 @@ def _matrix_impl(
     Mp, Np = -(-M // bm) * bm, -(-N // bn) * bn
     X = jnp.pad(jnp.transpose(x, (1, 2, 0)), ((0, 0), (0, 0), (0, Mp - M)))
     Y = jnp.pad(jnp.transpose(y, (1, 2, 0)), ((0, 0), (0, 0), (0, Np - N)))
-    if _is_full_band(L1, L2, radius):
+    if pipelined:
         acc = _pipelined_matrix(X, Y, one, bm, bn, cost, unroll)
     else:
-        plan = _band_plan(L1, L2, radius, nseg)
-        acc = _banded_matrix(X, Y, one, bm, bn, plan, cost, unroll)
+        plan = _band_plan(L1, L2, radius, nseg, unroll)
+        acc = _banded_matrix(X, Y, bm, bn, plan, cost, unroll)
     acc = acc[:M, :N]
     out = jnp.sqrt(acc) if cost == "squared" else acc
     return out.T if swap else out
@@ -479,22 +532,31 @@ def _matrix_impl(
 # The jitted kernels are module attributes built from pure ``_*_impl`` functions so that a test
 # can rebuild one around ``chex.assert_max_traces`` (``jax.jit(chex.assert_max_traces(impl),
 # static_argnames=_*_STATIC)``) and check that it compiles once per shape.
-_MATRIX_STATIC = ("radius", "cost", "block", "unroll", "nseg", "swap")
+_MATRIX_STATIC = ("radius", "cost", "block", "unroll", "nseg", "swap", "pipelined")
 _matrix_jit = jax.jit(_matrix_impl, static_argnames=_MATRIX_STATIC)
 
 
 def _resolve_blocks(
-    M: int, N: int, L1: int, L2: int, radius: int | None, block, nseg: int, itemsize: int
+    M: int,
+    N: int,
+    L1: int,
+    L2: int,
+    radius: int | None,
+    block: tuple[int, int] | None,
+    nseg: int,
+    unroll: int,
+    itemsize: int,
 ) -> tuple[bool, int, int]:
     """(swap, bm, bn) in the kernel's orientation (after putting the shorter series first)."""
-    swap = L1 > L2 and _is_full_band(L1, L2, radius)
+    swap = L1 > L2 and _pipelined(L1, L2, radius, itemsize)
     Ms, Ns, La, Lb = (N, M, L2, L1) if swap else (M, N, L1, L2)
     if block is None:
-        if _is_full_band(La, Lb, radius):
+        pipelined = _pipelined(La, Lb, radius, itemsize)
+        if pipelined:
             width = La
         else:
-            width = max(w for _, _, w in _band_plan(La, Lb, radius, nseg)["segs"])
-        block = _default_block(width, Ms, Ns, itemsize, _is_full_band(La, Lb, radius))
+            width = max(w for _, _, w in _band_plan(La, Lb, radius, nseg, unroll)["segs"])
+        block = _default_block(width, Ms, Ns, itemsize, pipelined)
     elif swap:
         block = (block[1], block[0])
     bm, bn = int(block[0]), int(block[1])
@@ -511,17 +573,18 @@ def dtw_visited_cells(
     *,
     radius: int | None = None,
     block: tuple[int, int] | None = None,
-    nseg: int = 8,
+    unroll: int = _UNROLL,
+    nseg: int = _NSEG,
     itemsize: int = 8,
 ) -> int:
     """Wavefront lanes :func:`dtw_distance_matrix` computes for an (M, N) matrix, padding
     pairs and lanes outside the band included (compare with ``M * N * dtw_cells(...)``)."""
-    swap, bm, bn = _resolve_blocks(M, N, L1, L2, radius, block, nseg, itemsize)
+    swap, bm, bn = _resolve_blocks(M, N, L1, L2, radius, block, nseg, unroll, itemsize)
     Ms, Ns, La, Lb = (N, M, L2, L1) if swap else (M, N, L1, L2)
     nblocks = -(-Ms // bm) * -(-Ns // bn)
-    if _is_full_band(La, Lb, radius):
+    if _pipelined(La, Lb, radius, itemsize):
         return _pipelined_visited(La, Lb, nblocks, bm * bn)
-    return _band_plan(La, Lb, radius, nseg)["visited"] * nblocks * bm * bn
+    return _band_plan(La, Lb, radius, nseg, unroll)["visited"] * nblocks * bm * bn
 
 
 def dtw_distance_matrix(
@@ -531,8 +594,8 @@ def dtw_distance_matrix(
     radius: int | None = None,
     cost: Cost = "squared",
     block: tuple[int, int] | None = None,
-    unroll: int = 3,
-    nseg: int = 8,
+    unroll: int = _UNROLL,
+    nseg: int = _NSEG,
 ) -> jax.Array:
     """DTW distances between every series of ``x`` and every series of ``y``.
 
@@ -544,12 +607,15 @@ def dtw_distance_matrix(
         Equals tslearn ``sakoe_chiba_radius=radius`` and dtaidistance ``window=radius + 1``.
       cost: ``"squared"`` (sqrt of the summed squared differences, as tslearn/dtaidistance) or
         ``"abs"`` (summed absolute differences, no root). Static.
-      block: ``(bm, bn)`` test x train pairs computed together (static); default chooses a
-        block whose wavefront is about 1.5 MB. Only the speed depends on it.
-      unroll: wavefront steps per loop iteration (static); multiples of 3 avoid buffer
-        copies (see ``_wavefront_scan``).
-      nseg: at most this many scan segments whose widths follow the band near its corners
-        (banded case, static; equal-width segments are merged). Only the speed depends on it.
+      block: ``(bm, bn)`` test x train pairs computed together (static); the default keeps
+        one wavefront within 120 kB (banded kernel) or near 1.5 MB (pipelined no-band kernel
+        for long series). Only the speed depends on it.
+      unroll: wavefront steps per loop iteration (static); 2 or more avoid buffer copies,
+        the pipelined kernel needs a multiple of 3 for that (see ``_wavefront_scan``). Only
+        the speed depends on it.
+      nseg: at most this many scan segments whose widths follow the wavefront lengths near
+        the band's corners (or the no-band triangle), static; equal-width segments are
+        merged. Only the speed (padding lanes vs. compile size) depends on it.
 
     Returns:
       ``(M, N)`` array of distances in the inputs' float dtype.
@@ -575,7 +641,9 @@ def dtw_distance_matrix(
     N, L2, _ = ya.shape
     if M == 0 or N == 0:
         return jnp.zeros((M, N), dt)
-    swap, bm, bn = _resolve_blocks(M, N, L1, L2, radius, block, nseg, jnp.dtype(dt).itemsize)
+    unroll, nseg = int(unroll), int(nseg)
+    isz = jnp.dtype(dt).itemsize
+    swap, bm, bn = _resolve_blocks(M, N, L1, L2, radius, block, nseg, unroll, isz)
     return _matrix_jit(
         xa,
         ya,
@@ -583,9 +651,10 @@ def dtw_distance_matrix(
         radius=radius,
         cost=cost,
         block=(bm, bn),
-        unroll=int(unroll),
-        nseg=int(nseg),
+        unroll=unroll,
+        nseg=nseg,
         swap=swap,
+        pipelined=_pipelined(L1, L2, radius, isz),
     )
 
 
@@ -742,22 +811,22 @@ def _paired(a: np.ndarray, b: np.ndarray, radius: int | None, cost: str) -> np.n
     ap = np.concatenate([a, np.repeat(a[-1:], Pp - P, 0)])
     bp = np.concatenate([b, np.repeat(b[-1:], Pp - P, 0)])
     aj, bj = jnp.asarray(ap), jnp.asarray(bp)
-    out = _paired_jit(aj, bj, jnp.ones((), aj.dtype), radius=radius, cost=cost, chunk=chunk)
+    out = _paired_jit(aj, bj, radius=radius, cost=cost, chunk=chunk)
     return np.asarray(out)[:P]
 
 
 def _paired_impl(
-    a: jax.Array, b: jax.Array, one: jax.Array, radius: int | None, cost: str, chunk: int
+    a: jax.Array, b: jax.Array, radius: int | None, cost: str, chunk: int
 ) -> jax.Array:
     """DTW of a[p] (L1, C) vs b[p] (L2, C), p < P (a multiple of chunk) -> (P,)."""
     P, L1, C = a.shape
     L2 = b.shape[1]
-    plan = _band_plan(L1, L2, radius, 8)
+    plan = _band_plan(L1, L2, radius, _NSEG, _UNROLL)
 
     def one_chunk(i):
         xb = jax.lax.dynamic_slice_in_dim(a, i * chunk, chunk, axis=0).transpose(1, 2, 0)
         yb = jax.lax.dynamic_slice_in_dim(b, i * chunk, chunk, axis=0).transpose(1, 2, 0)
-        return _banded_block(xb, yb, one, plan, cost, 3)
+        return _banded_block(xb, yb, plan, cost, _UNROLL)
 
     acc = jax.lax.map(one_chunk, jnp.arange(P // chunk)).reshape(-1)
     return jnp.sqrt(acc) if cost == "squared" else acc

@@ -78,6 +78,35 @@ def test_matches_reference_dp(case):
     np.testing.assert_allclose(got, ref_matrix(x, y, radius, cost), rtol=1e-10, atol=1e-12)
 
 
+NO_BAND_CASES = [c for c in CASES if c[5] is None]
+
+
+@pytest.mark.parametrize("case", NO_BAND_CASES)
+@pytest.mark.parametrize("pipelined", [False, True])
+def test_no_band_kernels_match_reference_dp(monkeypatch, case, pipelined):
+    """No band: the band-coordinate kernel (short series) and the pipelined kernel (long
+    series; forced here with a zero byte budget), in both orientations and with tiling."""
+    if pipelined:
+        monkeypatch.setattr(dtw, "_BAND_BYTES", 0)
+    M, N, L1, L2, C, radius, cost = case
+    assert dtw._pipelined(L1, L2, radius, 8) == pipelined
+    rng = np.random.default_rng(20 + CASES.index(case))
+    shape_x = (M, L1) if C is None else (M, L1, C)
+    shape_y = (N, L2) if C is None else (N, L2, C)
+    x, y = rng.standard_normal(shape_x), rng.standard_normal(shape_y)
+    want = ref_matrix(x, y, radius, cost)
+    with jax.enable_x64(True):
+        for block in [None, (2, 1)]:
+            got = np.asarray(dtw_distance_matrix(x, y, radius=radius, cost=cost, block=block))
+            np.testing.assert_allclose(got, want, rtol=1e-10, atol=1e-12)
+
+
+def test_long_series_without_band_use_the_pipelined_kernel():
+    assert dtw._pipelined(1200, 1200, None, 8) and dtw._pipelined(1200, 1200, None, 4)
+    assert not dtw._pipelined(400, 400, None, 8) and not dtw._pipelined(400, 400, None, 4)
+    assert not dtw._pipelined(1200, 1200, 120, 8)
+
+
 @pytest.mark.parametrize("radius", [None, 2])
 def test_tiling_does_not_change_result(radius):
     """Blocks that do not divide M, N (padding pairs, pipelined block periods)."""
@@ -88,6 +117,42 @@ def test_tiling_does_not_change_result(radius):
         for block in [(1, 1), (3, 2)]:
             got = np.asarray(dtw_distance_matrix(x, y, radius=radius, block=block))
             np.testing.assert_allclose(got, want, rtol=1e-10)
+
+
+@pytest.mark.parametrize(
+    "M, N, budget",
+    [
+        (13, 7, 2000),  # several test blocks, padded: bm = 2 for 13 test series
+        (2, 40, 4000),  # every test series in one block: the train axis is widened
+        (9, 11, dtw._BAND_BYTES),  # the default budget: one block
+    ],
+)
+def test_default_band_blocks_fit_budget_and_match_reference(monkeypatch, M, N, budget):
+    """The banded kernel's default block keeps a wavefront within the byte budget."""
+    monkeypatch.setattr(dtw, "_BAND_BYTES", budget)
+    rng = np.random.default_rng(M * 100 + N)
+    L, radius = 40, 3
+    x, y = rng.standard_normal((M, L, 2)), rng.standard_normal((N, L, 2))
+    swap, bm, bn = dtw._resolve_blocks(M, N, L, L, radius, None, 8, 3, 8)
+    width = max(w for _, _, w in dtw._band_plan(L, L, radius, 8, 3)["segs"])
+    assert not swap and (width + 2) * bm * bn * 8 <= budget
+    if budget == 2000:
+        assert (bm, bn) == (2, 7)
+    elif budget == 4000:
+        assert (bm, bn) == (2, 40)
+    with jax.enable_x64(True):
+        got = np.asarray(dtw_distance_matrix(x, y, radius=radius))
+    want = ref_matrix(x, y, radius, "squared")
+    np.testing.assert_allclose(got, want, rtol=1e-10, atol=1e-12)
+    got32 = dtw_distance_matrix(x.astype(np.float32), y.astype(np.float32), radius=radius)
+    np.testing.assert_allclose(np.asarray(got32), want, rtol=1e-5)
+
+
+def test_band_min_matches_jnp_minimum_with_ties_and_inf():
+    """``_min`` (compare-and-select) equals ``jnp.minimum`` on the DP's values."""
+    a = jnp.array([0.0, 1.0, jnp.inf, 2.0, jnp.inf, 3.0])
+    b = jnp.array([0.0, 2.0, 1.0, jnp.inf, jnp.inf, 3.0])
+    np.testing.assert_array_equal(np.asarray(dtw._min(a, b)), np.asarray(jnp.minimum(a, b)))
 
 
 def test_symmetric_with_zero_self_distance():
