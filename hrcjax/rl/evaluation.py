@@ -38,8 +38,8 @@ import jax.numpy as jnp
 
 from hrcjax.rl.configs import AlgoConfig
 from hrcjax.rl.env import EnvParams, HTMEnv, reset, step
-from hrcjax.rl.paths import test_paths
 from hrcjax.rl.policy import Learner, greedy_action
+from hrcjax.rl.rng import test_paths
 
 __all__ = ["test_paths", "path_scores", "path_errors", "evaluate", "greedy_rollout"]
 

@@ -14,7 +14,10 @@ the default threefry key (``fold_in``, and ``uniform`` with ``jax_threefry_parti
 the default). On CPU jax lowers each threefry call to a rolled 5-iteration while loop of small
 kernels; written out, XLA fuses the hash into one kernel. :class:`RawRNG` draws the key stream
 from raw key data with it when :func:`uses_threefry` holds for the keys, and through
-``jax.random`` otherwise.
+``jax.random`` otherwise. The random training start states (:meth:`RawRNG.start_state`) and
+the Sec 5.6 test paths (:func:`test_paths`) are drawn the same way, with the HTM sampler's
+sort of each parallel node's draws written as comparisons (:func:`sample_leaves`): the same
+states and paths as :mod:`hrcjax.rl.paths`, at about half the cost and compile time.
 """
 
 from __future__ import annotations
@@ -23,12 +26,15 @@ from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
+from hrcjax.rl import paths
 from hrcjax.rl.env import EnvParams, EnvState, HTMEnv, Obs, reset, reset_u
-from hrcjax.rl.paths import sample_start, start_key
+from hrcjax.rl.paths import START_TAG, sample_start, start_key, trajectory_path
+from hrcjax.tasks import htm
 
 __all__ = ["step_uniforms", "episode_reset", "episode_start", "start_state", "threefry2x32",
-           "uses_threefry", "RawRNG"]
+           "uses_threefry", "RawRNG", "sample_leaves", "test_paths"]
 
 
 def step_uniforms(episode_key: jax.Array, t: jax.Array) -> jax.Array:
@@ -88,6 +94,58 @@ def uses_threefry(keys: jax.Array) -> bool:
             and bool(jax.config.jax_threefry_partitionable))
 
 
+def _stable_order(d: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """``(argsort(d), rank)`` of a short vector ``d (n,)`` (stable: ties by index), from
+    ``n x n`` comparisons: XLA's CPU sort of many tiny rows costs about 1 us per row."""
+    n = d.shape[0]
+    i = jnp.arange(n)
+    before = (d[None, :] < d[:, None]) | ((d[None, :] == d[:, None]) & (i[None, :] < i[:, None]))
+    rank = jnp.sum(before, axis=1, dtype=jnp.int32)  # rank[i]: position of entry i
+    order = jnp.sum(jnp.where(rank[None, :] == i[:, None], i[None, :], 0), axis=1,
+                    dtype=jnp.int32)
+    return order, rank
+
+
+def _leaves_of(u: jax.Array, offset: list[int], node: htm.Node,
+               index: dict[str, int]) -> tuple[jax.Array, jax.Array]:
+    """``hrcjax.tasks.htm._sample_node`` (same leaves for the same draws ``u``) with the
+    parallel nodes' ``argsort`` as :func:`_stable_order`."""
+    if isinstance(node, htm.Leaf):
+        return jnp.array([index[node.name]], dtype=jnp.int32), jnp.int32(1)
+    n = len(node.children)
+    draws = None
+    if isinstance(node, htm.Parallel | htm.Alternative):
+        draws = u[offset[0]: offset[0] + n]
+        offset[0] += n
+    parts = [_leaves_of(u, offset, c, index) for c in node.children]
+    seqs = [p[0] for p in parts]
+    lens = jnp.stack([p[1] for p in parts])
+    size = htm._max_len(node)
+    if isinstance(node, htm.Alternative):
+        edges = jnp.asarray(np.cumsum(node.probabilities)[:-1], dtype=draws.dtype)
+        choice = jnp.sum(draws[0] >= edges)
+        padded = jnp.stack([jnp.pad(s, (0, size - s.shape[0]), constant_values=-1) for s in seqs])
+        return padded[choice], lens[choice]
+    if isinstance(node, htm.Parallel):
+        order, rank = _stable_order(draws)
+        fixed = {(htm._min_len(c), htm._max_len(c)) for c in node.children}
+        if len(fixed) == 1 and next(iter(fixed))[0] == next(iter(fixed))[1]:
+            return jnp.stack(seqs)[order].reshape(-1), lens.sum()
+        before = rank[None, :] < rank[:, None]
+        offsets = (before * lens[None, :]).sum(axis=1)
+    else:
+        offsets = jnp.concatenate([jnp.zeros(1, jnp.int32), jnp.cumsum(lens)[:-1]])
+    return htm._place(seqs, list(lens), list(offsets), size), lens.sum()
+
+
+def sample_leaves(draws: jax.Array, task: htm.Task) -> jax.Array:
+    """The leaf sequence ``(T_max,)`` (-1 padded) that
+    :func:`hrcjax.tasks.htm.sample_trajectories` makes of one trajectory's uniform draws
+    ``draws (max(1, number of draws),)``, without a sort."""
+    index = {name: i for i, name in enumerate(task.leaf_names)}
+    return _leaves_of(draws, [0], task.root, index)[0]
+
+
 class RawRNG(NamedTuple):
     """``fold_in`` and ``uniform`` of one raw key ``kd = key_data(key) (2,)``."""
 
@@ -113,11 +171,68 @@ class RawRNG(NamedTuple):
         """:func:`step_uniforms` of a raw episode key."""
         return self.uniform(self.fold_in(kd, t), 6)
 
+    def split2(self, kd: jax.Array) -> tuple[jax.Array, jax.Array]:
+        """``jax.random.split(key)`` of a raw key: two raw keys."""
+        if self.impl is not None:
+            ks = jax.random.split(jax.random.wrap_key_data(kd, impl=self.impl))
+            return jax.random.key_data(ks[0]), jax.random.key_data(ks[1])
+        c = jnp.arange(2, dtype=jnp.uint32)
+        o1, o2 = threefry2x32(kd[0], kd[1], jnp.zeros_like(c), c)
+        return jnp.stack([o1[0], o2[0]]), jnp.stack([o1[1], o2[1]])
+
+    def start_state(self, env: HTMEnv, params: EnvParams, kd_train: jax.Array,
+                    e: jax.Array | int, start: str) -> jax.Array:
+        """:func:`start_state` of a raw key (:meth:`start_of_episode` of episode ``e``'s
+        key)."""
+        return self.start_of_episode(env, params, self.fold_in(kd_train, e), start)
+
+    def start_of_episode(self, env: HTMEnv, params: EnvParams, ek: jax.Array,
+                         start: str) -> jax.Array:
+        """The start state of the episode with raw key ``ek``: the state of
+        :func:`hrcjax.rl.paths.sample_start` (its draws made with the written-out threefry,
+        the trajectory's leaves by :func:`sample_leaves`)."""
+        if start == "initial":
+            return params.start
+        if self.impl is not None:
+            return sample_start(start_key(jax.random.wrap_key_data(ek, impl=self.impl)), env,
+                                params, start)
+        k_traj, k_pos = self.split2(self.fold_in(ek, jnp.uint32(START_TAG)))
+        u = self.uniform(k_pos, 1)[0]
+        if start == "uniform":
+            states = np.flatnonzero(~np.asarray(env.tables.terminal)).astype(np.int32)
+            i = jnp.minimum(jnp.floor(u * len(states)), len(states) - 1).astype(jnp.int32)
+            return jnp.asarray(states)[i]
+        if start != "path":
+            raise ValueError(f"unknown start {start!r}")
+        draws = self.uniform(k_traj, max(1, htm._num_draws(env.task.root)))
+        states, _, live = trajectory_path(sample_leaves(draws, env.task), env, params)
+        n = jnp.sum(live.astype(jnp.int32))
+        i = jnp.minimum(jnp.floor(u * n).astype(jnp.int32), n - 1)
+        return states[i]
+
     def episode_start(self, env: HTMEnv, params: EnvParams, kd_train: jax.Array,
                       e: jax.Array | int, s: jax.Array | None = None
                       ) -> tuple[Obs, EnvState, jax.Array]:
         """:func:`episode_start` of a raw key, starting in ``s`` (the episode's
         :func:`start_state`; None: the start state); the episode key comes back raw."""
-        ek = self.fold_in(kd_train, e)
+        return self.reset_episode(env, params, self.fold_in(kd_train, e), s)
+
+    def reset_episode(self, env: HTMEnv, params: EnvParams, ek: jax.Array,
+                      s: jax.Array | None = None) -> tuple[Obs, EnvState, jax.Array]:
+        """:meth:`episode_start` from the episode's raw key ``ek``."""
         obs, st = reset_u(self.uniform(ek, 1)[0], env, params, s)
         return obs, st, ek
+
+
+def test_paths(key: jax.Array, env: HTMEnv, params: EnvParams, n: int):
+    """:func:`hrcjax.rl.paths.test_paths` (the same paths for the same key), with the
+    written-out threefry and :func:`sample_leaves` when :func:`uses_threefry` holds for
+    ``key``: a smaller compiled graph than ``sample_trajectories``' sort."""
+    if not uses_threefry(key):
+        return paths.test_paths(key, env, params, n)
+    nd = max(1, htm._num_draws(env.task.root))
+    draws = RawRNG(None).uniform(jax.random.key_data(key), n * nd).reshape(n, nd)
+    return jax.vmap(lambda d: trajectory_path(sample_leaves(d, env.task), env, params))(draws)
+
+
+test_paths.__test__ = False  # a library function, not a pytest test

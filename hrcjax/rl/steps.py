@@ -21,6 +21,7 @@ plain Python reference.
 
 from __future__ import annotations
 
+import functools
 from typing import NamedTuple
 
 import jax
@@ -30,7 +31,7 @@ from hrcjax.rl.configs import AlgoConfig
 from hrcjax.rl.env import EnvParams, EnvState, HTMEnv, Obs, StepInfo, step_u
 from hrcjax.rl.policy import (
     Learner,
-    argmax_tie,
+    _hash_noise,
     greedy_action,
     nash_value,
     robot_values,
@@ -218,6 +219,22 @@ def _action_value(env: HTMEnv, values: jax.Array) -> jax.Array:
     return robot_values(values)
 
 
+def _row_max(values: jax.Array) -> jax.Array:
+    """``max(values, axis=-1)`` of a short last axis as a chain of elementwise maxima (the
+    same value): XLA's CPU backend sends a row reduction to a separate, slower kernel."""
+    return functools.reduce(jnp.maximum, [values[..., i] for i in range(values.shape[-1])])
+
+
+def _argmax_tie_rows(values: jax.Array, u: jax.Array, tie_break: str) -> jax.Array:
+    """:func:`hrcjax.rl.policy.argmax_tie` of every row of ``values (N, n)`` with the
+    uniforms ``u (N,)``: the same index."""
+    best = values >= _row_max(values)[:, None]
+    if tie_break == "first":
+        return jnp.argmax(best, axis=-1).astype(jnp.int32)
+    noise = jax.vmap(lambda uu: _hash_noise(values.shape[-1], uu))(u)
+    return jnp.argmax(jnp.where(best, noise, jnp.uint32(0)), axis=-1).astype(jnp.int32)
+
+
 def init_row_values(env: HTMEnv, N: int) -> RowValues:
     """The caches of untouched (NaN) tables: every value is 0."""
     X, H = env.num_obs, env.H
@@ -238,16 +255,20 @@ def cached_step(
     N = obs.x.shape[0]
     n = jnp.arange(N)
     R, H = env.R, env.H
-    tie = jax.vmap(lambda v, uu: argmax_tie(v, uu, cfg.tie_break))
+    def tie(v, uu, gathered=False):
+        # ``gathered``: materialise a gather from the Q tables first; fused into the
+        # elementwise maxima it would be recomputed for every use (measured: 2x slower)
+        v = jax.lax.optimization_barrier(v) if gathered else v
+        return _argmax_tie_rows(v, uu, cfg.tie_break)
     row = row_index(env, obs.x, obs.human)
     v_row = rv.v[n, row]  # (N, A)
     u_tie = u[:, 2]
     if env.scheme == "robot_watch":
-        g = tie(jnp.nan_to_num(learner.q[n, obs.x, :, obs.human], nan=0.0), u_tie)
+        g = tie(jnp.nan_to_num(learner.q[n, obs.x, :, obs.human], nan=0.0), u_tie, True)
     elif env.scheme == "communicative":
-        joint = tie(v_row, u_tie)
+        joint = tie(v_row, u_tie, True)
         col = learner.q[n, row, :, jnp.maximum(obs.human, 0)]
-        g = jnp.where(obs.human >= 0, tie(jnp.nan_to_num(col, nan=0.0), u_tie), joint)
+        g = jnp.where(obs.human >= 0, tie(jnp.nan_to_num(col, nan=0.0), u_tie, True), joint)
     elif env.has_options:
         g = tie(jnp.concatenate([v_row, rv.vo[n, obs.x]], axis=-1), u_tie)
     else:
@@ -258,8 +279,8 @@ def cached_step(
     obs2, st2, done, info = jax.vmap(lambda uu, s, a: step_u(uu, env, s, a, params))(
         u[:, 3:], st, action)
     row_next = row_index(env, obs2.x, obs2.human)
-    nash_prim = jnp.max(rv.v[n, row_next], axis=-1)
-    nash_opt = jnp.max(rv.vo[n, obs2.x], axis=-1) if env.has_options else nash_prim
+    nash_prim = _row_max(rv.v[n, row_next])
+    nash_opt = _row_max(rv.vo[n, obs2.x]) if env.has_options else nash_prim
     e, _ = jax.vmap(
         lambda lrn, o, a, i, o2, act, nn: _update_entries(env, cfg, params, lrn, o, a, i, o2,
                                                           act, nn)

@@ -34,7 +34,7 @@ from hrcjax.rl import evaluation
 from hrcjax.rl.configs import AlgoConfig
 from hrcjax.rl.env import EnvParams, HTMEnv
 from hrcjax.rl.policy import Learner, init_learner
-from hrcjax.rl.rng import RawRNG, episode_reset, start_state, step_uniforms, uses_threefry
+from hrcjax.rl.rng import RawRNG, episode_reset, step_uniforms, uses_threefry
 from hrcjax.rl.steps import cached_step, init_row_values, reference_step
 
 __all__ = ["EpisodeStats", "run_episode", "run_episodes", "train", "train_curves"]
@@ -176,33 +176,41 @@ def _train_flat(env: HTMEnv, cfg: AlgoConfig, params: EnvParams, k_train: jax.Ar
     n = jnp.arange(N)
 
     def fill(base):
-        """Start states of episodes ``base .. base + C - 1`` of every seed ``(N, C)``."""
-        return jax.vmap(lambda k, b0: jax.vmap(
-            lambda c: start_state(env, params, k, b0 + c, cfg.start))(jnp.arange(_START_CHUNK))
-        )(k_train, base)
+        """Start states ``(N, C)`` and raw keys ``(N, C, 2)`` of episodes ``base .. base + C
+        - 1`` of every seed."""
+        def one(kd, e):
+            ek = rng.fold_in(kd, e)
+            return rng.start_of_episode(env, params, ek, cfg.start), ek
 
-    # Random start states are drawn _START_CHUNK episodes at a time (refilled when some seed
-    # has used its chunk), not once per decision epoch: the start of episode e is that of
-    # rng.start_state(k, e) however it is batched.
+        return jax.vmap(lambda k, b0: jax.vmap(lambda c: one(k, b0 + c))(
+            jnp.arange(_START_CHUNK)))(kd_train, base)
+
+    def uniforms(sk, t):
+        return jax.vmap(rng.step_uniforms)(sk, t)
+
+    # Random start states (and their episodes' keys) are drawn _START_CHUNK episodes at a
+    # time (refilled when some seed has used its chunk), not once per decision epoch: the
+    # start of episode e is that of rng.start_state(k, e) however it is batched.
     if random_start:
-        starts0 = (fill(zero), zero)
-        obs0, st0, sk0 = jax.vmap(lambda k, s: rng.episode_start(env, params, k, 0, s))(
-            kd_train, starts0[0][:, 0])
+        buf0 = fill(zero)
+        starts0 = (buf0, zero)
+        obs0, st0, sk0 = jax.vmap(lambda k, s: rng.reset_episode(env, params, k, s))(
+            buf0[1][:, 0], buf0[0][:, 0])
     else:
         starts0 = None
         obs0, st0, sk0 = jax.vmap(lambda k: rng.episode_start(env, params, k, 0))(kd_train)
     # per seed: episode index in ep; the uniforms of the coming step are carried (computed at
     # the end of the previous iteration) so that XLA materialises them once
-    run0 = (obs0, st0, sk0, zero, (zero, zero, zero), jax.vmap(rng.step_uniforms)(sk0, st0.t),
-            starts0)
+    run0 = (obs0, st0, sk0, zero, (zero, zero, zero), uniforms(sk0, st0.t), starts0)
     learner0 = (learner0, init_row_values(env, N) if fast else None)
 
     def next_start(ended, ep2, starts):
-        """(start state of episode ``ep2 (N,)`` of every seed, the chunks)."""
+        """(start state and raw key of episode ``ep2 (N,)`` of every seed, the chunks)."""
         buf, base = starts
         need = jnp.any(ended & (ep2 - base >= _START_CHUNK))
         buf, base = jax.lax.cond(need, lambda: (fill(ep2), ep2), lambda: (buf, base))
-        return buf[n, jnp.clip(ep2 - base, 0, _START_CHUNK - 1)], (buf, base)
+        i = jnp.clip(ep2 - base, 0, _START_CHUNK - 1)
+        return buf[0][n, i], buf[1][n, i], (buf, base)
 
     def body(c, b):
         (learner, rv), (obs, st, sk, ep, totals, u, starts) = c
@@ -219,15 +227,15 @@ def _train_flat(env: HTMEnv, cfg: AlgoConfig, params: EnvParams, k_train: jax.Ar
         ended = done & active
         ep2 = ep + ended.astype(jnp.int32)
         if random_start:
-            s_new, starts = next_start(ended, ep2, starts)
-            nobs, nst, nsk = jax.vmap(lambda k, e, s: rng.episode_start(env, params, k, e, s))(
-                kd_train, ep2, s_new)
+            s_new, k_new, starts = next_start(ended, ep2, starts)
+            nobs, nst, nsk = jax.vmap(lambda k, s: rng.reset_episode(env, params, k, s))(
+                k_new, s_new)
         else:
             nobs, nst, nsk = jax.vmap(lambda k, e: rng.episode_start(env, params, k, e))(
                 kd_train, ep2)
         obs2, st2, sk2 = _masked(~ended, (nobs, nst, nsk), (obs2, st2, sk))
         obs2, st2 = _masked(~active, (obs2, st2), (obs, st))
-        u2 = jax.vmap(rng.step_uniforms)(sk2, st2.t)
+        u2 = uniforms(sk2, st2.t)
         return (learner, rv), (obs2, st2, sk2, ep2, totals, u2, starts)
 
     def segment(c, b):

@@ -1,0 +1,78 @@
+"""The written-out key stream of the training loop (:mod:`hrcjax.rl.rng`) against ``jax.random``
+and :mod:`hrcjax.tasks.htm`: the same start states, test paths, leaf orders and row argmaxes
+for the same keys (issue 16: the fast training loop must give bit-identical results)."""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from hrcjax.rl import algorithm_config, make_env, paths, rng
+from hrcjax.rl.policy import argmax_tie
+from hrcjax.rl.steps import _argmax_tie_rows, _row_max
+from hrcjax.tasks.htm import Alternative, Leaf, Parallel, Sequential, Task, _num_draws, _sample_node
+
+ALT_TASK = Task("alt", Sequential((
+    Leaf("a"),
+    Alternative((Leaf("b"), Parallel((Leaf("c"), Sequential((Leaf("d"), Leaf("e"))), Leaf("f")))),
+                (0.3, 0.7)),
+    Parallel((Leaf("g"), Leaf("h"), Leaf("i"), Leaf("j"))),
+)))
+
+
+@pytest.mark.parametrize("start", ["path", "uniform", "initial"])
+def test_raw_start_state_equals_jax_random(start):
+    env = make_env(algorithm_config("human_watch", start=start))
+    params = env.params()
+    keys = jax.random.split(jax.random.key(5), 16)
+    es = jnp.arange(300)
+    raw = rng.RawRNG(None)
+    ref = jax.jit(jax.vmap(lambda k: jax.vmap(
+        lambda e: rng.start_state(env, params, k, e, start))(es)))(keys)
+    new = jax.jit(jax.vmap(lambda k: jax.vmap(
+        lambda e: raw.start_state(env, params, jax.random.key_data(k), e, start))(es)))(keys)
+    np.testing.assert_array_equal(np.asarray(ref), np.asarray(new))
+
+
+def test_raw_split_equals_jax_random():
+    raw = rng.RawRNG(None)
+    for s in range(8):
+        k = jax.random.key(s)
+        a, b = raw.split2(jax.random.key_data(k))
+        ref = jax.random.key_data(jax.random.split(k))
+        np.testing.assert_array_equal(np.asarray(ref), np.stack([a, b]))
+
+
+@pytest.mark.parametrize("task", [ALT_TASK, None], ids=["alternatives", "chair"])
+def test_sample_leaves_equals_the_sorting_sampler(task):
+    """Same leaves as ``htm._sample_node`` (argsort), ties included (stable order)."""
+    task = make_env(algorithm_config("human_watch")).task if task is None else task
+    nd = max(1, _num_draws(task.root))
+    u = jax.random.uniform(jax.random.key(1), (4000, nd))
+    index = {n: i for i, n in enumerate(task.leaf_names)}
+    for draws in (u, jnp.floor(u * 3) / 3):  # the second with many ties
+        ref = jax.jit(jax.vmap(lambda r: _sample_node(r, [0], task.root, index)[0]))(draws)
+        new = jax.jit(jax.vmap(lambda r: rng.sample_leaves(r, task)))(draws)
+        np.testing.assert_array_equal(np.asarray(ref), np.asarray(new))
+
+
+@pytest.mark.parametrize("name", ["human_watch", "hmab"])
+def test_test_paths_equal_the_sorting_sampler(name):
+    env = make_env(algorithm_config(name))
+    params = env.params()
+    for s in range(5):
+        k = jax.random.key(s)
+        for a, b in zip(paths.test_paths(k, env, params, 7), rng.test_paths(k, env, params, 7),
+                        strict=True):
+            np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+
+
+@pytest.mark.parametrize("tie_break", ["random", "first"])
+def test_row_argmax_equals_argmax_tie(tie_break):
+    v = jnp.floor(jax.random.uniform(jax.random.key(2), (500, 10)) * 4) - 1.0  # many ties
+    u = jax.random.uniform(jax.random.key(3), (500,))
+    ref = jax.vmap(lambda x, uu: argmax_tie(x, uu, tie_break))(v, u)
+    np.testing.assert_array_equal(np.asarray(ref), np.asarray(_argmax_tie_rows(v, u, tie_break)))
+    np.testing.assert_array_equal(np.asarray(jnp.max(v, axis=-1)), np.asarray(_row_max(v)))
