@@ -15,9 +15,9 @@ the default). On CPU jax lowers each threefry call to a rolled 5-iteration while
 kernels; written out, XLA fuses the hash into one kernel. :class:`RawRNG` draws the key stream
 from raw key data with it when :func:`uses_threefry` holds for the keys, and through
 ``jax.random`` otherwise. The random training start states (:meth:`RawRNG.start_state`) and
-the Sec 5.6 test paths (:func:`test_paths`) are drawn the same way, with the HTM sampler's
-sort of each parallel node's draws written as comparisons (:func:`sample_leaves`): the same
-states and paths as :mod:`hrcjax.rl.paths`, at about half the cost and compile time.
+the Sec 5.6 test paths (:func:`test_paths`) are drawn the same way and turned into leaves by
+:func:`hrcjax.tasks.htm.sample_leaves`: the same states and paths as :mod:`hrcjax.rl.paths`,
+at about half the cost and compile time.
 """
 
 from __future__ import annotations
@@ -32,6 +32,7 @@ from hrcjax.rl import paths
 from hrcjax.rl.env import EnvParams, EnvState, HTMEnv, Obs, reset, reset_u
 from hrcjax.rl.paths import START_TAG, sample_start, start_key, trajectory_path
 from hrcjax.tasks import htm
+from hrcjax.tasks.htm import sample_leaves
 
 __all__ = ["step_uniforms", "episode_reset", "episode_start", "start_state", "threefry2x32",
            "uses_threefry", "RawRNG", "sample_leaves", "test_paths"]
@@ -92,58 +93,6 @@ def uses_threefry(keys: jax.Array) -> bool:
     """Whether :func:`threefry2x32` reproduces ``jax.random`` for ``keys``."""
     return (str(jax.random.key_impl(keys)) == "threefry2x32"
             and bool(jax.config.jax_threefry_partitionable))
-
-
-def _stable_order(d: jax.Array) -> tuple[jax.Array, jax.Array]:
-    """``(argsort(d), rank)`` of a short vector ``d (n,)`` (stable: ties by index), from
-    ``n x n`` comparisons: XLA's CPU sort of many tiny rows costs about 1 us per row."""
-    n = d.shape[0]
-    i = jnp.arange(n)
-    before = (d[None, :] < d[:, None]) | ((d[None, :] == d[:, None]) & (i[None, :] < i[:, None]))
-    rank = jnp.sum(before, axis=1, dtype=jnp.int32)  # rank[i]: position of entry i
-    order = jnp.sum(jnp.where(rank[None, :] == i[:, None], i[None, :], 0), axis=1,
-                    dtype=jnp.int32)
-    return order, rank
-
-
-def _leaves_of(u: jax.Array, offset: list[int], node: htm.Node,
-               index: dict[str, int]) -> tuple[jax.Array, jax.Array]:
-    """``hrcjax.tasks.htm._sample_node`` (same leaves for the same draws ``u``) with the
-    parallel nodes' ``argsort`` as :func:`_stable_order`."""
-    if isinstance(node, htm.Leaf):
-        return jnp.array([index[node.name]], dtype=jnp.int32), jnp.int32(1)
-    n = len(node.children)
-    draws = None
-    if isinstance(node, htm.Parallel | htm.Alternative):
-        draws = u[offset[0]: offset[0] + n]
-        offset[0] += n
-    parts = [_leaves_of(u, offset, c, index) for c in node.children]
-    seqs = [p[0] for p in parts]
-    lens = jnp.stack([p[1] for p in parts])
-    size = htm._max_len(node)
-    if isinstance(node, htm.Alternative):
-        edges = jnp.asarray(np.cumsum(node.probabilities)[:-1], dtype=draws.dtype)
-        choice = jnp.sum(draws[0] >= edges)
-        padded = jnp.stack([jnp.pad(s, (0, size - s.shape[0]), constant_values=-1) for s in seqs])
-        return padded[choice], lens[choice]
-    if isinstance(node, htm.Parallel):
-        order, rank = _stable_order(draws)
-        fixed = {(htm._min_len(c), htm._max_len(c)) for c in node.children}
-        if len(fixed) == 1 and next(iter(fixed))[0] == next(iter(fixed))[1]:
-            return jnp.stack(seqs)[order].reshape(-1), lens.sum()
-        before = rank[None, :] < rank[:, None]
-        offsets = (before * lens[None, :]).sum(axis=1)
-    else:
-        offsets = jnp.concatenate([jnp.zeros(1, jnp.int32), jnp.cumsum(lens)[:-1]])
-    return htm._place(seqs, list(lens), list(offsets), size), lens.sum()
-
-
-def sample_leaves(draws: jax.Array, task: htm.Task) -> jax.Array:
-    """The leaf sequence ``(T_max,)`` (-1 padded) that
-    :func:`hrcjax.tasks.htm.sample_trajectories` makes of one trajectory's uniform draws
-    ``draws (max(1, number of draws),)``, without a sort."""
-    index = {name: i for i, name in enumerate(task.leaf_names)}
-    return _leaves_of(draws, [0], task.root, index)[0]
 
 
 class RawRNG(NamedTuple):

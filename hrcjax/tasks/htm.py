@@ -46,6 +46,7 @@ import jax.numpy as jnp
 import numpy as np
 
 __all__ = [
+    "sample_leaves",
     "Leaf",
     "Sequential",
     "Parallel",
@@ -471,6 +472,28 @@ def _num_draws(node: Node) -> int:
     return own + sum(_num_draws(c) for c in node.children)
 
 
+_COMPARE_MAX = 16  # parallel nodes up to this many children order by comparisons, not a sort
+
+
+def _stable_order(d: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """``(argsort(d), rank)`` of a vector ``d (n,)``, stable (ties by index, as ``jnp.argsort``).
+
+    Up to ``_COMPARE_MAX`` entries from ``n x n`` comparisons: XLA's CPU sort of many tiny rows
+    costs about 1 us per row and more compile time (the Chapter 5 learners draw a trajectory per
+    episode); longer vectors by ``jnp.argsort``.
+    """
+    n = d.shape[0]
+    if n > _COMPARE_MAX:
+        order = jnp.argsort(d)
+        return order, jnp.argsort(order)
+    i = jnp.arange(n)
+    before = (d[None, :] < d[:, None]) | ((d[None, :] == d[:, None]) & (i[None, :] < i[:, None]))
+    rank = jnp.sum(before, axis=1, dtype=jnp.int32)  # rank[i]: position of entry i
+    order = jnp.sum(jnp.where(rank[None, :] == i[:, None], i[None, :], 0), axis=1,
+                    dtype=jnp.int32)
+    return order, rank
+
+
 def _sample_node(
     u: jax.Array, offset: list[int], node: Node, index: Mapping[str, int]
 ) -> tuple[jax.Array, jax.Array]:
@@ -496,18 +519,25 @@ def _sample_node(
         padded = jnp.stack([jnp.pad(s, (0, size - s.shape[0]), constant_values=-1) for s in seqs])
         return padded[choice], lens[choice]
     if isinstance(node, Parallel):
-        # A uniform random order: sort uniform draws (ties have probability ~0).
-        order = jnp.argsort(draws)
+        # A uniform random order: the order of uniform draws (ties: by child index).
+        order, rank = _stable_order(draws)  # rank[i]: position of child i
         fixed = {(_min_len(c), _max_len(c)) for c in node.children}
         if len(fixed) == 1 and next(iter(fixed))[0] == next(iter(fixed))[1]:
             # Children of one fixed length: the trajectory is a gather of the stacked blocks.
             return jnp.stack(seqs)[order].reshape(-1), lens.sum()
-        rank = jnp.argsort(order)  # rank[i]: position of child i
         before = rank[None, :] < rank[:, None]  # before[i, j]: child j runs before child i
         offsets = (before * lens[None, :]).sum(axis=1)
     else:
         offsets = jnp.concatenate([jnp.zeros(1, jnp.int32), jnp.cumsum(lens)[:-1]])
     return _place(seqs, list(lens), list(offsets), size), lens.sum()
+
+
+def sample_leaves(draws: jax.Array, task: Task) -> jax.Array:
+    """The leaf sequence ``(T_max,)`` (-1 padded) of one trajectory, from its uniform draws
+    ``draws (max(1, number of draws),)``: what :func:`sample_trajectories` makes of each row of
+    its draws, for callers that draw the uniforms themselves (the Chapter 5 learners)."""
+    index = {name: i for i, name in enumerate(task.leaf_names)}
+    return _sample_node(draws, [0], task.root, index)[0]
 
 
 @functools.partial(jax.jit, static_argnames=("task", "n"))

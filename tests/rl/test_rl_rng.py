@@ -12,7 +12,15 @@ import pytest
 from hrcjax.rl import algorithm_config, make_env, paths, rng
 from hrcjax.rl.policy import argmax_tie
 from hrcjax.rl.steps import _argmax_tie_rows, _row_max
-from hrcjax.tasks.htm import Alternative, Leaf, Parallel, Sequential, Task, _num_draws, _sample_node
+from hrcjax.tasks.htm import (
+    Alternative,
+    Leaf,
+    Parallel,
+    Sequential,
+    Task,
+    _num_draws,
+    sample_leaves,
+)
 
 ALT_TASK = Task("alt", Sequential((
     Leaf("a"),
@@ -45,17 +53,47 @@ def test_raw_split_equals_jax_random():
         np.testing.assert_array_equal(np.asarray(ref), np.stack([a, b]))
 
 
-@pytest.mark.parametrize("task", [ALT_TASK, None], ids=["alternatives", "chair"])
-def test_sample_leaves_equals_the_sorting_sampler(task):
-    """Same leaves as ``htm._sample_node`` (argsort), ties included (stable order)."""
+def _numpy_leaves(draws: np.ndarray, task: Task) -> list[int]:
+    """Plain NumPy reference of the HTM sampler's use of one trajectory's draws: each parallel
+    or alternative node takes its draws (one per child) before its children, in pre-order; a
+    parallel node runs its children in the stable ``argsort`` order of its draws, an
+    alternative picks child i with probability p_i."""
+    index = {n: i for i, n in enumerate(task.leaf_names)}
+    cursor = [0]
+
+    def walk(node) -> list[int]:
+        if isinstance(node, Leaf):
+            return [index[node.name]]
+        n = len(node.children)
+        d = None
+        if isinstance(node, Parallel | Alternative):
+            d = draws[cursor[0]: cursor[0] + n]
+            cursor[0] += n
+        parts = [walk(c) for c in node.children]
+        if isinstance(node, Alternative):
+            return parts[int(np.sum(d[0] >= np.cumsum(node.probabilities)[:-1]))]
+        if isinstance(node, Parallel):
+            parts = [parts[i] for i in np.argsort(d, kind="stable")]
+        return [leaf for part in parts for leaf in part]
+
+    seq = walk(task.root)
+    return seq + [-1] * (task.max_length - len(seq))
+
+
+WIDE_TASK = Task("wide", Parallel(tuple(Leaf(f"w{i}") for i in range(20))))  # sorted, not compared
+
+
+@pytest.mark.parametrize("task", [ALT_TASK, WIDE_TASK, None], ids=["alternatives", "wide", "chair"])
+def test_sample_leaves_equals_a_numpy_sampler(task):
+    """``htm.sample_leaves`` (comparison order up to 16 children, ``argsort`` above) against
+    the NumPy reference, ties included (stable order)."""
     task = make_env(algorithm_config("human_watch")).task if task is None else task
     nd = max(1, _num_draws(task.root))
-    u = jax.random.uniform(jax.random.key(1), (4000, nd))
-    index = {n: i for i, n in enumerate(task.leaf_names)}
+    u = jax.random.uniform(jax.random.key(1), (300, nd))
     for draws in (u, jnp.floor(u * 3) / 3):  # the second with many ties
-        ref = jax.jit(jax.vmap(lambda r: _sample_node(r, [0], task.root, index)[0]))(draws)
-        new = jax.jit(jax.vmap(lambda r: rng.sample_leaves(r, task)))(draws)
-        np.testing.assert_array_equal(np.asarray(ref), np.asarray(new))
+        new = np.asarray(jax.jit(jax.vmap(lambda r: sample_leaves(r, task)))(draws))
+        ref = np.array([_numpy_leaves(row, task) for row in np.asarray(draws)])
+        np.testing.assert_array_equal(ref, new)
 
 
 @pytest.mark.parametrize("name", ["human_watch", "hmab"])
