@@ -168,7 +168,9 @@ def _clean_env() -> dict[str, str]:
     return {**env, "JAX_PLATFORMS": "cpu", "HRCJAX_CACHE": "off"}
 
 
-@pytest.mark.parametrize("kind", ["supportive", "learning"])
+# The learning variant is slow (about 50 s quiet): CI keeps the supportive one, and the learners
+# across processes stay covered by tests/test_distributed.py; run it with -m slow.
+@pytest.mark.parametrize("kind", ["supportive", pytest.param("learning", marks=pytest.mark.slow)])
 def test_two_processes_write_the_files_of_one(tmp_path, kind):
     """2 processes on 127.0.0.1 (jax.distributed, CPU collectives) against 1 process: the
     same result files, byte for byte (a fixed number of runs per device)."""
