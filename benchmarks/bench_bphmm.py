@@ -21,7 +21,9 @@ Quick smoke run (the ``--quick`` size of ``hrcjax reproduce ch3``: 40 trials of 
     python benchmarks/bench_bphmm.py --quick
 
 Options: ``--group RH|LH|Obj``, ``--sweeps S``, ``--primitives L``, ``--chains C``,
-``--flips M``, ``--out FILE.json``.
+``--flips M``, ``--profile thesis|previous`` (the hyperparameters of
+:data:`hrcjax.experiments.ch3.BP_PROFILES`; default thesis, NPBayesHMM's defaults), ``--single``
+(one call only: its sweeps per second include the compilation), ``--out FILE.json``.
 """
 
 from __future__ import annotations
@@ -35,6 +37,7 @@ import time
 import jax
 import numpy as np
 
+from hrcjax.experiments import ch3
 from hrcjax.hmm import bphmm
 from hrcjax.primitives import granularity as gr
 from hrcjax.primitives import mocap
@@ -78,32 +81,42 @@ def main() -> None:
     ap.add_argument("--primitives", type=int, default=80)
     ap.add_argument("--chains", type=int, default=1)
     ap.add_argument("--flips", type=int, default=8)
+    ap.add_argument("--profile", default="thesis", choices=("thesis", "previous"))
+    ap.add_argument("--single", action="store_true")
     ap.add_argument("--out", default=None)
     args = ap.parse_args()
+    prior, resample = ch3.BP_PROFILES[args.profile]
     sweeps = args.sweeps or (60 if args.quick else 100)
     x, m, info = training_group(args.quick, args.group)
     print(f"{info['trials']} training trials, {info['group']} ({info['channels']} channels) at "
           f"{info['rate_hz']:g} Hz: {info['mean_steps']:.0f} steps mean, {info['max_steps']} "
           f"max; L = {args.primitives}, {args.chains} chain(s), {sweeps} sweeps")
     kw = dict(num_primitives=args.primitives, num_sweeps=sweeps, num_chains=args.chains,
-              num_flip_moves=args.flips)
+              num_flip_moves=args.flips, prior=prior, resample=resample)
     t0 = time.perf_counter()
-    jax.block_until_ready(bphmm.fit(jax.random.key(0), x, m, **kw))
+    res = jax.block_until_ready(bphmm.fit(jax.random.key(0), x, m, **kw))
     first = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    res = jax.block_until_ready(bphmm.fit(jax.random.key(1), x, m, **kw))
-    steady = time.perf_counter() - t0
+    steady = first
+    if not args.single:
+        t0 = time.perf_counter()
+        res = jax.block_until_ready(bphmm.fit(jax.random.key(1), x, m, **kw))
+        steady = time.perf_counter() - t0
     active = np.asarray(res.trace.num_active)
     stable = [stable_sweep(a) for a in active]
     per_sweep = steady / sweeps
     out = {
         **info, "num_primitives_L": args.primitives, "chains": args.chains, "sweeps": sweeps,
-        "flip_moves": args.flips, "first_call_s": first, "steady_s": steady,
+        "flip_moves": args.flips, "profile": args.profile, "single_call": args.single,
+        "first_call_s": first, "steady_s": steady,
         "compile_s_approx": first - steady, "sweeps_per_s": sweeps / steady,
         "chain_sweeps_per_s": sweeps * args.chains / steady,
         "final_num_active": [int(a[-1]) for a in active],
         "stable_sweep": stable, "time_to_stable_s": [s * per_sweep for s in stable],
         "flip_accept_mean": float(np.asarray(res.trace.flip_accept).mean()),
+        "mean_features_per_trial": float(np.asarray(res.trace.feature_counts)[0, -1].mean()),
+        "final_gamma": float(np.asarray(res.trace.gamma)[0, -1]),
+        "final_beta_kappa": [float(np.asarray(res.last.beta)[0]),
+                             float(np.asarray(res.last.kappa)[0])],
         "births": int(np.asarray(res.trace.births).sum()),
         "deaths": int(np.asarray(res.trace.deaths).sum()),
         "num_active_trace": active[0][:: max(sweeps // 20, 1)].tolist(),
@@ -116,7 +129,8 @@ def main() -> None:
           f"= {[round(v, 1) for v in out['time_to_stable_s']]} s; trace "
           f"{out['num_active_trace']}")
     print(f"flip acceptance {out['flip_accept_mean']:.3f}, births {out['births']}, deaths "
-          f"{out['deaths']}")
+          f"{out['deaths']}; {out['mean_features_per_trial']:.1f} primitives per trial, "
+          f"gamma {out['final_gamma']:.2f}, beta / kappa {out['final_beta_kappa']}")
     if args.out:
         with open(args.out, "w") as fh:
             json.dump(out, fh, indent=1)

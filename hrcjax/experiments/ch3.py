@@ -61,6 +61,13 @@ THESIS_TABLE_3_2: dict[str, dict[str, list[float | None]]] = {
 THESIS_PARTICIPANTS = (21, 28)
 #: Thesis Sec 3.5.1: BP-HMM primitives per signal group.
 THESIS_NUM_PRIMITIVES = {"RH": 55, "LH": 51, "Obj": 86}
+#: BP-HMM hyperparameters by profile: (prior, resampled hyperparameters). "thesis": the
+#: defaults of NPBayesHMM, the implementation the thesis used (Sec 3.4.2); "previous": the
+#: prior of hrcjax before (a tight variance prior, InvGamma(2, 0.05), gamma alone resampled).
+BP_PROFILES: dict[str, tuple[bphmm.BPHMMPrior, tuple[str, ...]]] = {
+    "thesis": (bphmm.NPBAYESHMM_PRIOR, bphmm.NPBAYESHMM_RESAMPLE),
+    "previous": (bphmm.BPHMMPrior(), ("gamma",)),
+}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -74,9 +81,13 @@ class Ch3Config:
             (beta-process HMM, Gibbs sampler).
         num_states: Gaussian-HMM primitives per group. em_iters, em_restarts: EM budget.
         bp_truncation: BP-HMM candidate primitives L per group. bp_sweeps: Gibbs sweeps.
-        bp_flip_moves: feature-flip proposals per trial and sweep. bp_var_shape,
-            bp_var_scale: Inverse-Gamma prior ``(a0, b0)`` of the primitives' variances
-            (z-normalised units; larger values forbid very tight primitives).
+        bp_flip_moves: feature-flip proposals per trial and sweep. profile: the BP-HMM's
+            hyperparameters (:data:`BP_PROFILES`): ``"thesis"`` -- the defaults of the
+            implementation the thesis used (:data:`hrcjax.hmm.bphmm.NPBAYESHMM_PRIOR`, Sec 3.4.2
+            "We used the implementation made available online by [94]") -- or ``"previous"``
+            (:class:`hrcjax.hmm.bphmm.BPHMMPrior`'s defaults, gamma alone resampled).
+            bp_var_shape, bp_var_scale: override the profile's Inverse-Gamma prior ``(a0,
+            b0)`` of the primitives' variances (z-normalised units; None: the profile's).
         stride: HMM fitting / decoding stride (steps).
         var_floor: variance floor (z-normalised units).
         window: window length (thesis 400). znorm: ``"global"`` or ``"window"``.
@@ -95,8 +106,9 @@ class Ch3Config:
     bp_truncation: int = 100
     bp_sweeps: int = 150
     bp_flip_moves: int = 8
-    bp_var_shape: float = 2.0
-    bp_var_scale: float = 0.05
+    profile: str = "thesis"
+    bp_var_shape: float | None = None
+    bp_var_scale: float | None = None
     em_iters: int = 40
     em_restarts: int = 1
     stride: int = 4
@@ -130,8 +142,11 @@ class Ch3Config:
             check(getattr(self, name) >= 1, name, "must be >= 1")
         check(0 <= self.bp_flip_moves <= self.bp_truncation, "bp_flip_moves",
               "must lie in 0..bp_truncation")
+        check(self.profile in BP_PROFILES, "profile",
+              f"must be one of {', '.join(BP_PROFILES)}")
         for name in ("bp_var_shape", "bp_var_scale"):
-            check(getattr(self, name) > 0, name, "must be > 0")
+            check(getattr(self, name) is None or getattr(self, name) > 0, name,
+                  "must be None or > 0")
         for name in ("num_states", "em_iters", "em_restarts", "stride", "window",
                      "part_downsample", "part_k", "num_boot"):
             check(getattr(self, name) >= 1, name, "must be >= 1")
@@ -141,6 +156,14 @@ class Ch3Config:
             check(getattr(self, name) is None or getattr(self, name) >= 0, name,
                   "must be None or >= 0")
         check(0 < self.alpha < 1, "alpha", "must lie in (0, 1)")
+
+
+def bp_options(cfg: Ch3Config) -> dict[str, Any]:
+    """The ``prior`` and ``resample`` arguments of :func:`hrcjax.hmm.bphmm.fit` for ``cfg``."""
+    prior, resample = BP_PROFILES[cfg.profile]
+    over = {k: v for k, v in (("a0", cfg.bp_var_shape), ("b0", cfg.bp_var_scale))
+            if v is not None}
+    return {"prior": prior._replace(**over), "resample": resample}
 
 
 def quick_config() -> Ch3Config:
@@ -169,8 +192,7 @@ def pipeline(cfg: Ch3Config, seed: int = 0) -> dict[str, Any]:
 
     t = time.perf_counter()
     bp_opts = {"num_primitives": cfg.bp_truncation, "num_sweeps": cfg.bp_sweeps,
-               "num_flip_moves": cfg.bp_flip_moves,
-               "prior": bphmm.BPHMMPrior(a0=cfg.bp_var_shape, b0=cfg.bp_var_scale)}
+               "num_flip_moves": cfg.bp_flip_moves, **bp_options(cfg)}
     model = gr.learn_primitives(k_hmm, data, train, num_states=cfg.num_states,
                                 num_iters=cfg.em_iters, num_restarts=cfg.em_restarts,
                                 stride=cfg.stride, var_floor=cfg.var_floor,
@@ -325,6 +347,7 @@ def run_config(out_dir: Path, cfg: Ch3Config, seed: int = 0) -> dict:
     model = res["model"]
     summary = {
         "primitives": cfg.primitives,
+        "profile": cfg.profile,
         "num_primitives": {g: int(v) for g, v in zip(gr.GROUPS, model.num_primitives,
                                                                   strict=True)},
         "thesis_num_primitives": THESIS_NUM_PRIMITIVES,

@@ -47,7 +47,7 @@ CLI_OPTIONS: dict[str, str] = {
     "seeds": "seeds of the checkpointed (one long run per seed) protocol",
     "primitives": "primitive learner: gaussian (finite Gaussian HMM) or bphmm (beta-process HMM)",
     "profile": "the readings of the thesis: thesis (argued from the text, default) or previous "
-               "(the readings before issues 12 and 13)",
+               "(the readings before issues 12, 13 and 18)",
     "fresh": "discard the unit cache (--out/.units) of a run with other options instead of "
              "refusing it",
 }
@@ -131,10 +131,12 @@ EXPERIMENTS: dict[str, Experiment] = {
         "ch3", "Chapter 3: primitives, Table 3.2, granularity search, participants",
         "hrcjax.experiments.ch3", "Ch3Config",
         cli={"primitives": ("primitives", "gaussian: K-state Gaussian HMMs by EM (default); "
-                                          "bphmm: the thesis's beta-process HMM (Sec 3.4.2)")},
+                                          "bphmm: the thesis's beta-process HMM (Sec 3.4.2)"),
+             "profile": ("profile", "BP-HMM hyperparameters: the defaults of NPBayesHMM, the "
+                                    "implementation the thesis used (thesis, default), or the "
+                                    "previous prior")},
         refuses={"runs": "one simulated data set and one evaluation, no repeated runs",
                  "seeds": "one simulated data set and one evaluation, no repeated runs",
-                 "profile": "Chapter 3 has no alternative readings profile",
                  "fresh": "it keeps no unit cache (resumable units: ch4)"}),
     "ch4": Experiment(
         "ch4", "Chapter 4: error vs hidden states, transfer, random baseline (Figs 4.5-4.13)",

@@ -111,6 +111,8 @@ __all__ = [
     "BPHMMFit",
     "NIGPosterior",
     "RESAMPLABLE",
+    "NPBAYESHMM_PRIOR",
+    "NPBAYESHMM_RESAMPLE",
     "emission_posterior",
     "sample_emissions",
     "transition_posterior",
@@ -166,6 +168,26 @@ class BPHMMPrior(NamedTuple):
     beta_rate: float = 1.0
     kappa_shape: float = 1.0
     kappa_rate: float = 0.02
+
+
+#: The Gaussian-observation defaults of NPBayesHMM (M. C. Hughes's MATLAB BP-HMM sampler,
+#: ``defaultModelParams_BPHMM.m`` / ``defaultMCMCParams_BPHMM.m``), the implementation the
+#: thesis used ("We used the implementation made available online by [94]", Sec 3.4.2, which
+#: states no hyperparameters of its own). There the emission prior is a Normal-Inverse-Wishart
+#: with ``mu0 = 0``, ``precMu = 1`` and ``nu = max(3, D + 2)`` degrees of freedom around
+#: ``Scoef * I = I``, i.e. a prior mean covariance of ``I`` (one z-unit variance per channel).
+#: In this model's per-channel form the variance of channel d under that Inverse-Wishart is
+#: ``InvGamma((nu - D + 1) / 2, 1 / 2) = InvGamma(1.5, 0.5)`` for every D, with mean 1, hence
+#: ``kappa0 = 1, a0 = 1.5, b0 = 0.5``. Beta process: mass ``gamma = 5`` and concentration
+#: ``beta = 1`` (NPBayesHMM's ``c``), both resampled under ``Gamma(0.01, rate 0.01)`` priors;
+#: transitions ``alpha = 1``, ``kappa = 25``, kappa resampled under ``Gamma(0.01, 0.01)``
+#: (:data:`NPBAYESHMM_RESAMPLE`; NPBayesHMM also resamples alpha, which stays fixed here).
+NPBAYESHMM_PRIOR = BPHMMPrior(gamma=5.0, beta=1.0, alpha=1.0, kappa=25.0, mu0=0.0,
+                              kappa0=1.0, a0=1.5, b0=0.5, gamma_shape=0.01, gamma_rate=0.01,
+                              beta_shape=0.01, beta_rate=0.01, kappa_shape=0.01,
+                              kappa_rate=0.01)
+#: The hyperparameters NPBayesHMM resamples that this sampler can (``fit(resample=)``).
+NPBAYESHMM_RESAMPLE = ("beta", "gamma", "kappa")
 
 
 class BPHMMState(NamedTuple):

@@ -36,9 +36,9 @@ APPLIES = {
     "runs": ({"appA", "ch4", "ch5"}, _runs),
     "seeds": ({"ch5"}, lambda name, cfg: cfg.num_seeds),
     "primitives": ({"ch3"}, lambda name, cfg: cfg.primitives),
-    # ch4 reads one profile, ch5 a tuple of profiles to run: --profile runs that one only
-    "profile": ({"ch4", "ch5"},
-                lambda name, cfg: cfg.profile if name == "ch4" else "|".join(cfg.profiles)),
+    # ch3 and ch4 read one profile, ch5 a tuple of profiles to run: --profile runs that one only
+    "profile": ({"ch3", "ch4", "ch5"},
+                lambda name, cfg: "|".join(cfg.profiles) if name == "ch5" else cfg.profile),
 }
 ARGV = {"runs": ["--runs", str(RUNS)], "seeds": ["--seeds", str(SEEDS)],
         "primitives": ["--primitives", "bphmm"], "profile": ["--profile", "previous"]}

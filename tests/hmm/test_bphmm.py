@@ -337,6 +337,35 @@ def test_planted_primitives_recovered_from_several_seeds(planted_fits):
             assert f_est.any(0).sum() <= k + 1
 
 
+@pytest.mark.slow
+def test_planted_primitives_recovered_under_the_npbayeshmm_prior():
+    # the Chapter 3 default (thesis profile): NPBayesHMM's broad prior, beta, gamma and kappa
+    # resampled; the planted truth is recovered as under the tighter default prior
+    kw = dict(FIT_KW, prior=bphmm.NPBAYESHMM_PRIOR, resample=bphmm.NPBAYESHMM_RESAMPLE)
+    for seed in (0, 1):
+        x, z, feats, _ = _planted(seed)
+        res = bphmm.fit(jax.random.key(seed), x, **kw)
+        k, el = feats.shape[1], FIT_KW["num_primitives"]
+        for c in range(FIT_KW["num_chains"]):
+            st = bphmm.select(res, "last", c)
+            ham, slot = _match(z, np.asarray(bphmm.training_states(st, x)), k, el)
+            assert ham < 0.10, (seed, c, ham)
+            assert (np.asarray(st.features)[:, slot] == feats).mean() >= 0.9, (seed, c)
+
+
+@pytest.mark.parametrize("d", [1, 3, 6])
+def test_npbayeshmm_prior_is_the_inverse_wishart_variance_marginal(d):
+    # NPBayesHMM's Gaussian prior: Sigma ~ IW(nu = max(3, D + 2), I); each diagonal entry of
+    # such a matrix is InvGamma((nu - D + 1) / 2, 1 / 2), which the per-channel prior must equal
+    pr = bphmm.NPBAYESHMM_PRIOR
+    nu = max(3, d + 2)
+    draws = stats.invwishart(df=nu, scale=np.eye(d)).rvs(20000, random_state=1)
+    diag = np.asarray(draws).reshape(20000, d, d)[:, 0, 0]
+    assert stats.kstest(diag, stats.invgamma(pr.a0, scale=pr.b0).cdf).pvalue > 1e-3
+    assert (pr.mu0, pr.kappa0, pr.gamma, pr.beta, pr.alpha, pr.kappa) == (0, 1, 5, 1, 1, 25)
+    assert set(bphmm.NPBAYESHMM_RESAMPLE) <= set(bphmm.RESAMPLABLE)
+
+
 def test_traces_and_reproducibility(planted_fits):
     x, _, _, _, res = planted_fits[0]
     s, c, n = FIT_KW["num_sweeps"], FIT_KW["num_chains"], x.shape[0]

@@ -1,0 +1,55 @@
+"""Chapter 3 config: the BP-HMM hyperparameter profiles (hrcjax.experiments.ch3).
+
+The thesis profile must hand the sampler NPBayesHMM's defaults (the implementation the thesis
+used), the previous profile the earlier prior; the variance-prior fields override either.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import pytest
+
+from hrcjax.experiments import ch3, runner
+from hrcjax.hmm import bphmm
+
+
+def test_thesis_profile_is_npbayeshmm_defaults():
+    cfg = ch3.default_config(quick=True)
+    assert cfg.profile == "thesis" and ch3.default_config().profile == "thesis"
+    opts = ch3.bp_options(cfg)
+    # NPBayesHMM: NIW(mu0 = 0, precMu = 1, nu = D + 2, S = I) -> per channel InvGamma(1.5, 0.5)
+    pr = opts["prior"]
+    assert (pr.mu0, pr.kappa0, pr.a0, pr.b0) == (0.0, 1.0, 1.5, 0.5)
+    assert (pr.gamma, pr.beta, pr.alpha, pr.kappa) == (5.0, 1.0, 1.0, 25.0)
+    assert (pr.gamma_shape, pr.gamma_rate, pr.beta_shape, pr.kappa_rate) == (0.01,) * 4
+    assert sorted(opts["resample"]) == ["beta", "gamma", "kappa"]
+
+
+def test_previous_profile_and_overrides():
+    cfg = dataclasses.replace(ch3.default_config(quick=True), profile="previous")
+    opts = ch3.bp_options(cfg)
+    assert opts["prior"] == bphmm.BPHMMPrior() and opts["resample"] == ("gamma",)
+    assert (opts["prior"].a0, opts["prior"].b0) == (2.0, 0.05)
+    over = ch3.bp_options(dataclasses.replace(cfg, bp_var_shape=20.0, bp_var_scale=2.0))
+    assert (over["prior"].a0, over["prior"].b0, over["prior"].kappa0) == (20.0, 2.0, 0.1)
+    # an override keeps the rest of the thesis profile
+    th = ch3.bp_options(dataclasses.replace(cfg, profile="thesis", bp_var_scale=0.7))["prior"]
+    assert (th.a0, th.b0, th.gamma) == (1.5, 0.7, 5.0)
+
+
+@pytest.mark.parametrize("field, value, problem", [
+    ("profile", "npb", "must be one of thesis, previous"),
+    ("bp_var_shape", 0.0, "must be None or > 0"),
+    ("bp_var_scale", -1.0, "must be None or > 0"),
+])
+def test_invalid_fields_are_refused(field, value, problem):
+    cfg = dataclasses.replace(ch3.default_config(quick=True), **{field: value})
+    with pytest.raises(runner.InvalidField, match=problem) as err:
+        cfg.validate()
+    assert err.value.field == field
+
+
+def test_cli_profile_reaches_the_config():
+    assert runner.resolve("ch3", True, cli={"profile": "previous"}).profile == "previous"
+    assert runner.resolve("ch3", True).profile == "thesis"
