@@ -166,7 +166,8 @@ def _train_flat(env: HTMEnv, cfg: AlgoConfig, params: EnvParams, k_train: jax.Ar
                 ) -> tuple[Learner, dict, Totals]:
     """``inner="while"``: per budget segment one flat loop of decision epochs in which every
     seed runs its own episodes back to back (auto-reset) until it has completed the segment's
-    episodes, the loop ending when every seed has."""
+    episodes, the loop ending when every seed has. The first iteration only resets every seed
+    to its episode 0 (its step is masked)."""
     N = k_train.shape[0]
     zero = jnp.zeros(N, jnp.int32)
     rng = RawRNG(None if uses_threefry(k_train) else jax.random.key_impl(k_train))
@@ -188,33 +189,42 @@ def _train_flat(env: HTMEnv, cfg: AlgoConfig, params: EnvParams, k_train: jax.Ar
     def uniforms(sk, t):
         return jax.vmap(rng.step_uniforms)(sk, t)
 
+    def episode_starts(ep, reset, starts):
+        """(obs, env state, raw key) of episode ``ep (N,)`` of every seed, and the chunks
+        (refilled when a seed in ``reset (N,)`` is past its chunk)."""
+        if not random_start:
+            return jax.vmap(lambda k, e: rng.episode_start(env, params, k, e))(kd_train, ep), None
+        buf, base = starts
+        need = jnp.any(reset & (ep - base >= _START_CHUNK))
+        buf, base = jax.lax.cond(need, lambda: (fill(ep), ep), lambda: (buf, base))
+        i = jnp.clip(ep - base, 0, _START_CHUNK - 1)
+        return jax.vmap(lambda k, s: rng.reset_episode(env, params, k, s))(
+            buf[1][n, i], buf[0][n, i]), (buf, base)
+
     # Random start states (and their episodes' keys) are drawn _START_CHUNK episodes at a
     # time (refilled when some seed has used its chunk), not once per decision epoch: the
     # start of episode e is that of rng.start_state(k, e) however it is batched.
+    # The sampler, the reset and the uniforms each appear at one site, in the loop body (XLA
+    # compiles every site apart): the loop starts from placeholders (an empty chunk) with
+    # ``first`` set, an iteration whose step is masked and which resets every seed to its
+    # episode 0.
+    def placeholder(tree):
+        return jax.tree.map(lambda a: jnp.zeros(a.shape, a.dtype), tree)
+
+    starts0 = None
     if random_start:
-        buf0 = fill(zero)
-        starts0 = (buf0, zero)
-        obs0, st0, sk0 = jax.vmap(lambda k, s: rng.reset_episode(env, params, k, s))(
-            buf0[1][:, 0], buf0[0][:, 0])
-    else:
-        starts0 = None
-        obs0, st0, sk0 = jax.vmap(lambda k: rng.episode_start(env, params, k, 0))(kd_train)
+        starts0 = (placeholder(jax.eval_shape(fill, zero)), zero - _START_CHUNK)
+    obs0, st0, sk0 = placeholder(
+        jax.eval_shape(lambda: episode_starts(zero, zero > 0, starts0)[0]))
     # per seed: episode index in ep; the uniforms of the coming step are carried (computed at
     # the end of the previous iteration) so that XLA materialises them once
-    run0 = (obs0, st0, sk0, zero, (zero, zero, zero), uniforms(sk0, st0.t), starts0)
+    u0 = placeholder(jax.eval_shape(uniforms, sk0, st0.t))
+    run0 = (obs0, st0, sk0, zero, (zero, zero, zero), u0, starts0, jnp.bool_(True))
     learner0 = (learner0, init_row_values(env, N) if fast else None)
 
-    def next_start(ended, ep2, starts):
-        """(start state and raw key of episode ``ep2 (N,)`` of every seed, the chunks)."""
-        buf, base = starts
-        need = jnp.any(ended & (ep2 - base >= _START_CHUNK))
-        buf, base = jax.lax.cond(need, lambda: (fill(ep2), ep2), lambda: (buf, base))
-        i = jnp.clip(ep2 - base, 0, _START_CHUNK - 1)
-        return buf[0][n, i], buf[1][n, i], (buf, base)
-
     def body(c, b):
-        (learner, rv), (obs, st, sk, ep, totals, u, starts) = c
-        active = ep < b
+        (learner, rv), (obs, st, sk, ep, totals, u, starts, first) = c
+        active = (ep < b) & ~first
         if fast:
             learner, rv, obs2, st2, done, info = cached_step(env, cfg, params, learner, rv,
                                                              obs, st, u, active)
@@ -226,17 +236,12 @@ def _train_flat(env: HTMEnv, cfg: AlgoConfig, params: EnvParams, k_train: jax.Ar
                   totals[2] + live * info.final.astype(jnp.int32))
         ended = done & active
         ep2 = ep + ended.astype(jnp.int32)
-        if random_start:
-            s_new, k_new, starts = next_start(ended, ep2, starts)
-            nobs, nst, nsk = jax.vmap(lambda k, s: rng.reset_episode(env, params, k, s))(
-                k_new, s_new)
-        else:
-            nobs, nst, nsk = jax.vmap(lambda k, e: rng.episode_start(env, params, k, e))(
-                kd_train, ep2)
-        obs2, st2, sk2 = _masked(~ended, (nobs, nst, nsk), (obs2, st2, sk))
+        reset = ended | first
+        new, starts = episode_starts(ep2, reset, starts)
         obs2, st2 = _masked(~active, (obs2, st2), (obs, st))
+        obs2, st2, sk2 = _masked(~reset, new, (obs2, st2, sk))
         u2 = uniforms(sk2, st2.t)
-        return (learner, rv), (obs2, st2, sk2, ep2, totals, u2, starts)
+        return (learner, rv), (obs2, st2, sk2, ep2, totals, u2, starts, jnp.bool_(False))
 
     def segment(c, b):
         lrn, run = jax.lax.while_loop(lambda c: jnp.any(c[1][3] < b), lambda c: body(c, b), c)
