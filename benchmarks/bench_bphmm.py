@@ -81,7 +81,7 @@ def main() -> None:
     ap.add_argument("--primitives", type=int, default=80)
     ap.add_argument("--chains", type=int, default=1)
     ap.add_argument("--flips", type=int, default=8)
-    ap.add_argument("--profile", default="thesis", choices=("thesis", "previous"))
+    ap.add_argument("--profile", default="thesis", choices=tuple(ch3.BP_PROFILES))
     ap.add_argument("--single", action="store_true")
     ap.add_argument("--out", default=None)
     args = ap.parse_args()
@@ -108,7 +108,8 @@ def main() -> None:
         **info, "num_primitives_L": args.primitives, "chains": args.chains, "sweeps": sweeps,
         "flip_moves": args.flips, "profile": args.profile, "single_call": args.single,
         "first_call_s": first, "steady_s": steady,
-        "compile_s_approx": first - steady, "sweeps_per_s": sweeps / steady,
+        "compile_s_approx": None if args.single else first - steady,
+        "sweeps_per_s": sweeps / steady,
         "chain_sweeps_per_s": sweeps * args.chains / steady,
         "final_num_active": [int(a[-1]) for a in active],
         "stable_sweep": stable, "time_to_stable_s": [s * per_sweep for s in stable],

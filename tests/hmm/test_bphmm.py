@@ -322,19 +322,26 @@ def planted_fits():
     return out
 
 
+def _assert_recovered(res, x, z, feats) -> list[np.ndarray]:
+    """Every chain's last sample: Hamming < 10% of the matched Viterbi paths and >= 90% of the
+    feature matrix right; returns the chains' estimated feature matrices."""
+    k, el = feats.shape[1], FIT_KW["num_primitives"]
+    out = []
+    for c in range(FIT_KW["num_chains"]):
+        st = bphmm.select(res, "last", c)
+        ham, slot = _match(z, np.asarray(bphmm.training_states(st, x)), k, el)
+        assert ham < 0.10, (c, ham)
+        f_est = np.asarray(st.features)
+        assert (f_est[:, slot] == feats).mean() >= 0.9, (c, f_est, feats)
+        out.append(f_est)
+    return out
+
+
 def test_planted_primitives_recovered_from_several_seeds(planted_fits):
     for x, z, feats, _, res in planted_fits:
-        k, el = feats.shape[1], FIT_KW["num_primitives"]
-        for c in range(FIT_KW["num_chains"]):
-            st = bphmm.select(res, "last", c)
-            z_est = np.asarray(bphmm.training_states(st, x))
-            ham, slot = _match(z, z_est, k, el)
-            assert ham < 0.10, (c, ham)
-            f_est = np.asarray(st.features)
-            agree = (f_est[:, slot] == feats).mean()
-            assert agree >= 0.9, (c, f_est, feats)
+        for f_est in _assert_recovered(res, x, z, feats):
             # nothing much beyond the planted primitives stays in use
-            assert f_est.any(0).sum() <= k + 1
+            assert f_est.any(0).sum() <= feats.shape[1] + 1
 
 
 @pytest.mark.slow
@@ -344,13 +351,7 @@ def test_planted_primitives_recovered_under_the_npbayeshmm_prior():
     kw = dict(FIT_KW, prior=bphmm.NPBAYESHMM_PRIOR, resample=bphmm.NPBAYESHMM_RESAMPLE)
     for seed in (0, 1):
         x, z, feats, _ = _planted(seed)
-        res = bphmm.fit(jax.random.key(seed), x, **kw)
-        k, el = feats.shape[1], FIT_KW["num_primitives"]
-        for c in range(FIT_KW["num_chains"]):
-            st = bphmm.select(res, "last", c)
-            ham, slot = _match(z, np.asarray(bphmm.training_states(st, x)), k, el)
-            assert ham < 0.10, (seed, c, ham)
-            assert (np.asarray(st.features)[:, slot] == feats).mean() >= 0.9, (seed, c)
+        _assert_recovered(bphmm.fit(jax.random.key(seed), x, **kw), x, z, feats)
 
 
 @pytest.mark.parametrize("d", [1, 3, 6])
