@@ -23,7 +23,10 @@ Quick smoke run (the ``--quick`` size of ``hrcjax reproduce ch3``: 40 trials of 
 Options: ``--group RH|LH|Obj``, ``--sweeps S``, ``--primitives L``, ``--chains C``,
 ``--flips M``, ``--profile thesis|previous`` (the hyperparameters of
 :data:`hrcjax.experiments.ch3.BP_PROFILES`; default thesis, NPBayesHMM's defaults), ``--single``
-(one call only: its sweeps per second include the compilation), ``--out FILE.json``.
+(one call only: its sweeps per second include the compilation), ``--max-active A [A ...]``
+(compact forward passes over at most A primitives per trial, ``none`` = over all L; several
+values are timed one after another in the same process, with the ratio to the first; a value
+``A:B`` adds ``length_buckets=B``), ``--out FILE.json``.
 """
 
 from __future__ import annotations
@@ -83,6 +86,7 @@ def main() -> None:
     ap.add_argument("--flips", type=int, default=8)
     ap.add_argument("--profile", default="thesis", choices=tuple(ch3.BP_PROFILES))
     ap.add_argument("--single", action="store_true")
+    ap.add_argument("--max-active", nargs="+", default=["none"])
     ap.add_argument("--out", default=None)
     args = ap.parse_args()
     prior, resample = ch3.BP_PROFILES[args.profile]
@@ -91,8 +95,30 @@ def main() -> None:
     print(f"{info['trials']} training trials, {info['group']} ({info['channels']} channels) at "
           f"{info['rate_hz']:g} Hz: {info['mean_steps']:.0f} steps mean, {info['max_steps']} "
           f"max; L = {args.primitives}, {args.chains} chain(s), {sweeps} sweeps")
+    caps = [None if a.lower() == "none" else a for a in args.max_active]
+    runs = [run_one(args, x, m, info, sweeps, prior, resample, cap) for cap in caps]
+    for r in runs[1:]:
+        r["speedup_vs_first"] = runs[0]["steady_s"] / r["steady_s"]
+        print(f"max_active {r['max_active']}, {r['length_buckets']} bucket(s): "
+              f"{r['speedup_vs_first']:.2f}x the sweeps/s of max_active "
+              f"{runs[0]['max_active']}, {runs[0]['length_buckets']} bucket(s)")
+    if args.out:
+        with open(args.out, "w") as fh:
+            json.dump(runs[0] if len(runs) == 1 else runs, fh, indent=1)
+
+
+def run_one(args: argparse.Namespace, x: np.ndarray, m: np.ndarray, info: dict, sweeps: int,
+            prior: bphmm.BPHMMPrior, resample: tuple[str, ...], spec: str | None) -> dict:
+    """One benchmark configuration (``spec`` = ``"A"`` or ``"A:B"``: ``max_active = A``,
+    ``length_buckets = B``; None: full passes); prints and returns its figures."""
+    cap, buckets = None, 1
+    if spec is not None:
+        cap, _, b = spec.partition(":")
+        cap, buckets = int(cap), int(b or 1)
     kw = dict(num_primitives=args.primitives, num_sweeps=sweeps, num_chains=args.chains,
-              num_flip_moves=args.flips, prior=prior, resample=resample)
+              num_flip_moves=args.flips, prior=prior, resample=resample, max_active=cap,
+              length_buckets=buckets)
+    print(f"-- max_active {cap}, length_buckets {buckets}")
     t0 = time.perf_counter()
     res = jax.block_until_ready(bphmm.fit(jax.random.key(0), x, m, **kw))
     first = time.perf_counter() - t0
@@ -120,6 +146,9 @@ def main() -> None:
                              float(np.asarray(res.last.kappa)[0])],
         "births": int(np.asarray(res.trace.births).sum()),
         "deaths": int(np.asarray(res.trace.deaths).sum()),
+        "max_active": cap, "length_buckets": buckets,
+        "max_features_per_trial": int(np.asarray(res.trace.feature_counts).max()),
+        "overflowed_passes": int(np.asarray(res.trace.overflows).sum()),
         "num_active_trace": active[0][:: max(sweeps // 20, 1)].tolist(),
         "backend": jax.default_backend(), "device": str(jax.devices()[0]),
         "cpu_count": os.cpu_count(), "machine": platform.machine(), "jax": jax.__version__,
@@ -131,10 +160,10 @@ def main() -> None:
           f"{out['num_active_trace']}")
     print(f"flip acceptance {out['flip_accept_mean']:.3f}, births {out['births']}, deaths "
           f"{out['deaths']}; {out['mean_features_per_trial']:.1f} primitives per trial, "
-          f"gamma {out['final_gamma']:.2f}, beta / kappa {out['final_beta_kappa']}")
-    if args.out:
-        with open(args.out, "w") as fh:
-            json.dump(out, fh, indent=1)
+          f"gamma {out['final_gamma']:.2f}, beta / kappa {out['final_beta_kappa']}; at most "
+          f"{out['max_features_per_trial']} per trial, {out['overflowed_passes']} overflowed "
+          f"passes")
+    return out
 
 
 if __name__ == "__main__":

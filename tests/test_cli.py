@@ -69,7 +69,7 @@ def test_reproduce_help_states_the_options_per_experiment(capsys):
             blocks[name].append(line.strip())
     applies = {name: {ln.split(":")[0] for ln in lines if "does not apply" not in ln}
                for name, lines in blocks.items() if name != "all"}
-    assert applies == {"appA": {"--runs"}, "ch3": {"--primitives", "--profile"},
+    assert applies == {"appA": {"--runs"}, "ch3": {"--primitives", "--profile", "--fresh"},
                        "ch4": {"--runs", "--profile", "--fresh"},
                        "ch5": {"--runs", "--seeds", "--profile"}}
     assert all(len(lines) == 5 for name, lines in blocks.items() if name != "all")

@@ -38,6 +38,7 @@ import numpy as np
 
 from hrcjax.experiments import runner
 from hrcjax.experiments.results import log, new_figure, save_figure, write_json, write_results
+from hrcjax.experiments.units import UnitStore
 from hrcjax.hmm import bphmm
 from hrcjax.primitives import granularity as gr
 from hrcjax.primitives import mocap
@@ -81,7 +82,14 @@ class Ch3Config:
             (beta-process HMM, Gibbs sampler).
         num_states: Gaussian-HMM primitives per group. em_iters, em_restarts: EM budget.
         bp_truncation: BP-HMM candidate primitives L per group. bp_sweeps: Gibbs sweeps.
-        bp_flip_moves: feature-flip proposals per trial and sweep. profile: the BP-HMM's
+        bp_flip_moves: feature-flip proposals per trial and sweep. bp_max_active: the
+            sampler's compact forward passes, over at most this many primitives per trial
+            (``max_active`` of :func:`hrcjax.hmm.bphmm.fit`; a speed setting: a pass with a
+            trial above it runs over all L slots; None: every pass over all L).
+            bp_length_buckets: those passes over this many groups of trials of similar length,
+            each scanning only its longest trial's steps (``length_buckets`` of
+            :func:`hrcjax.hmm.bphmm.fit`; the same values, less padding).
+            profile: the BP-HMM's
             hyperparameters (:data:`BP_PROFILES`): ``"thesis"`` -- the defaults of the
             implementation the thesis used (:data:`hrcjax.hmm.bphmm.NPBAYESHMM_PRIOR`, Sec 3.4.2
             "We used the implementation made available online by [94]") -- or ``"previous"``
@@ -95,6 +103,10 @@ class Ch3Config:
         part_downsample, part_radius: participant-classification series stride and DTW radius.
         part_k: k of the participant k-NN.
         min_score, min_drop, alpha, num_boot: granularity-search settings.
+        fresh: discard BP-HMM group fits that ``out_dir/.units`` holds from a run with other
+            settings (``--fresh``; otherwise such a cache is refused). With
+            ``primitives="bphmm"`` each finished group's sampler run is kept there, so that an
+            interrupted run resumes at the next group with the same results.
         quick: the ``--quick`` sizes (:func:`quick_config`; set by the runner, not an option).
     """
 
@@ -106,6 +118,8 @@ class Ch3Config:
     bp_truncation: int = 100
     bp_sweeps: int = 150
     bp_flip_moves: int = 8
+    bp_max_active: int | None = 48
+    bp_length_buckets: int = 4
     profile: str = "thesis"
     bp_var_shape: float | None = None
     bp_var_scale: float | None = None
@@ -123,6 +137,7 @@ class Ch3Config:
     min_drop: float = 0.1
     alpha: float = 0.05
     num_boot: int = 2000
+    fresh: bool = False
     quick: bool = False
 
     def validate(self) -> None:
@@ -142,6 +157,9 @@ class Ch3Config:
             check(getattr(self, name) >= 1, name, "must be >= 1")
         check(0 <= self.bp_flip_moves <= self.bp_truncation, "bp_flip_moves",
               "must lie in 0..bp_truncation")
+        check(self.bp_max_active is None or self.bp_max_active >= 1, "bp_max_active",
+              "must be None or >= 1")
+        check(self.bp_length_buckets >= 1, "bp_length_buckets", "must be >= 1")
         check(self.profile in BP_PROFILES, "profile",
               f"must be one of {', '.join(BP_PROFILES)}")
         for name in ("bp_var_shape", "bp_var_scale"):
@@ -177,8 +195,10 @@ def default_config(quick: bool = False) -> Ch3Config:
     return quick_config() if quick else Ch3Config()
 
 
-def pipeline(cfg: Ch3Config, seed: int = 0) -> dict[str, Any]:
-    """Runs steps 1-5 of the module docstring; returns every intermediate result (in memory)."""
+def pipeline(cfg: Ch3Config, seed: int = 0, store: UnitStore | None = None) -> dict[str, Any]:
+    """Runs steps 1-5 of the module docstring; returns every intermediate result (in memory).
+    ``store``: keeps the BP-HMM group fits
+    (:func:`hrcjax.primitives.granularity.learn_primitives`)."""
     t0 = time.perf_counter()
     timings: dict[str, float] = {}
     k_sim, k_split, k_hmm, k_boot = jax.random.split(jax.random.key(seed), 4)
@@ -192,11 +212,13 @@ def pipeline(cfg: Ch3Config, seed: int = 0) -> dict[str, Any]:
 
     t = time.perf_counter()
     bp_opts = {"num_primitives": cfg.bp_truncation, "num_sweeps": cfg.bp_sweeps,
-               "num_flip_moves": cfg.bp_flip_moves, **bp_options(cfg)}
+               "num_flip_moves": cfg.bp_flip_moves, "max_active": cfg.bp_max_active,
+               "length_buckets": cfg.bp_length_buckets,
+               **bp_options(cfg)}
     model = gr.learn_primitives(k_hmm, data, train, num_states=cfg.num_states,
                                 num_iters=cfg.em_iters, num_restarts=cfg.em_restarts,
                                 stride=cfg.stride, var_floor=cfg.var_floor,
-                                method=cfg.primitives, bphmm_options=bp_opts)
+                                method=cfg.primitives, bphmm_options=bp_opts, store=store)
     timings["primitives"] = time.perf_counter() - t
     counts = ", ".join(f"{g} {k}" for g, k in zip(gr.GROUPS, model.num_primitives,
                                                    strict=True))
@@ -321,9 +343,18 @@ def run(out_dir: Path, quick: bool = False, seed: int = 0, **options: Any) -> di
 
 def run_config(out_dir: Path, cfg: Ch3Config, seed: int = 0) -> dict:
     """The work of :func:`run` for a resolved, validated ``cfg``."""
+    from hrcjax import __version__
+    from hrcjax.experiments.sweep import config_digest
+
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    res = pipeline(cfg, seed)
+    store = None
+    if cfg.primitives == "bphmm":
+        keep = {k: v for k, v in dataclasses.asdict(cfg).items() if k != "fresh"}
+        digest = config_digest({"ch3": keep, "seed": seed, "hrcjax": __version__})
+        store = UnitStore(out_dir, digest, fresh=cfg.fresh,
+                          meta={"reproduce": "ch3", "primitives": "bphmm", "seed": seed})
+    res = pipeline(cfg, seed, store)
     config = {**dataclasses.asdict(cfg),
               "num_trials": res["data"].num_trials, "num_train": int(res["train"].size),
               "num_test": int(res["test"].size),
@@ -351,6 +382,14 @@ def run_config(out_dir: Path, cfg: Ch3Config, seed: int = 0) -> dict:
         "num_primitives": {g: int(v) for g, v in zip(gr.GROUPS, model.num_primitives,
                                                                   strict=True)},
         "thesis_num_primitives": THESIS_NUM_PRIMITIVES,
+        # BP-HMM: a group that uses every one of the L candidates is bound by the truncation
+        "at_truncation": ({g: int(v) >= cfg.bp_truncation for g, v in zip(
+            gr.GROUPS, model.num_primitives, strict=True)} if cfg.primitives == "bphmm" else None),
+        "features_per_trial": ({g: {"mean": float(f.mean()), "max": int(f.max())} for g, f in zip(
+            gr.GROUPS, model.features_per_trial, strict=True)}
+            if model.features_per_trial is not None else None),
+        "overflowed_passes": ({g: int(v) for g, v in zip(gr.GROUPS, model.overflows, strict=True)}
+                              if model.overflows is not None else None),
         "chosen_level": search["chosen"],
         "positive_f1": res["scores"],
         "participants_correct": part["correct"],

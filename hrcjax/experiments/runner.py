@@ -125,7 +125,7 @@ EXPERIMENTS: dict[str, Experiment] = {
         refuses={"seeds": "its independent simulated agent pools are --runs",
                  "primitives": "no motion primitives here (Ch 3 only)",
                  "profile": "Appendix A has no alternative readings profile",
-                 "fresh": "it keeps no unit cache (resumable units: ch4)"},
+                 "fresh": "it keeps no unit cache (resumable units: ch3 with bphmm, ch4)"},
         sections=("sim",)),
     "ch3": Experiment(
         "ch3", "Chapter 3: primitives, Table 3.2, granularity search, participants",
@@ -134,10 +134,11 @@ EXPERIMENTS: dict[str, Experiment] = {
                                           "bphmm: the thesis's beta-process HMM (Sec 3.4.2)"),
              "profile": ("profile", "BP-HMM hyperparameters: the defaults of NPBayesHMM, the "
                                     "implementation the thesis used (thesis, default), or the "
-                                    "previous prior")},
+                                    "previous prior"),
+             "fresh": ("fresh", "discard BP-HMM group fits cached by a run with other "
+                                "options")},
         refuses={"runs": "one simulated data set and one evaluation, no repeated runs",
-                 "seeds": "one simulated data set and one evaluation, no repeated runs",
-                 "fresh": "it keeps no unit cache (resumable units: ch4)"}),
+                 "seeds": "one simulated data set and one evaluation, no repeated runs"}),
     "ch4": Experiment(
         "ch4", "Chapter 4: error vs hidden states, transfer, random baseline (Figs 4.5-4.13)",
         "hrcjax.experiments.ch4", "Ch4RunConfig",
@@ -156,7 +157,7 @@ EXPERIMENTS: dict[str, Experiment] = {
              "profile": ("profiles", "run only this learner profile (default: both, thesis "
                                      "first; quick: thesis)", lambda v: (v,))},
         refuses={"primitives": "no motion primitives here (Ch 3 only)",
-                 "fresh": "it keeps no unit cache (resumable units: ch4)"},
+                 "fresh": "it keeps no unit cache (resumable units: ch3 with bphmm, ch4)"},
         prefixes={"hp_": "hp"}),
 }
 """The reproductions, by name."""

@@ -90,6 +90,7 @@ sums over steps; on z-normalised data (as in the thesis) float32 is ample.
 
 from __future__ import annotations
 
+from functools import partial
 from typing import Any, NamedTuple
 
 import jax
@@ -124,6 +125,7 @@ __all__ = [
     "birth_death_log_ratios",
     "log_joint",
     "fit",
+    "length_buckets_of",
     "select",
     "training_states",
     "population_markov",
@@ -227,6 +229,9 @@ class BPHMMTrace(NamedTuple):
         gamma: (C, S) beta-process mass.
         flip_accept: (C, S) fraction of accepted flip proposals.
         births, deaths: (C, S) int32 accepted births / deaths in the sweep.
+        overflows: (C, S) int32, batched forward passes of the sweep that ran over all L
+            slots because some recording had more than ``max_active`` primitives (always 0
+            when :func:`fit` runs without ``max_active``).
     """
 
     log_joint: Array
@@ -236,6 +241,7 @@ class BPHMMTrace(NamedTuple):
     flip_accept: Array
     births: Array
     deaths: Array
+    overflows: Array
 
 
 class BPHMMFit(NamedTuple):
@@ -456,10 +462,12 @@ def _loglik_one(ll: Array, mask: Array, features: Array, eta: Array) -> Array:
 _loglik_all = jax.vmap(_loglik_one)
 
 
-def _backward_sample(key: Array, alpha: Array, mask: Array, trans: Array) -> Array:
-    """Backward sampling of one recording from its filtered posteriors (T, L); -1 masked."""
+def _backward_sample(key: Array, alpha: Array, mask: Array, trans: Array,
+                     u: Array | None = None) -> Array:
+    """Backward sampling of one recording from its filtered posteriors (T, L); -1 masked.
+    ``u``: its (T,) uniforms (None: drawn from ``key``)."""
     el = alpha.shape[-1]
-    u = _uniforms(key, mask.shape, alpha.dtype)
+    u = _uniforms(key, mask.shape, alpha.dtype) if u is None else u
     m_next = jnp.concatenate([mask[1:], jnp.zeros((1,), bool)])
 
     def step(z_next: Array, xs: tuple[Array, Array, Array, Array]) -> tuple[Array, Array]:
@@ -482,15 +490,161 @@ def _cdf_index(c: Array, u: Array) -> Array:
     return jnp.minimum(jnp.sum(c <= u[..., None] * c[..., -1:], -1), n - 1).astype(jnp.int32)
 
 
-def _ffbs_one(key: Array, ll: Array, mask: Array, features: Array, eta: Array
-              ) -> tuple[Array, Array]:
+def _ffbs_one(key: Array, ll: Array, mask: Array, features: Array, eta: Array,
+              u: Array | None = None) -> tuple[Array, Array]:
     lik, alpha = _forward_one(ll, mask, features, eta)
     _, trans = recording_markov(features, eta)
-    return lik, _backward_sample(key, alpha, mask, trans)
+    return lik, _backward_sample(key, alpha, mask, trans, u)
 
 
 def _emissions(means: Array, variances: Array, x: Array, fmask: Array) -> Array:
     return emission_log_likelihoods(means, variances, x, fmask)
+
+
+# --------------------------------------------------------------------------------------------
+# compact passes (``max_active``): each recording's forward pass over its active slots only
+
+
+_CHAINS = "bphmm_chains"  # the vmapped chain axis of fit
+
+
+class _Passes(NamedTuple):
+    """Static plan of the compact forward passes (:func:`fit`'s ``max_active`` and
+    ``length_buckets``, :func:`length_buckets_of`): at most ``cap`` slots per recording;
+    ``buckets``: per bucket the indices of its recordings and its number of steps (their
+    longest), or None (all T)."""
+
+    cap: int
+    buckets: tuple[tuple[tuple[int, ...], int], ...] | None = None
+
+
+def length_buckets_of(lengths: ArrayLike, num_buckets: int
+                      ) -> tuple[tuple[tuple[int, ...], int], ...]:
+    """Recordings grouped by length for the compact passes: ``num_buckets`` groups of about
+    equal size in order of length, each ``(indices, steps)`` with ``steps`` its longest length
+    (>= 1). A pass over a group scans ``steps`` steps instead of the longest recording's T."""
+    lengths = np.asarray(lengths, int)
+    order = np.argsort(lengths, kind="stable")
+    out = []
+    for part in np.array_split(order, min(num_buckets, lengths.size)):
+        if part.size:
+            out.append((tuple(int(i) for i in np.sort(part)),
+                        max(int(lengths[part].max()), 1)))
+    return tuple(out)
+
+
+def _cap_ladder(cap: int, el: int) -> tuple[int, ...]:
+    """The slot counts of the compact passes: ``cap``, doubled while well below L, then L."""
+    caps = [cap]
+    while caps[-1] * 2 < 0.75 * el:
+        caps.append(caps[-1] * 2)
+    return tuple(caps) + (el,)
+
+
+def _switch_caps(compact, features: Array, plan: _Passes) -> tuple[Any, Array]:
+    """``compact(c, None)`` for the smallest ``c`` of the ladder that holds every recording's
+    primitives (in every chain; ``lax.switch``, so one branch runs) and whether it is not the
+    first. The branch index is the maximum over the vmapped chains: batched, the switch would
+    become a select that runs every branch."""
+    caps = _cap_ladder(plan.cap, features.shape[-1])
+    most = lax.pmax(features.sum(-1).max(), _CHAINS)
+    idx = jnp.sum(jnp.asarray(caps[:-1]) < most).astype(jnp.int32)
+    out = lax.switch(idx, [partial(compact, c) for c in caps], None)
+    return out, idx > 0
+
+
+def _per_bucket(plan: _Passes, n: int, run) -> list[tuple[Any, Any]]:
+    """``[(indices, run(indices, steps))]`` over the length buckets (one bucket of all
+    recordings and steps when the plan has none)."""
+    if plan.buckets is None:
+        return [(slice(None), run(slice(None), None))]
+    return [(np.asarray(idx), run(np.asarray(idx), steps)) for idx, steps in plan.buckets]
+
+
+def _active_slots(features: Array, cap: int) -> tuple[Array, Array]:
+    """The first ``cap`` active slots of one recording, ascending: ``(idx (cap,), ok (cap,))``,
+    padding entries ``idx = 0`` with ``ok = False``."""
+    el = features.shape[-1]
+    idx = jnp.nonzero(features, size=cap, fill_value=el)[0].astype(jnp.int32)
+    ok = idx < el
+    return jnp.where(ok, idx, 0), ok
+
+
+def _compact_one(x: Array, features: Array, eta: Array, means: Array, variances: Array,
+                 fmask: Array, cap: int) -> tuple[Array, Array, Array, Array]:
+    """One recording restricted to its active primitives (at most ``cap``): its emission
+    log-likelihoods (T, cap), the slot mask (cap,), transition weights (cap, cap) and the
+    slots (cap,). With at most ``cap`` active primitives its Markov chain is the full one with
+    the inactive states (which have zero probability) removed."""
+    idx, ok = _active_slots(features, cap)
+    ll = _emissions(means[idx], variances[idx], x, fmask)
+    return ll, ok, eta[idx[:, None], idx[None, :]], idx
+
+
+def _batch_logliks(data: _Data, features: Array, eta: Array, means: Array, variances: Array,
+                   plan: _Passes) -> tuple[Array, Array]:
+    """Marginal log-likelihoods (N,) of all recordings and whether the pass overflowed.
+
+    ``means, variances``: (L, D) shared, or (N, L, D) per recording (a proposed birth). The
+    compact pass (per length bucket) runs over ``plan.cap`` slots when no recording has more
+    primitives, else over all L slots (the same value; ``lax.cond``, so only one of them
+    runs)."""
+    per = means.ndim == 3
+    m_ax = 0 if per else None
+    n, t = data.mask.shape
+
+    def compact(cap: int, _: None) -> Array:
+        def one(x, m, f, e, mu, v):
+            ll, ok, ec, _ = _compact_one(x, f, e, mu, v, data.fmask, cap)
+            return _loglik_one(ll, m, ok, ec)
+
+        def run(sel, steps):
+            return jax.vmap(one, in_axes=(0, 0, 0, 0, m_ax, m_ax))(
+                data.x[sel, :steps], data.mask[sel, :steps], features[sel], eta[sel],
+                means[sel] if per else means, variances[sel] if per else variances)
+
+        parts = _per_bucket(plan, n, run)
+        if plan.buckets is None:
+            return parts[0][1]
+        out = jnp.zeros((n,), data.x.dtype)
+        for sel, lik in parts:
+            out = out.at[sel].set(lik)
+        return out
+
+    return _switch_caps(compact, features, plan)
+
+
+def _batch_ffbs(keys: Array, data: _Data, st: BPHMMState, plan: _Passes
+                ) -> tuple[tuple[Array, Array], Array]:
+    """Step 1 for all recordings with compact passes: ``((loglik (N,), z (N, T)), overflowed)``;
+    ``z`` holds slot indices (-1 at masked steps). The backward sampler's uniforms are drawn for
+    all T steps and cut to the bucket's, so length buckets sample the same states."""
+    n, t = data.mask.shape
+
+    # drawn for all recordings at once: a batched "rbg" draw depends on the batch
+    u = jax.vmap(lambda k: _uniforms(k, (t,), data.x.dtype))(keys)
+
+    def compact(cap: int, _: None) -> tuple[Array, Array]:
+        def one(u_i, x, m, f, e):
+            ll, ok, ec, idx = _compact_one(x, f, e, st.means, st.variances, data.fmask, cap)
+            lik, zc = _ffbs_one(None, ll, m, ok, ec, u_i)
+            return lik, jnp.where(zc >= 0, idx[jnp.maximum(zc, 0)], -1)
+
+        def run(sel, steps):
+            return jax.vmap(one)(u[sel, :steps], data.x[sel, :steps], data.mask[sel, :steps],
+                                 st.features[sel], st.eta[sel])
+
+        parts = _per_bucket(plan, n, run)
+        if plan.buckets is None:
+            return parts[0][1]
+        lik = jnp.zeros((n,), data.x.dtype)
+        z = jnp.full((n, t), -1, jnp.int32)
+        for sel, (lik_b, z_b) in parts:
+            lik = lik.at[sel].set(lik_b)
+            z = z.at[sel, :z_b.shape[1]].set(z_b)
+        return lik, z
+
+    return _switch_caps(compact, st.features, plan)
 
 
 # --------------------------------------------------------------------------------------------
@@ -554,13 +708,17 @@ def _log_prior_theta(mu: Array, v: Array, prior: BPHMMPrior, fmask: Array) -> Ar
     return jnp.sum(jnp.where(fmask, _nig_logpdf(mu, v, p), 0.0), -1)
 
 
-def _flip_moves(key: Array, st: BPHMMState, ll: Array, data: _Data, lik: Array,
-                num_moves: int) -> tuple[Array, Array, Array]:
-    """Step 5: ``num_moves`` MH flips per recording (batched over recordings)."""
+def _flip_moves(key: Array, st: BPHMMState, ll: Array | None, data: _Data, lik: Array,
+                num_moves: int, plan: _Passes) -> tuple[Array, Array, Array, Array]:
+    """Step 5: ``num_moves`` MH flips per recording (batched over recordings); ``ll`` (N, T, L)
+    for full passes, None for compact ones (``plan.cap < L``). Returns the features, their
+    marginal log-likelihoods, the acceptance rate and the number of overflowed passes."""
     n, el = st.features.shape
-    u = _uniforms(key, (n, el + num_moves), ll.dtype)
+    u = _uniforms(key, (n, el + num_moves), lik.dtype)
     order = jnp.argsort(u[:, :el], -1)[:, :num_moves]  # (N, M) random slots, no repeats
     logu = jnp.log(u[:, el:]).T
+    if plan.cap < el:
+        return _flip_moves_compact(st, data, lik, order, logu, plan)
     flip = jax.vmap(_flip_log_ratio_one, in_axes=(0, 0, 0, 0, 0, None, None, 0))
 
     def step(carry: tuple[Array, Array, Array], xs: tuple[Array, Array]
@@ -573,12 +731,39 @@ def _flip_moves(key: Array, st: BPHMMState, ll: Array, data: _Data, lik: Array,
         return (f, jnp.where(acc, new_lik, cur), acc_n + acc.sum()), None
 
     (f, lik, acc_n), _ = lax.scan(step, (st.features, lik, jnp.int32(0)), (order.T, logu))
-    return f, lik, acc_n.astype(ll.dtype) / max(num_moves * n, 1)
+    return f, lik, acc_n.astype(ll.dtype) / max(num_moves * n, 1), jnp.int32(0)
 
 
-def _birth_moves(key: Array, st: BPHMMState, ll: Array, data: _Data, lik: Array,
-                 prior: BPHMMPrior) -> tuple[BPHMMState, Array, Array, Array, Array]:
-    """Step 6, one round: births / deaths on slots picked by exactly one recording."""
+def _flip_moves_compact(st: BPHMMState, data: _Data, lik: Array, order: Array, logu: Array,
+                        plan: _Passes) -> tuple[Array, Array, Array, Array]:
+    """:func:`_flip_moves` with compact forward passes (the same proposals and ratios)."""
+    n, el = st.features.shape
+    rows = jnp.arange(n)
+
+    def step(carry: tuple[Array, Array, Array, Array], xs: tuple[Array, Array]
+             ) -> tuple[tuple[Array, Array, Array, Array], None]:
+        f, cur, acc_n, n_over = carry
+        ks, lu = xs
+        new = f ^ (jnp.arange(el)[None] == ks[:, None])
+        new_lik, over = _batch_logliks(data, new, st.eta, st.means, st.variances, plan)
+        lb, l1b = st.log_b[ks], st.log1m_b[ks]
+        prior = jnp.where(new[rows, ks], lb - l1b, l1b - lb)
+        ratio = jnp.where(new.any(-1), new_lik - cur + prior, -jnp.inf)
+        acc = lu < ratio
+        f = jnp.where(acc[:, None], new, f)
+        return (f, jnp.where(acc, new_lik, cur), acc_n + acc.sum(),
+                n_over + over.astype(jnp.int32)), None
+
+    init = (st.features, lik, jnp.int32(0), jnp.int32(0))
+    (f, lik, acc_n, n_over), _ = lax.scan(step, init, (order.T, logu))
+    return f, lik, acc_n.astype(lik.dtype) / max(order.shape[1] * n, 1), n_over
+
+
+def _birth_moves(key: Array, st: BPHMMState, ll: Array | None, data: _Data, lik: Array,
+                 prior: BPHMMPrior, plan: _Passes
+                 ) -> tuple[BPHMMState, Array | None, Array, Array, Array, Array]:
+    """Step 6, one round: births / deaths on slots picked by exactly one recording (``ll``
+    None with compact passes, ``plan.cap < L``)."""
     n, el = st.features.shape
     ks = jax.random.split(key, 6)
     u = _uniforms(ks[0], (3, n), lik.dtype)
@@ -597,8 +782,8 @@ def _birth_moves(key: Array, st: BPHMMState, ll: Array, data: _Data, lik: Array,
     (mu_b, mu_d), (v_b, v_d) = _nig_sample(ks[2], both)
     mu_new = jnp.where(birth[:, None], mu_b, mu_d)
     v_new = jnp.where(birth[:, None], v_b, v_d)
-    ratio, lik_new, col, f_new, onehot, a = _birth_death_ratio(st, ll, data, lik, picks, birth,
-                                                               mu_new, v_new, prior)
+    ratio, lik_new, col, f_new, onehot, a, over = _birth_death_ratio(
+        st, ll, data, lik, picks, birth, mu_new, v_new, prior, plan)
     ok = (birth | death) & f_new.any(-1)
     acc = ok & (jnp.log(u[2]) < ratio)
     # b_k of the moved slot from its conditional given the new column of F
@@ -612,18 +797,21 @@ def _birth_moves(key: Array, st: BPHMMState, ll: Array, data: _Data, lik: Array,
         log_b=st.log_b.at[tgt].set(lb, mode="drop"),
         log1m_b=st.log1m_b.at[tgt].set(l1b, mode="drop"),
     )
-    ll = jnp.where((acc & birth)[:, None, None] & onehot[:, None, :], col[:, :, None], ll)
+    if ll is not None:
+        ll = jnp.where((acc & birth)[:, None, None] & onehot[:, None, :], col[:, :, None], ll)
     lik = jnp.where(acc, lik_new, lik)
-    return st, ll, lik, (acc & birth).sum(), (acc & death).sum()
+    return st, ll, lik, (acc & birth).sum(), (acc & death).sum(), over.astype(jnp.int32)
 
 
-def _birth_death_ratio(st: BPHMMState, ll: Array, data: _Data, lik: Array, picks: Array,
-                       birth: Array, mu_new: Array, v_new: Array, prior: BPHMMPrior
-                       ) -> tuple[Array, Array, Array, Array, Array, Array]:
+def _birth_death_ratio(st: BPHMMState, ll: Array | None, data: _Data, lik: Array,
+                       picks: Array, birth: Array, mu_new: Array, v_new: Array,
+                       prior: BPHMMPrior, plan: _Passes | None = None
+                       ) -> tuple[Array, Array, Array | None, Array, Array, Array, Array]:
     """Log acceptance ratio of moving slot ``picks[i]`` in recording ``i`` (a birth where
     ``birth``, else a death) with proposed ``theta' = (mu_new, v_new)`` (N, D); returns
-    ``(ratio, new marginal log-likelihoods, the new emission columns (N, T), new features,
-    one-hot slots, a = gamma beta / L)``."""
+    ``(ratio, new marginal log-likelihoods, the new emission columns (N, T) (None with compact
+    passes), new features, one-hot slots, a = gamma beta / L, overflowed)``. Full passes on
+    ``ll`` (N, T, L) unless ``plan.cap < L`` (compact passes; ``ll`` unused)."""
     n, el = st.features.shape
     mu_old, v_old = st.means[picks], st.variances[picks]
     log_q = jax.vmap(jax.vmap(_log_q, in_axes=(0, 0, None, None, None)),
@@ -633,17 +821,27 @@ def _birth_death_ratio(st: BPHMMState, ll: Array, data: _Data, lik: Array, picks
     lp_new, lp_old = _log_prior_theta(mus, vs, prior, data.fmask).T
     a = st.gamma * st.beta / el
     lbr = _log_beta_fn_ratio(a, st.beta, n)
-    # new likelihoods: births replace the emission column of the slot
-    col = jax.vmap(lambda mu, v, x: _emissions(mu[None], v[None], x, data.fmask)[:, 0])(
-        mu_new, v_new, data.x)  # (N, T)
     onehot = jnp.arange(el)[None] == picks[:, None]  # (N, L)
-    ll_new = jnp.where(birth[:, None, None] & onehot[:, None, :], col[:, :, None], ll)
     f_new = st.features ^ onehot
-    lik_new = _loglik_all(ll_new, data.mask, f_new, st.eta)
+    if plan is not None and plan.cap < el:
+        # the proposed theta' in the slot, per recording
+        put = (birth[:, None] & onehot)[..., None]
+        lik_new, over = _batch_logliks(data, f_new, st.eta,
+                                       jnp.where(put, mu_new[:, None], st.means[None]),
+                                       jnp.where(put, v_new[:, None], st.variances[None]),
+                                       plan)
+        col = None
+    else:
+        # new likelihoods: births replace the emission column of the slot
+        col = jax.vmap(lambda mu, v, x: _emissions(mu[None], v[None], x, data.fmask)[:, 0])(
+            mu_new, v_new, data.x)  # (N, T)
+        ll_new = jnp.where(birth[:, None, None] & onehot[:, None, :], col[:, :, None], ll)
+        lik_new = _loglik_all(ll_new, data.mask, f_new, st.eta)
+        over = jnp.asarray(False)
     ratio = jnp.where(birth, lik_new - lik + lbr + lp_new - lq_new,
                       lik_new - lik - lbr + lq_old - lp_old)
     ratio = jnp.where(f_new.any(-1), ratio, -jnp.inf)
-    return ratio, lik_new, col, f_new, onehot, a
+    return ratio, lik_new, col, f_new, onehot, a, over
 
 
 # --------------------------------------------------------------------------------------------
@@ -733,13 +931,19 @@ def _log_joint(st: BPHMMState, lik: Array, prior: BPHMMPrior, fmask: Array,
 
 
 def _sweep(key: Array, st: BPHMMState, data: _Data, prior: BPHMMPrior, *, num_flip_moves: int,
-           num_birth_moves: int, resample: tuple[str, ...], hyper_steps: int
-           ) -> tuple[BPHMMState, Array, tuple[Array, ...]]:
+           num_birth_moves: int, resample: tuple[str, ...], hyper_steps: int,
+           passes: _Passes) -> tuple[BPHMMState, Array, tuple[Array, ...]]:
     n, el = st.features.shape
+    compact = passes.cap < el
     ks = jax.random.split(key, 8)
-    ll = _emissions(st.means, st.variances, data.x, data.fmask)  # (N, T, L)
-    lik, z = jax.vmap(_ffbs_one)(jax.random.split(ks[0], n), ll, data.mask, st.features,
-                                 st.eta)
+    if compact:
+        (lik, z), over = _batch_ffbs(jax.random.split(ks[0], n), data, st, passes)
+        n_over = over.astype(jnp.int32)
+    else:
+        ll = _emissions(st.means, st.variances, data.x, data.fmask)  # (N, T, L)
+        lik, z = jax.vmap(_ffbs_one)(jax.random.split(ks[0], n), ll, data.mask, st.features,
+                                     st.eta)
+        n_over = jnp.int32(0)
     lj = _log_joint(st, lik, prior, data.fmask, resample)
     # emissions, transitions, b
     cnt, s, ss = _stats(data.x, z, el)
@@ -755,20 +959,26 @@ def _sweep(key: Array, st: BPHMMState, data: _Data, prior: BPHMMPrior, *, num_fl
     st = st._replace(means=means, variances=variances, eta=eta, log_b=log_b, log1m_b=log1m_b)
     st = _hyper_step(ks[4], st, prior, resample, hyper_steps)
     # features (z marginalised)
-    ll = _emissions(st.means, st.variances, data.x, data.fmask)
-    lik = _loglik_all(ll, data.mask, st.features, st.eta)
-    f, lik, flip_acc = _flip_moves(ks[5], st, ll, data, lik, num_flip_moves)
+    if compact:
+        ll = None
+        lik, over = _batch_logliks(data, st.features, st.eta, st.means, st.variances, passes)
+        n_over += over.astype(jnp.int32)
+    else:
+        ll = _emissions(st.means, st.variances, data.x, data.fmask)
+        lik = _loglik_all(ll, data.mask, st.features, st.eta)
+    f, lik, flip_acc, o_ = _flip_moves(ks[5], st, ll, data, lik, num_flip_moves, passes)
     st = st._replace(features=f)
 
     def birth_round(i, carry):
-        s_, ll_, lik_, nb, nd = carry
-        s_, ll_, lik_, b_, d_ = _birth_moves(jax.random.fold_in(ks[6], i), s_, ll_, data,
-                                             lik_, prior)
-        return s_, ll_, lik_, nb + b_, nd + d_
+        s_, ll_, lik_, nb, nd, no = carry
+        s_, ll_, lik_, b_, d_, o = _birth_moves(jax.random.fold_in(ks[6], i), s_, ll_, data,
+                                                lik_, prior, passes)
+        return s_, ll_, lik_, nb + b_, nd + d_, no + o
 
-    st, _, _, nb, nd = lax.fori_loop(0, num_birth_moves, birth_round,
-                                     (st, ll, lik, jnp.int32(0), jnp.int32(0)))
-    return st, lj, (flip_acc, nb, nd)
+    st, _, _, nb, nd, n_over = lax.fori_loop(
+        0, num_birth_moves, birth_round,
+        (st, ll, lik, jnp.int32(0), jnp.int32(0), n_over + o_))
+    return st, lj, (flip_acc, nb, nd, n_over)
 
 
 def _init_state(key: Array, data: _Data, prior: BPHMMPrior, num_primitives: int,
@@ -799,22 +1009,23 @@ def _init_state(key: Array, data: _Data, prior: BPHMMPrior, num_primitives: int,
 
 def _chain(key: Array, data: _Data, prior: BPHMMPrior, num_primitives: int, num_sweeps: int,
            init_features: int, num_flip_moves: int, num_birth_moves: int,
-           resample: tuple[str, ...], hyper_steps: int
+           resample: tuple[str, ...], hyper_steps: int, passes: _Passes
            ) -> tuple[BPHMMState, BPHMMState, Array, BPHMMTrace]:
     k_init, k_run = jax.random.split(key)
     st0 = _init_state(k_init, data, prior, num_primitives, init_features)
     kw = dict(num_flip_moves=num_flip_moves, num_birth_moves=num_birth_moves,
-              resample=resample, hyper_steps=hyper_steps)
+              resample=resample, hyper_steps=hyper_steps, passes=passes)
     dtype = data.x.dtype
 
     def body(carry, k):
         st, best, best_lj = carry
-        new, lj, (fa, nb, nd) = _sweep(k, st, data, prior, **kw)
+        new, lj, (fa, nb, nd, no) = _sweep(k, st, data, prior, **kw)
         better = lj > best_lj
         best = jax.tree_util.tree_map(lambda a, b: jnp.where(better, a, b), st, best)
         best_lj = jnp.where(better, lj, best_lj)
         used = st.features.any(0).sum().astype(jnp.int32)
-        out = BPHMMTrace(lj, used, st.features.sum(-1).astype(jnp.int32), st.gamma, fa, nb, nd)
+        out = BPHMMTrace(lj, used, st.features.sum(-1).astype(jnp.int32), st.gamma, fa, nb, nd,
+                         no)
         return (new, best, best_lj), out
 
     init = (st0, st0, jnp.asarray(-jnp.inf, dtype))
@@ -823,14 +1034,15 @@ def _chain(key: Array, data: _Data, prior: BPHMMPrior, num_primitives: int, num_
 
 
 _STATIC = ("num_primitives", "num_sweeps", "init_features", "num_flip_moves",
-           "num_birth_moves", "resample", "hyper_steps")
+           "num_birth_moves", "resample", "hyper_steps", "passes")
 
 
 def _fit_core(keys: Array, data: _Data, prior: BPHMMPrior, num_primitives: int,
               num_sweeps: int, init_features: int, num_flip_moves: int, num_birth_moves: int,
-              resample: tuple[str, ...], hyper_steps: int) -> BPHMMFit:
-    run = jax.vmap(lambda k: _chain(k, data, prior, num_primitives, num_sweeps, init_features,
-                                    num_flip_moves, num_birth_moves, resample, hyper_steps))
+              resample: tuple[str, ...], hyper_steps: int, passes: _Passes) -> BPHMMFit:
+    one = lambda k: _chain(k, data, prior, num_primitives, num_sweeps, init_features,  # noqa
+                           num_flip_moves, num_birth_moves, resample, hyper_steps, passes)
+    run = jax.vmap(one, axis_name=_CHAINS)
     last, best, best_lj, trace = run(keys)
     return BPHMMFit(last, best, best_lj, trace, jnp.argmax(best_lj).astype(jnp.int32))
 
@@ -921,11 +1133,22 @@ def fit(
     resample: tuple[str, ...] = ("gamma",),
     hyper_steps: int = 5,
     feature_mask: ArrayLike | None = None,
+    max_active: int | None = None,
+    length_buckets: int = 1,
 ) -> BPHMMFit:
     """Runs ``num_chains`` blocked-Gibbs chains of the BP-HMM (module docstring), vmapped.
 
     One jitted call; static: L, the sweep and move counts, ``birth_window``, ``resample``,
-    ``hyper_steps`` (and the shapes). The same key gives the same chains.
+    ``hyper_steps``, ``max_active`` (and the shapes). The same key gives the same chains.
+
+    ``max_active`` is a speed setting, not a model change: each forward pass (state sampling,
+    flip and birth ratios) then runs over a recording's active primitives only, gathered into
+    ``max_active`` slots, instead of over all L (the inactive states have zero probability, so
+    the marginal likelihood and the sampled states are the same up to float rounding). A pass
+    in which some recording of some chain has more primitives runs, in every chain, over the
+    next size of the ladder ``A, 2A, 4A, ...`` (while below 3/4 of L), then L (one branch of a
+    ``lax.switch``; counted in ``trace.overflows``; raise ``max_active`` if that is not rare).
+    A pass costs about ``T A^2`` per recording instead of ``T L^2``.
 
     Args:
         key: ``jax.random`` key (split into one key per chain).
@@ -941,6 +1164,12 @@ def fit(
             stay at their ``prior`` values.
         hyper_steps: MH steps per resampled hyperparameter and sweep.
         feature_mask: (D,) bool, channels to use (others ignored).
+        max_active: compact forward passes over at most this many primitives per recording
+            (see above); None or >= L: every pass over all L slots.
+        length_buckets: with ``max_active``, compact passes over this many groups of
+            recordings of similar length, each scanning only its longest recording's steps
+            instead of all T (:func:`length_buckets_of`; the same values, less padding); needs a
+            concrete ``mask``; 1: one group.
 
     Returns:
         :class:`BPHMMFit`.
@@ -959,6 +1188,13 @@ def fit(
     births = checks.check_int(num_birth_moves, "num_birth_moves", 0)
     width = checks.check_int(birth_window, "birth_window", 1)
     hs = checks.check_int(hyper_steps, "hyper_steps", 0)
+    cap = el if max_active is None else min(checks.check_int(max_active, "max_active", 1), el)
+    nb = checks.check_int(length_buckets, "length_buckets", 1)
+    buckets = None
+    if cap < el and nb > 1:
+        if not checks.is_concrete(m):
+            raise ValueError("length_buckets > 1 needs a concrete mask (not traced)")
+        buckets = length_buckets_of(np.asarray(m).sum(1), nb)
     resample = tuple(sorted(set(resample)))
     bad = [r for r in resample if r not in RESAMPLABLE]
     if bad:
@@ -968,7 +1204,7 @@ def fit(
     keys = jax.random.split(key, c)
     return _fit_jit(keys, o, m, fm, pr, birth_window=width, num_primitives=el, num_sweeps=s,
                     init_features=init, num_flip_moves=flips, num_birth_moves=births,
-                    resample=resample, hyper_steps=hs)
+                    resample=resample, hyper_steps=hs, passes=_Passes(cap, buckets))
 
 
 def select(result: BPHMMFit, which: str = "last", chain: int | None = None) -> BPHMMState:

@@ -50,9 +50,10 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Mapping, Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 
 from hrcjax.hmm import bphmm
@@ -61,6 +62,9 @@ from hrcjax.primitives.dtw import dtw_distance_matrix
 from hrcjax.primitives.knn import default_k, knn_predict
 from hrcjax.primitives.metrics import classification_report
 from hrcjax.primitives.mocap import LEVELS, GranularityLevel, MocapDataset, level_labels
+
+if TYPE_CHECKING:
+    from hrcjax.experiments.units import UnitStore
 
 __all__ = [
     "GROUPS",
@@ -89,7 +93,8 @@ WINDOW = 400
 #: any with ``bphmm_options``; ``"prior"`` takes a :class:`hrcjax.hmm.bphmm.BPHMMPrior`).
 BPHMM_DEFAULTS: dict[str, Any] = {"num_primitives": 80, "num_sweeps": 150, "num_chains": 1,
                                   "init_features": 2, "num_flip_moves": 8,
-                                  "num_birth_moves": 1, "birth_window": 20}
+                                  "num_birth_moves": 1, "birth_window": 20,
+                                  "max_active": 48, "length_buckets": 4}
 
 
 # --------------------------------------------------------------------------------------------
@@ -114,6 +119,10 @@ class PrimitiveModel:
         num_primitives: (G,) primitives in use per group (Gaussian: K; BP-HMM: the
             sample's primitives used by at least one training trial).
         num_active_trace: BP-HMM only, (G, S) used primitives per sweep (None otherwise).
+        features_per_trial: BP-HMM only, (G, N_train) primitives of each training trial in
+            the sample (None otherwise).
+        overflows: BP-HMM only, (G,) compact forward passes that overflowed ``max_active``
+            (:class:`hrcjax.hmm.bphmm.BPHMMTrace`; None otherwise).
     """
 
     params: ghmm.GaussianHMMParams
@@ -126,6 +135,8 @@ class PrimitiveModel:
     method: str = "gaussian"
     num_primitives: np.ndarray | None = None
     num_active_trace: np.ndarray | None = None
+    features_per_trial: np.ndarray | None = None
+    overflows: np.ndarray | None = None
 
 
 def zscore_stats(x: np.ndarray, mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -171,6 +182,7 @@ def learn_primitives(
     tol: float | None = 1e-5,
     method: str = "gaussian",
     bphmm_options: Mapping[str, Any] | None = None,
+    store: UnitStore | None = None,
 ) -> PrimitiveModel:
     """Fits the RH, LH and Obj primitive HMMs on the training trials and decodes every trial.
 
@@ -186,6 +198,10 @@ def learn_primitives(
             ``num_states`` ... ``tol`` are then unused, ``stride`` still applies).
         bphmm_options: overrides of :data:`BPHMM_DEFAULTS` (keyword arguments of
             :func:`hrcjax.hmm.bphmm.fit`).
+        store: BP-HMM only: a :class:`hrcjax.experiments.units.UnitStore` that keeps each
+            group's finished sampler run (unit ``bphmm-<group>``), so that an interrupted run
+            resumes at the next group with the same results (None: nothing kept). The
+            caller's digest must cover everything that determines the fits.
 
     Returns:
         :class:`PrimitiveModel` with ``states`` (3, N, T) at the data's full rate.
@@ -212,7 +228,7 @@ def learn_primitives(
     mask_s = np.arange(zs.shape[2])[None] < lengths_s[:, None]
     if method == "bphmm":
         return _learn_bphmm(key, zs, mask_s, fmask, train_idx, mean, std, int(stride), t,
-                            mask, bphmm_options)
+                            mask, bphmm_options, store)
     # One model per group, all with the same padded shapes (D channels, feature mask), so
     # the fit and the decoder compile once and run three times (compiles faster than a
     # vmap over groups, :func:`hrcjax.hmm.gaussian.fit_em_groups`, at the same results).
@@ -235,18 +251,38 @@ def learn_primitives(
 
 def _learn_bphmm(key: jax.Array, zs: np.ndarray, mask_s: np.ndarray, fmask: np.ndarray,
                  train_idx: np.ndarray, mean: np.ndarray, std: np.ndarray, stride: int,
-                 t: int, mask: np.ndarray, options: Mapping[str, Any] | None
-                 ) -> PrimitiveModel:
+                 t: int, mask: np.ndarray, options: Mapping[str, Any] | None,
+                 store: UnitStore | None = None) -> PrimitiveModel:
     """BP-HMM branch of :func:`learn_primitives` (one sampler run per signal group)."""
     opts = {**BPHMM_DEFAULTS, **(options or {})}
     unknown = set(opts) - set(BPHMM_DEFAULTS) - {"prior", "resample", "hyper_steps"}
     if unknown:
         raise ValueError(f"bphmm_options has unknown keys {sorted(unknown)}")
     g = zs.shape[0]
-    params, objs, states_s, used, active = [], [], [], [], []
-    for i, k_g in enumerate(jax.random.split(key, g)):
-        res = bphmm.fit(k_g, zs[i, train_idx], mask_s[train_idx], feature_mask=fmask[i], **opts)
+    keys = jax.random.split(key, g)
+    units = [f"bphmm-{name}" for name in GROUPS[:g]]
+
+    def fit_group(unit: str) -> dict[str, np.ndarray]:
+        i = units.index(unit)
+        res = bphmm.fit(keys[i], zs[i, train_idx], mask_s[train_idx], feature_mask=fmask[i],
+                        **opts)
+        c = int(res.best_chain)
         st = bphmm.select(res, "last")
+        return {**{f: np.asarray(v) for f, v in st._asdict().items()},
+                "trace_log_joint": np.asarray(res.trace.log_joint)[c],
+                "trace_num_active": np.asarray(res.trace.num_active)[c],
+                "trace_overflows": np.asarray(res.trace.overflows)[c]}
+
+    if store is None:
+        fits = {u: fit_group(u) for u in units}
+    else:
+        from hrcjax.experiments.units import run_units
+
+        fits = run_units(units, fit_group, store, desc="BP-HMM groups")
+    params, objs, states_s, used, active, per_trial, overflows = [], [], [], [], [], [], []
+    for i, unit in enumerate(units):
+        arr = fits[unit]
+        st = bphmm.BPHMMState(*(jnp.asarray(arr[f]) for f in bphmm.BPHMMState._fields))
         # every trial, training and held-out, decoded alike (estimated features, pooled
         # transitions), so that training and test windows are comparable
         states_s.append(np.asarray(bphmm.decode(st, zs[i], mask_s, method="features",
@@ -254,16 +290,19 @@ def _learn_bphmm(key: jax.Array, zs: np.ndarray, mask_s: np.ndarray, fmask: np.n
         in_use, init, trans = bphmm.population_markov(st)
         params.append(ghmm.GaussianHMMParams(np.asarray(init), np.asarray(trans),
                                              np.asarray(st.means), np.asarray(st.variances)))
-        c = int(res.best_chain)
-        objs.append(np.asarray(res.trace.log_joint)[c])
-        active.append(np.asarray(res.trace.num_active)[c])
+        objs.append(arr["trace_log_joint"])
+        active.append(arr["trace_num_active"])
+        per_trial.append(arr["features"].sum(-1))
+        overflows.append(int(arr["trace_overflows"].sum()))
         used.append(int(np.asarray(in_use).sum()))
     stacked = jax.tree_util.tree_map(lambda *a: np.stack(a), *params)
     states = np.repeat(np.stack(states_s), stride, axis=2)[:, :, :t]
     states = np.where(mask[None], states, -1).astype(np.int32)
     return PrimitiveModel(stacked, fmask, mean, std, stride, np.stack(objs), states,
                           method="bphmm", num_primitives=np.asarray(used),
-                          num_active_trace=np.stack(active))
+                          num_active_trace=np.stack(active),
+                          features_per_trial=np.stack(per_trial),
+                          overflows=np.asarray(overflows))
 
 
 # --------------------------------------------------------------------------------------------

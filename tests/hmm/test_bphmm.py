@@ -308,6 +308,161 @@ def test_birth_and_death_ratios_equal_brute_force():
 
 
 # --------------------------------------------------------------------------------------------
+# compact passes (max_active): each recording's forward pass over its active primitives only
+
+
+def _in_chain(fn):
+    """Runs ``fn`` as fit does, inside the vmapped chain axis (here of size 1)."""
+    def run(*args):
+        out = jax.vmap(lambda _: fn(*args), axis_name=bphmm._CHAINS)(jnp.zeros(1))
+        return jax.tree_util.tree_map(lambda a: a[0], out)
+    return run
+
+
+def _data(x, mask=None):
+    mask = np.ones(x.shape[:2], bool) if mask is None else mask
+    return bphmm._make_data(jnp.asarray(x), jnp.asarray(mask), jnp.ones(x.shape[-1], bool),
+                            bphmm._check_prior(PRIOR), 2)
+
+
+def test_compact_marginal_likelihoods_equal_brute_force():
+    rng = np.random.default_rng(21)
+    n, t, el = 3, 4, 5
+    feats = np.array([[1, 0, 1, 0, 0], [0, 0, 0, 1, 0], [1, 1, 0, 0, 1]], bool)
+    st = _random_state(rng, n, el, 1, feats)
+    x = rng.normal(0, 1.5, (n, t, 1)).astype(np.float32)
+    want = [_brute_loglik(x[i].astype(np.float64), feats[i], st, i) for i in range(n)]
+    data = _data(x)
+    for cap, overflow in ((3, False), (4, False), (2, True), (1, True)):
+        lik, over = _in_chain(lambda f, cap=cap: bphmm._batch_logliks(
+            data, f, st.eta, st.means, st.variances, bphmm._Passes(cap)))(st.features)
+        assert bool(over) == overflow, cap
+        np.testing.assert_allclose(lik, want, rtol=1e-5)
+    # the ladder of pass sizes: with at most 2 primitives and A = 1 the middle size (2) runs
+    assert bphmm._cap_ladder(1, el) == (1, 2, el)
+    assert bphmm._cap_ladder(48, 100) == (48, 100)
+    assert bphmm._cap_ladder(48, 200) == (48, 96, 200)
+    f_two = st.features.at[2, 0].set(False)
+    lik, over = _in_chain(lambda f: bphmm._batch_logliks(
+        data, f, st.eta, st.means, st.variances, bphmm._Passes(1)))(f_two)
+    assert bool(over)
+    np.testing.assert_allclose(
+        lik, [_brute_loglik(x[i].astype(np.float64), np.asarray(f_two[i]), st, i)
+              for i in range(n)], rtol=1e-5)
+    # per-recording emission tables (a proposed birth): recording 2's slot 3 replaced
+    means = jnp.broadcast_to(st.means, (n, el, 1)).at[2, 3, 0].set(-0.7)
+    var = jnp.broadcast_to(st.variances, (n, el, 1)).at[2, 3, 0].set(0.5)
+    f2 = st.features.at[2, 3].set(True)
+    lik, over = _in_chain(lambda: bphmm._batch_logliks(data, f2, st.eta, means, var,
+                                                              bphmm._Passes(4)))()
+    born = st._replace(means=st.means.at[3, 0].set(-0.7), variances=st.variances.at[3, 0].set(0.5))
+    want2 = _brute_loglik(x[2].astype(np.float64), np.asarray(f2[2]), born, 2)
+    assert not bool(over)
+    np.testing.assert_allclose(lik[2], want2, rtol=1e-5)
+    np.testing.assert_allclose(lik[:2], want[:2], rtol=1e-5)
+    # ragged recordings in length buckets: each scans only its bucket's steps
+    lengths = np.array([4, 2, 3])
+    mask = np.arange(t)[None] < lengths[:, None]
+    data = _data(np.where(mask[..., None], x, 0.0), mask)
+    want3 = [_brute_loglik(x[i, :lengths[i]].astype(np.float64), feats[i], st, i)
+             for i in range(n)]
+    for buckets in (1, 2, 3):
+        plan = bphmm._Passes(3, bphmm.length_buckets_of(lengths, buckets))
+        lik, _ = _in_chain(lambda plan=plan: bphmm._batch_logliks(
+            data, st.features, st.eta, st.means, st.variances, plan))()
+        np.testing.assert_allclose(lik, want3, rtol=1e-5)
+
+
+def test_compact_ffbs_draws_match_smoothed_marginals():
+    rng = np.random.default_rng(6)
+    el, t = 6, 6
+    feats = np.array([[1, 0, 1, 0, 0, 1]], bool)
+    st = _random_state(rng, 1, el, 1, feats)
+    x = rng.normal(0, 1.5, (1, t, 1)).astype(np.float32)
+    mask = np.arange(t)[None] < 5
+    smoothed = np.asarray(bphmm.masked_posteriors(st, x, mask).smoothed[0])
+    data = _data(x, mask)
+    draw = _in_chain(lambda k: bphmm._batch_ffbs(k[None], data, st, bphmm._Passes(3)))
+    (lik, z), over = jax.vmap(draw)(jax.random.split(jax.random.key(7), 20000))
+    z = np.asarray(z)[:, 0]
+    assert not np.asarray(over).any()
+    np.testing.assert_allclose(np.asarray(lik)[:, 0],
+                               bphmm.marginal_log_likelihoods(st, x, mask)[0], rtol=1e-5)
+    assert np.all(z[:, 5:] == -1) and np.all(np.isin(z[:, :5], np.flatnonzero(feats[0])))
+    freq = np.stack([(z == k).mean(0) for k in range(el)], -1)
+    np.testing.assert_allclose(freq[:5], smoothed[:5], atol=0.015)
+
+
+def test_compact_birth_and_death_ratios_equal_the_full_ones():
+    # the full-pass ratios are checked against brute force above
+    rng = np.random.default_rng(9)
+    n, t, el = 4, 12, 6
+    feats = rng.uniform(size=(n, el)) < 0.4
+    feats[:, 0] = True
+    feats[:, 5] = False  # an unused slot: births there
+    st = _random_state(rng, n, el, 2, feats)
+    x = rng.normal(0, 1.5, (n, t, 2)).astype(np.float32)
+    data = _data(x)
+    picks = jnp.asarray([5, 1, 2, 5])
+    birth = jnp.asarray([True, False, False, False])
+    mu_new = jnp.asarray(rng.normal(size=(n, 2)), jnp.float32)
+    v_new = jnp.asarray(rng.uniform(0.5, 1.5, (n, 2)), jnp.float32)
+    ll = bphmm._emissions(st.means, st.variances, data.x, data.fmask)
+    lik = bphmm._loglik_all(ll, data.mask, st.features, st.eta)
+    pr = bphmm._check_prior(PRIOR)
+    full = bphmm._birth_death_ratio(st, ll, data, lik, picks, birth, mu_new, v_new, pr)
+    for cap in (el - 1, 3):
+        got = _in_chain(lambda cap=cap: bphmm._birth_death_ratio(
+            st, None, data, lik, picks, birth, mu_new, v_new, pr, bphmm._Passes(cap)))()
+        np.testing.assert_allclose(got[0], full[0], rtol=1e-5, atol=1e-4)  # the ratios
+        np.testing.assert_allclose(got[1], full[1], rtol=1e-5)  # the new likelihoods
+        assert bool(got[-1]) == (int(np.asarray(full[3]).sum(-1).max()) > cap)
+
+
+def test_fit_with_max_active_follows_the_full_chain():
+    # same key, same chain: compact passes change only float rounding (features identical,
+    # joint within float32 noise), with and without overflowing passes
+    x, _, _, _ = _planted(0, n=5, t=80)
+    mask = np.arange(80)[None] < np.array([80, 47, 66, 30, 71])[:, None]  # ragged
+    x = np.where(mask[..., None], x, 0.0)
+    kw = dict(num_primitives=8, num_sweeps=8, num_chains=2, num_flip_moves=3)
+    ref = bphmm.fit(jax.random.key(4), x, mask, **kw)
+    assert np.all(np.asarray(ref.trace.overflows) == 0)
+    # counts entering the sweeps; within a sweep flips and births add at most 3 + 1
+    most = int(np.asarray(ref.trace.feature_counts).max())
+    hi, lo = most + 4, most - 1
+    for cap, buckets in ((hi, 1), (lo, 1), (hi, 3), (lo, 2)):
+        got = bphmm.fit(jax.random.key(4), x, mask, max_active=cap, length_buckets=buckets,
+                        **kw)
+        np.testing.assert_array_equal(np.asarray(got.last.features),
+                                      np.asarray(ref.last.features))
+        np.testing.assert_allclose(got.trace.log_joint, ref.trace.log_joint, rtol=1e-5)
+        over = int(np.asarray(got.trace.overflows).sum())
+        assert (over > 0) == (cap == lo), (cap, over)
+    with pytest.raises(ValueError, match="max_active"):
+        bphmm.fit(jax.random.key(0), x, max_active=0, **kw)
+    with pytest.raises(ValueError, match="length_buckets"):
+        bphmm.fit(jax.random.key(0), x, max_active=3, length_buckets=0, **kw)
+
+
+def test_length_buckets_partition_the_recordings_by_length():
+    lengths = np.array([30, 5, 17, 30, 2, 9, 25])
+    for nb in (1, 2, 3, 7, 10):
+        buckets = bphmm.length_buckets_of(lengths, nb)
+        assert len(buckets) == min(nb, lengths.size)
+        members = np.concatenate([np.asarray(idx) for idx, _ in buckets])
+        np.testing.assert_array_equal(np.sort(members), np.arange(lengths.size))
+        sizes = [len(idx) for idx, _ in buckets]
+        assert max(sizes) - min(sizes) <= 1
+        for idx, steps in buckets:
+            assert steps == lengths[list(idx)].max()
+        # shorter recordings in earlier buckets
+        tops = [steps for _, steps in buckets]
+        assert tops == sorted(tops)
+    assert bphmm.length_buckets_of(lengths, 3)[0] == ((1, 4, 5), 9)
+
+
+# --------------------------------------------------------------------------------------------
 # the sampler on planted data
 
 FIT_KW = dict(num_primitives=12, num_sweeps=80, num_chains=3)
@@ -449,3 +604,31 @@ def test_learn_primitives_with_the_bphmm():
     with pytest.raises(ValueError, match="bphmm_options"):
         gr.learn_primitives(jax.random.key(0), data, train, method="bphmm",
                             bphmm_options={"num_state": 3})
+
+
+def test_learn_primitives_resumes_from_kept_group_fits(tmp_path, monkeypatch):
+    from hrcjax.experiments.units import UnitStore
+    from hrcjax.primitives import granularity as gr
+    from hrcjax.primitives import mocap
+
+    data = mocap.simulate(4, num_participants=2, total_trials=None, min_trials=2, max_trials=2,
+                          time_scale=0.1)
+    train, _ = mocap.holdout_split(data.participant, 0)
+    kw = dict(stride=4, method="bphmm",
+              bphmm_options=dict(num_primitives=6, num_sweeps=4, num_flip_moves=2))
+    plain = gr.learn_primitives(jax.random.key(1), data, train, **kw)
+    store = UnitStore(tmp_path, "digest-1")
+    first = gr.learn_primitives(jax.random.key(1), data, train, store=store, **kw)
+    files = sorted(p.name for p in (tmp_path / ".units").glob("unit-*.npz"))
+    assert len(files) == 3, files
+    (tmp_path / ".units" / files[1]).unlink()  # as if stopped after two groups
+    calls = []
+    real_fit = bphmm.fit
+    monkeypatch.setattr(bphmm, "fit", lambda *a, **k: calls.append(1) or real_fit(*a, **k))
+    resumed = gr.learn_primitives(jax.random.key(1), data, train, store=store, **kw)
+    assert len(calls) == 1  # only the missing group ran again
+    for got in (first, resumed):
+        np.testing.assert_array_equal(got.states, plain.states)
+        np.testing.assert_array_equal(got.objective, plain.objective)
+        np.testing.assert_array_equal(got.params.means, plain.params.means)
+        np.testing.assert_array_equal(got.num_primitives, plain.num_primitives)
