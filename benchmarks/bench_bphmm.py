@@ -10,7 +10,9 @@ z-normalises one signal group (default RH) over the training trials' valid steps
   state) are timed; **sweeps per second** = sweeps / steady-state time;
 * **time to a stable number of primitives**: the first sweep after which the trace of used
   primitives stays within ``max(2, 10%)`` of its final value (the median of the last fifth
-  of the sweeps), in sweeps and in steady-state seconds.
+  of the sweeps), in sweeps and in steady-state seconds; the same for the mean number of
+  primitives per trial (``stable_sweep_per_trial``), which can settle while the used count
+  sits at L.
 
 Full run (thesis size; minutes per sweep batch on a laptop CPU, seconds on a GPU)::
 
@@ -129,6 +131,8 @@ def run_one(args: argparse.Namespace, x: np.ndarray, m: np.ndarray, info: dict, 
         steady = time.perf_counter() - t0
     active = np.asarray(res.trace.num_active)
     stable = [stable_sweep(a) for a in active]
+    per_trial = np.asarray(res.trace.feature_counts).mean(-1)  # (C, S)
+    stable_pt = [stable_sweep(a) for a in per_trial]
     per_sweep = steady / sweeps
     out = {
         **info, "num_primitives_L": args.primitives, "chains": args.chains, "sweeps": sweeps,
@@ -139,6 +143,8 @@ def run_one(args: argparse.Namespace, x: np.ndarray, m: np.ndarray, info: dict, 
         "chain_sweeps_per_s": sweeps * args.chains / steady,
         "final_num_active": [int(a[-1]) for a in active],
         "stable_sweep": stable, "time_to_stable_s": [s * per_sweep for s in stable],
+        "stable_sweep_per_trial": stable_pt,
+        "per_trial_trace": per_trial[0][:: max(sweeps // 20, 1)].round(1).tolist(),
         "flip_accept_mean": float(np.asarray(res.trace.flip_accept).mean()),
         "mean_features_per_trial": float(np.asarray(res.trace.feature_counts)[0, -1].mean()),
         "final_gamma": float(np.asarray(res.trace.gamma)[0, -1]),
@@ -155,6 +161,8 @@ def run_one(args: argparse.Namespace, x: np.ndarray, m: np.ndarray, info: dict, 
     }
     print(f"first call {first:.1f} s (compile + run), steady {steady:.1f} s: "
           f"{out['sweeps_per_s']:.3f} sweeps/s ({per_sweep * 1e3:.0f} ms/sweep)")
+    print(f"primitives per trial: stable from sweep {stable_pt}; trace "
+          f"{out['per_trial_trace']}")
     print(f"used primitives: final {out['final_num_active']}, stable from sweep {stable} "
           f"= {[round(v, 1) for v in out['time_to_stable_s']]} s; trace "
           f"{out['num_active_trace']}")

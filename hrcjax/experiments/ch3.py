@@ -348,6 +348,9 @@ def run_config(out_dir: Path, cfg: Ch3Config, seed: int = 0) -> dict:
 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
+    if cfg.primitives == "gaussian" and cfg.profile != "thesis":
+        log("ch3", f"profile {cfg.profile!r} sets the BP-HMM's hyperparameters only; the "
+            "Gaussian HMM run has no alternative readings")
     store = None
     if cfg.primitives == "bphmm":
         keep = {k: v for k, v in dataclasses.asdict(cfg).items() if k != "fresh"}

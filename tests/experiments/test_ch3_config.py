@@ -42,6 +42,8 @@ def test_previous_profile_and_overrides():
     ("profile", "npb", "must be one of thesis, previous"),
     ("bp_var_shape", 0.0, "must be None or > 0"),
     ("bp_var_scale", -1.0, "must be None or > 0"),
+    ("bp_max_active", 0, "must be None or >= 1"),
+    ("bp_length_buckets", 0, "must be >= 1"),
 ])
 def test_invalid_fields_are_refused(field, value, problem):
     cfg = dataclasses.replace(ch3.default_config(quick=True), **{field: value})
@@ -53,3 +55,28 @@ def test_invalid_fields_are_refused(field, value, problem):
 def test_cli_profile_reaches_the_config():
     assert runner.resolve("ch3", True, cli={"profile": "previous"}).profile == "previous"
     assert runner.resolve("ch3", True).profile == "thesis"
+
+
+def test_bphmm_passes_and_resume_settings_reach_the_sampler(monkeypatch, tmp_path, capsys):
+    # the compact-pass settings go to bphmm.fit through learn_primitives, with a unit store
+    seen = {}
+
+    def fake_learn(*args, **kw):
+        seen.update(kw)
+        raise RuntimeError("stop here")
+
+    monkeypatch.setattr(ch3.gr, "learn_primitives", fake_learn)
+    cfg = dataclasses.replace(ch3.default_config(quick=True), primitives="bphmm",
+                              bp_max_active=7, bp_length_buckets=3)
+    with pytest.raises(RuntimeError, match="stop here"):
+        ch3.run_config(tmp_path, cfg)
+    opts = seen["bphmm_options"]
+    assert (opts["max_active"], opts["length_buckets"]) == (7, 3)
+    assert seen["store"] is not None and (tmp_path / ".units" / "manifest.json").exists()
+    # the Gaussian run keeps no units and says that a profile does not change it
+    seen.clear()
+    cfg = dataclasses.replace(ch3.default_config(quick=True), profile="previous")
+    with pytest.raises(RuntimeError, match="stop here"):
+        ch3.run_config(tmp_path / "g", cfg)
+    assert seen["store"] is None
+    assert "sets the BP-HMM's hyperparameters only" in capsys.readouterr().err
