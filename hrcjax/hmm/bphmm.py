@@ -29,8 +29,9 @@ Blocked Gibbs sweep (:func:`fit`; one jitted ``lax.scan`` over sweeps, chains vm
 ------------------------------------------------------------------------------------------
 1. ``z_i | f_i, theta, eta_i``: forward filtering (the shared engine,
    :func:`hrcjax.hmm.core.forward_filter_time_major`, on the shared emission table with the
-   inactive primitives' log-likelihoods set to ``-inf``) and backward sampling, vmapped over
-   recordings.
+   inactive primitives' log-likelihoods set to ``-inf``; with ``max_active`` on the
+   recording's active primitives only, gathered into ``max_active`` slots -- the same
+   values, see :func:`fit`) and backward sampling, vmapped over recordings.
 2. ``theta_k | z, x``: the Normal-Inverse-Gamma posterior of each primitive's statistics
    (:func:`emission_posterior`); a primitive no recording uses is drawn from the prior.
 3. ``eta_i | z_i, f_i``: the active part of every row is drawn from its Dirichlet posterior
@@ -229,9 +230,10 @@ class BPHMMTrace(NamedTuple):
         gamma: (C, S) beta-process mass.
         flip_accept: (C, S) fraction of accepted flip proposals.
         births, deaths: (C, S) int32 accepted births / deaths in the sweep.
-        overflows: (C, S) int32, batched forward passes of the sweep that ran over all L
-            slots because some recording had more than ``max_active`` primitives (always 0
-            when :func:`fit` runs without ``max_active``).
+        overflows: (C, S) int32, batched forward passes of the sweep that ran over more
+            than ``max_active`` slots (the next size of the ladder, :func:`fit`) because some
+            recording had more primitives (always 0 when :func:`fit` runs without
+            ``max_active``).
     """
 
     log_joint: Array
@@ -553,7 +555,7 @@ def _switch_caps(compact, features: Array, plan: _Passes) -> tuple[Any, Array]:
     return out, idx > 0
 
 
-def _per_bucket(plan: _Passes, n: int, run) -> list[tuple[Any, Any]]:
+def _per_bucket(plan: _Passes, run) -> list[tuple[Any, Any]]:
     """``[(indices, run(indices, steps))]`` over the length buckets (one bucket of all
     recordings and steps when the plan has none)."""
     if plan.buckets is None:
@@ -587,11 +589,11 @@ def _batch_logliks(data: _Data, features: Array, eta: Array, means: Array, varia
 
     ``means, variances``: (L, D) shared, or (N, L, D) per recording (a proposed birth). The
     compact pass (per length bucket) runs over ``plan.cap`` slots when no recording has more
-    primitives, else over all L slots (the same value; ``lax.cond``, so only one of them
-    runs)."""
+    primitives, else over the next size of the ladder that holds them (the same value;
+    :func:`_switch_caps`)."""
     per = means.ndim == 3
     m_ax = 0 if per else None
-    n, t = data.mask.shape
+    n = data.mask.shape[0]
 
     def compact(cap: int, _: None) -> Array:
         def one(x, m, f, e, mu, v):
@@ -603,7 +605,7 @@ def _batch_logliks(data: _Data, features: Array, eta: Array, means: Array, varia
                 data.x[sel, :steps], data.mask[sel, :steps], features[sel], eta[sel],
                 means[sel] if per else means, variances[sel] if per else variances)
 
-        parts = _per_bucket(plan, n, run)
+        parts = _per_bucket(plan, run)
         if plan.buckets is None:
             return parts[0][1]
         out = jnp.zeros((n,), data.x.dtype)
@@ -634,7 +636,7 @@ def _batch_ffbs(keys: Array, data: _Data, st: BPHMMState, plan: _Passes
             return jax.vmap(one)(u[sel, :steps], data.x[sel, :steps], data.mask[sel, :steps],
                                  st.features[sel], st.eta[sel])
 
-        parts = _per_bucket(plan, n, run)
+        parts = _per_bucket(plan, run)
         if plan.buckets is None:
             return parts[0][1]
         lik = jnp.zeros((n,), data.x.dtype)
