@@ -85,7 +85,8 @@ class Ch3Config:
         bp_flip_moves: feature-flip proposals per trial and sweep. bp_max_active: the
             sampler's compact forward passes, over at most this many primitives per trial
             (``max_active`` of :func:`hrcjax.hmm.bphmm.fit`; a speed setting: a pass with a
-            trial above it runs over all L slots; None: every pass over all L).
+            trial above it runs at the next size of the sampler's ladder; None: every pass
+            over all L).
             bp_length_buckets: those passes over this many groups of trials of similar length,
             each scanning only its longest trial's steps (``length_buckets`` of
             :func:`hrcjax.hmm.bphmm.fit`; the same values, less padding).
