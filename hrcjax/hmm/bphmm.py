@@ -555,12 +555,23 @@ def _switch_caps(compact, features: Array, plan: _Passes) -> tuple[Any, Array]:
     return out, idx > 0
 
 
-def _per_bucket(plan: _Passes, run) -> list[tuple[Any, Any]]:
-    """``[(indices, run(indices, steps))]`` over the length buckets (one bucket of all
-    recordings and steps when the plan has none)."""
+def _over_buckets(plan: _Passes, run, n: int, t: int) -> Any:
+    """``run(indices, steps)`` for each length bucket, the results put back in recording order:
+    leaves (N_b,) -> (N,), leaves (N_b, steps) -> (N, T) padded with -1 (integers) or 0.
+    Without buckets, ``run(slice(None), None)`` over all recordings and steps."""
     if plan.buckets is None:
-        return [(slice(None), run(slice(None), None))]
-    return [(np.asarray(idx), run(np.asarray(idx), steps)) for idx, steps in plan.buckets]
+        return run(slice(None), None)
+    parts = [(np.asarray(idx), run(np.asarray(idx), steps)) for idx, steps in plan.buckets]
+
+    def place(*leaves: Array) -> Array:
+        pad = -1 if jnp.issubdtype(leaves[0].dtype, jnp.integer) else 0
+        out = jnp.full((n,) + ((t,) if leaves[0].ndim > 1 else ()), pad, leaves[0].dtype)
+        for (sel, _), leaf in zip(parts, leaves, strict=True):
+            out = out.at[sel, :leaf.shape[1]].set(leaf) if leaf.ndim > 1 else (
+                out.at[sel].set(leaf))
+        return out
+
+    return jax.tree_util.tree_map(place, *(res for _, res in parts))
 
 
 def _active_slots(features: Array, cap: int) -> tuple[Array, Array]:
@@ -605,13 +616,7 @@ def _batch_logliks(data: _Data, features: Array, eta: Array, means: Array, varia
                 data.x[sel, :steps], data.mask[sel, :steps], features[sel], eta[sel],
                 means[sel] if per else means, variances[sel] if per else variances)
 
-        parts = _per_bucket(plan, run)
-        if plan.buckets is None:
-            return parts[0][1]
-        out = jnp.zeros((n,), data.x.dtype)
-        for sel, lik in parts:
-            out = out.at[sel].set(lik)
-        return out
+        return _over_buckets(plan, run, n, data.mask.shape[1])
 
     return _switch_caps(compact, features, plan)
 
@@ -636,15 +641,7 @@ def _batch_ffbs(keys: Array, data: _Data, st: BPHMMState, plan: _Passes
             return jax.vmap(one)(u[sel, :steps], data.x[sel, :steps], data.mask[sel, :steps],
                                  st.features[sel], st.eta[sel])
 
-        parts = _per_bucket(plan, run)
-        if plan.buckets is None:
-            return parts[0][1]
-        lik = jnp.zeros((n,), data.x.dtype)
-        z = jnp.full((n, t), -1, jnp.int32)
-        for sel, (lik_b, z_b) in parts:
-            lik = lik.at[sel].set(lik_b)
-            z = z.at[sel, :z_b.shape[1]].set(z_b)
-        return lik, z
+        return _over_buckets(plan, run, n, t)
 
     return _switch_caps(compact, st.features, plan)
 
