@@ -40,6 +40,7 @@ from __future__ import annotations
 import dataclasses
 import pathlib
 import time
+from concurrent.futures import Future, ThreadPoolExecutor
 from typing import Any
 
 import jax
@@ -56,7 +57,15 @@ from hrcjax.experiments.results import (
     write_results,
 )
 from hrcjax.io.atomic import atomic_write
-from hrcjax.rl import LABELS, PROFILES, algorithm_config, greedy_rollout, make_env, train_curves
+from hrcjax.rl import (
+    LABELS,
+    PROFILES,
+    algorithm_config,
+    compile_curves,
+    greedy_rollout,
+    make_env,
+    train_curves,
+)
 
 __all__ = ["Ch5Config", "THESIS", "default_config", "format_table_5_3", "run", "run_config"]
 
@@ -226,10 +235,16 @@ def run_config(out_dir: pathlib.Path, cfg: Ch5Config, seed: int = 0) -> dict:
     out_dir = pathlib.Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     profiles = {}
-    for i, profile in enumerate(cfg.profiles):
-        where = out_dir if i == 0 else out_dir / profile
-        log("ch5", f"profile {profile!r} -> {where}")
-        profiles[profile] = _run_profile(where, cfg, profile, seed)
+    pool = ThreadPoolExecutor(max_workers=2) if cfg.devices is None else None
+    try:
+        compiles = _start_compiles(pool, cfg) if pool is not None else {}
+        for i, profile in enumerate(cfg.profiles):
+            where = out_dir if i == 0 else out_dir / profile
+            log("ch5", f"profile {profile!r} -> {where}")
+            profiles[profile] = _run_profile(where, cfg, profile, seed, compiles)
+    finally:
+        if pool is not None:
+            pool.shutdown(wait=True, cancel_futures=True)
     main = profiles[cfg.profiles[0]]
     summary = {"thesis": THESIS, "profile": cfg.profiles[0], "hrcjax": main["hrcjax"],
                "summary": main["summary"], "config": main["config"],
@@ -243,6 +258,25 @@ def run_config(out_dir: pathlib.Path, cfg: Ch5Config, seed: int = 0) -> dict:
     write_json(out_dir / "ch5_summary.json", summary)
     log("ch5", f"done in {summary['wall_seconds']:.1f} s -> {out_dir}")
     return summary
+
+
+def _start_compiles(pool: ThreadPoolExecutor, cfg: Ch5Config) -> dict[tuple[str, ...], Future]:
+    """Traces every learner program of the run (each profile x algorithm x protocol, in run
+    order) and submits its XLA compilation to ``pool`` (:func:`hrcjax.rl.compile_curves`), so
+    that later learners compile while earlier ones trace and run. Returns ``{(profile,
+    algorithm, protocol): future}``."""
+    futures = {}
+    for profile in cfg.profiles:
+        for name in cfg.algorithms:
+            acfg = algorithm_config(name, profile=profile, **cfg.hp)
+            env = make_env(acfg)
+            shapes = [("checkpoint", cfg.num_seeds)]
+            if not cfg.quick:
+                shapes.append(("independent", cfg.runs))
+            for protocol, n in shapes:
+                futures[(profile, name, protocol)] = compile_curves(
+                    env, acfg, cfg.budgets, n, cfg.n_test, protocol=protocol, pool=pool)
+    return futures
 
 
 def _summary_block(results: dict, budgets: tuple[int, ...], protocol: str) -> dict:
@@ -286,8 +320,17 @@ def _summary_block(results: dict, budgets: tuple[int, ...], protocol: str) -> di
     return out
 
 
-def _run_profile(out_dir: pathlib.Path, cfg: Ch5Config, profile: str, seed: int) -> dict:
-    """One profile's curves, plots, Table 5.3 and summary, written into ``out_dir``."""
+def _run_profile(out_dir: pathlib.Path, cfg: Ch5Config, profile: str, seed: int,
+                 compiles: dict[tuple[str, ...], Future] | None = None) -> dict:
+    """One profile's curves, plots, Table 5.3 and summary, written into ``out_dir``
+    (``compiles``: :func:`_start_compiles`' futures, waited for before each call)."""
+    compiles = {} if compiles is None else compiles
+
+    def compiled(name: str, protocol: str) -> None:
+        fut = compiles.pop((profile, name, protocol), None)
+        if fut is not None:
+            fut.result()  # re-raises an error of the background compilation
+
     out_dir.mkdir(parents=True, exist_ok=True)
     quick, runs, n_seeds, budgets = cfg.quick, cfg.runs, cfg.num_seeds, cfg.budgets
     n_test, algos, devices, hp = cfg.n_test, cfg.algorithms, cfg.devices, dict(cfg.hp)
@@ -303,6 +346,7 @@ def _run_profile(out_dir: pathlib.Path, cfg: Ch5Config, profile: str, seed: int)
         envs[name] = (env, cfg)
         k_alg = jax.random.fold_in(key, i_alg)
         ts = time.perf_counter()
+        compiled(name, "checkpoint")
         seeds_res = train_curves(jax.random.fold_in(k_alg, 1), env, cfg, budgets, n_seeds,
                                  n_test, protocol="checkpoint", devices=devices,
                                  return_learner=(name == "communicative"))
@@ -311,6 +355,7 @@ def _run_profile(out_dir: pathlib.Path, cfg: Ch5Config, profile: str, seed: int)
         if quick:
             thesis_res = {k: v[:runs] for k, v in seeds_res.items()}
         else:
+            compiled(name, "independent")
             thesis_res = train_curves(jax.random.fold_in(k_alg, 0), env, cfg, budgets, runs,
                                       n_test, protocol="independent", devices=devices)
         timings[name] = time.perf_counter() - ts

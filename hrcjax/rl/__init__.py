@@ -40,7 +40,7 @@ from hrcjax.rl.env import EnvParams, EnvState, HTMEnv, reset, step
 from hrcjax.rl.evaluation import evaluate, greedy_rollout
 from hrcjax.rl.options import OptionSet, chair_options
 from hrcjax.rl.policy import Learner, init_learner
-from hrcjax.rl.training import train, train_curves
+from hrcjax.rl.training import compile_curves, train, train_curves
 
 _GYMNAX_NAMES = ("GymnaxParams", "GymnaxState", "HTMGymnaxEnv", "make_gymnax_env",
                  "policy_errors")
@@ -79,4 +79,5 @@ __all__ = [
     "step",
     "train",
     "train_curves",
+    "compile_curves",
 ]

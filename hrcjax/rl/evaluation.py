@@ -26,7 +26,9 @@ human acts as its algorithm's synchronisation scheme says:
 
 Whatever the robot did, evaluation continues along the test path ("regardless of the next
 state to which the action pair would have led us"). One error per invalid greedy step;
-:func:`evaluate` returns the errors per test trajectory.
+:func:`evaluate` returns the errors per test trajectory. Keys and uniforms are ``jax.random``'s,
+drawn through :mod:`hrcjax.rl.rng` (the written-out threefry where the key allows: the same
+bits, a smaller compiled program).
 """
 
 from __future__ import annotations
@@ -36,8 +38,9 @@ import functools
 import jax
 import jax.numpy as jnp
 
+from hrcjax.rl import rng
 from hrcjax.rl.configs import AlgoConfig
-from hrcjax.rl.env import EnvParams, HTMEnv, reset, step
+from hrcjax.rl.env import EnvParams, HTMEnv, reset_u, step_u
 from hrcjax.rl.policy import Learner, greedy_action
 from hrcjax.rl.rng import test_paths
 
@@ -62,7 +65,7 @@ def path_scores(
                   prefer_tried=_prefer_tried(cfg.test_ties, cfg.unvisited))
     P = states.shape[0]
     R, _H = env.R, env.H
-    us = jax.random.uniform(key, (P, 2))
+    us = rng.uniform(key, (P, 2))
     if env.has_options:
         Lo = params.opt_pairs.shape[2]
         pad = jnp.full((Lo, 2), -2, jnp.int32)
@@ -150,9 +153,9 @@ def evaluate(
     path to the end of the joint option it runs from there, if any (its inner states
     untested); ``option_test="skip"``: wherever the path begins a joint option its inner
     states are untested, whatever the greedy action (:func:`path_scores`)."""
-    k_paths, k_err, k_roll = jax.random.split(key, 3)
+    k_paths, k_err, k_roll = rng.split(key, 3)
     states, pairs, live = test_paths(k_paths, env, params, n_test)
-    keys = jax.random.split(k_err, n_test)
+    keys = rng.split(k_err, n_test)
     errs, asks = jax.vmap(
         lambda k, s, p, lv: path_errors(k, env, cfg, params, learner, s, p, lv)
     )(keys, states, pairs, live)
@@ -174,17 +177,16 @@ def greedy_rollout(
     """A greedy episode (BEST_PATH of Alg 1) with the scheme's human, ``length`` decision
     epochs at most. Returns per-step arrays ``s, x, human, action, h, valid, communicated,
     bonus, live`` (``live`` False after the episode ended)."""
-    k_reset, k_steps = jax.random.split(key)
-    obs, st = reset(k_reset, env, params)
+    k_reset, k_steps = rng.split(key, 2)
+    obs, st = reset_u(rng.uniform(k_reset), env, params)  # env.reset(k_reset, ...)
 
     def body(c, t):
         obs, st, done = c
-        k = jax.random.fold_in(k_steps, t)
-        k_tie, k_env = jax.random.split(k)
-        a = greedy_action(env, learner, obs.x, obs.human, jax.random.uniform(k_tie),
+        k_tie, k_env = rng.split(rng.fold_in(k_steps, t), 2)
+        a = greedy_action(env, learner, obs.x, obs.human, rng.uniform(k_tie),
                           tie_break=tie_break, unvisited=unvisited,
                           prefer_tried=_prefer_tried(test_ties, unvisited))
-        obs2, st2, done2, info = step(k_env, env, st, a, params)
+        obs2, st2, done2, info = step_u(rng.uniform(k_env, (3,)), env, st, a, params)
         rec = {"s": st.s, "x": obs.x, "human": obs.human, "action": a, "h": info.h,
                "valid": info.valid, "communicated": info.communicated,
                "bonus": jnp.where(done, 0.0, info.bonus), "live": ~done}

@@ -17,7 +17,9 @@ from raw key data with it when :func:`uses_threefry` holds for the keys, and thr
 ``jax.random`` otherwise. The random training start states (:meth:`RawRNG.start_state`) and
 the Sec 5.6 test paths (:func:`test_paths`) are drawn the same way and turned into leaves by
 :func:`hrcjax.tasks.htm.sample_leaves`: the same states and paths as :mod:`hrcjax.rl.paths`,
-at about half the cost and compile time.
+at about half the cost and compile time. :func:`split`, :func:`fold_in` and :func:`uniform`
+are ``jax.random``'s functions on typed keys, written out the same way where the key allows
+(the evaluation's keys and uniforms, :mod:`hrcjax.rl.evaluation`).
 """
 
 from __future__ import annotations
@@ -35,7 +37,8 @@ from hrcjax.tasks import htm
 from hrcjax.tasks.htm import sample_leaves
 
 __all__ = ["step_uniforms", "episode_reset", "episode_start", "start_state", "threefry2x32",
-           "uses_threefry", "RawRNG", "sample_leaves", "test_paths"]
+           "uses_threefry", "RawRNG", "sample_leaves", "test_paths", "split", "fold_in",
+           "uniform"]
 
 
 def step_uniforms(episode_key: jax.Array, t: jax.Array) -> jax.Array:
@@ -93,6 +96,34 @@ def uses_threefry(keys: jax.Array) -> bool:
     """Whether :func:`threefry2x32` reproduces ``jax.random`` for ``keys``."""
     return (str(jax.random.key_impl(keys)) == "threefry2x32"
             and bool(jax.config.jax_threefry_partitionable))
+
+
+def split(key: jax.Array, n: int) -> jax.Array:
+    """``jax.random.split(key, n)`` (typed keys ``(n,)``), hashed by :func:`threefry2x32` when
+    :func:`uses_threefry` holds (a smaller compiled graph, the same bits)."""
+    if not uses_threefry(key):
+        return jax.random.split(key, n)
+    kd = jax.random.key_data(key)
+    c = jnp.arange(n, dtype=jnp.uint32)
+    o1, o2 = threefry2x32(kd[0], kd[1], jnp.zeros_like(c), c)
+    return jax.random.wrap_key_data(jnp.stack([o1, o2], axis=-1),
+                                    impl=jax.random.key_impl(key))
+
+
+def fold_in(key: jax.Array, data: jax.Array | int) -> jax.Array:
+    """``jax.random.fold_in(key, data)``, written out as :func:`split`."""
+    if not uses_threefry(key):
+        return jax.random.fold_in(key, data)
+    kd = RawRNG(None).fold_in(jax.random.key_data(key), data)
+    return jax.random.wrap_key_data(kd, impl=jax.random.key_impl(key))
+
+
+def uniform(key: jax.Array, shape: tuple[int, ...] = ()) -> jax.Array:
+    """``jax.random.uniform(key, shape)`` in [0, 1) float32, written out as :func:`split`."""
+    if not uses_threefry(key):
+        return jax.random.uniform(key, shape)
+    n = int(np.prod(shape, dtype=np.int64))
+    return RawRNG(None).uniform(jax.random.key_data(key), n).reshape(shape)
 
 
 class RawRNG(NamedTuple):

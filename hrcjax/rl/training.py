@@ -24,6 +24,7 @@ The Q tables are evaluated (:mod:`hrcjax.rl.evaluation`) at every budget of one 
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from concurrent.futures import Executor, Future
 from typing import Any, NamedTuple
 
 import jax
@@ -35,9 +36,12 @@ from hrcjax.rl.configs import AlgoConfig
 from hrcjax.rl.env import EnvParams, HTMEnv
 from hrcjax.rl.policy import Learner, init_learner
 from hrcjax.rl.rng import RawRNG, episode_reset, step_uniforms, uses_threefry
+from hrcjax.rl.rng import fold_in as rng_fold_in
+from hrcjax.rl.rng import split as rng_split
 from hrcjax.rl.steps import cached_step, init_row_values, reference_step
 
-__all__ = ["EpisodeStats", "run_episode", "run_episodes", "train", "train_curves"]
+__all__ = ["EpisodeStats", "compile_curves", "run_episode", "run_episodes", "train",
+           "train_curves"]
 
 
 class EpisodeStats(NamedTuple):
@@ -257,14 +261,14 @@ def _train_impl(keys: jax.Array, budgets: jax.Array, env: HTMEnv, cfg: AlgoConfi
     stream of :mod:`hrcjax.rl.rng`). Returns the ``(N, K, ...)`` outputs and the learners."""
     params = env.params()
     N = keys.shape[0]
-    ks = jax.vmap(jax.random.split)(keys)
+    ks = jax.vmap(lambda k: rng_split(k, 2))(keys)
     k_train, k_eval = ks[:, 0], ks[:, 1]
     learner0 = jax.tree.map(lambda a: jnp.broadcast_to(a, (N,) + a.shape),
                             init_learner(env, unvisited=cfg.unvisited))
 
     def evaluate_at(learner, b):
         return jax.vmap(lambda k, lrn: evaluation.evaluate(
-            jax.random.fold_in(k, b), env, cfg, params, lrn, n_test=n_test))(k_eval, learner)
+            rng_fold_in(k, b), env, cfg, params, lrn, n_test=n_test))(k_eval, learner)
 
     if inner == "scan":
         loop = _train_by_episodes
@@ -280,14 +284,33 @@ def _train_impl(keys: jax.Array, budgets: jax.Array, env: HTMEnv, cfg: AlgoConfi
     return outs, learner
 
 
-_train_batch = jax.jit(_train_impl, static_argnames=("env", "cfg", "n_test", "inner"))
+_STATIC = ("env", "cfg", "n_test", "inner")
+_train_batch = jax.jit(_train_impl, static_argnames=_STATIC)
+# Small sweeps run for a fraction of a second, so their compilation is what a user waits for:
+# they compile at XLA backend optimisation level 1 (about 20-25% less compile time; the same
+# bits, checked for every algorithm and profile in tests/rl/test_rl_compile.py), larger ones at
+# the default level, which runs up to a third faster (docs/benchmarks.md, issue 16).
+_train_batch_small = jax.jit(_train_impl, static_argnames=_STATIC,
+                             compiler_options={"xla_backend_optimization_level": 1})
+
+SMALL_SWEEP_EPISODES = 100_000
+"""Seeds x largest budget up to which a sweep counts as small (:func:`_batch_for`)."""
+
+
+def _batch_for(n_seeds: int, max_budget: int):
+    """The jitted batch a sweep of ``n_seeds`` seeds trained to ``max_budget`` episodes uses:
+    ``_train_batch_small`` up to :data:`SMALL_SWEEP_EPISODES` seed-episodes, else
+    ``_train_batch``."""
+    small = int(n_seeds) * max(int(max_budget), 1) <= SMALL_SWEEP_EPISODES
+    return _train_batch_small if small else _train_batch
 
 
 def train(key: jax.Array, env: HTMEnv, cfg: AlgoConfig, budgets: Sequence[int], *,
           n_test: int = 5, inner: str = "while") -> tuple[dict, Learner]:
     """One seed: returns (curve dict of ``(K, ...)`` arrays, learner after the last budget)."""
     b = _check_budgets(budgets)
-    outs, learner = _train_batch(key[None], jnp.asarray(b), env, cfg, int(n_test), inner)
+    batch = _batch_for(1, b[-1])
+    outs, learner = batch(key[None], jnp.asarray(b), env, cfg, int(n_test), inner)
     return jax.tree.map(lambda a: a[0], outs), jax.tree.map(lambda a: a[0], learner)
 
 
@@ -344,14 +367,16 @@ def train_curves(
     keys = jax.vmap(lambda i: jax.random.fold_in(key, i))(
         jnp.arange(first_seed, first_seed + n_seeds))
 
+    batch = _batch_for(n_seeds, b[-1])
+
     def call(ks, bud):
         bud = jnp.asarray(bud)
         if devices is None:
-            return _train_batch(ks, bud, env, cfg, int(n_test), inner)
+            return batch(ks, bud, env, cfg, int(n_test), inner)
         from hrcjax.sharding import shard_runs
 
-        # The module-level jitted batch, so a repeat sharded call reuses its compilation.
-        return shard_runs(_train_batch, ks, bud, env, cfg, int(n_test), inner, devices=devices,
+        # A module-level jitted batch, so a repeat sharded call reuses its compilation.
+        return shard_runs(batch, ks, bud, env, cfg, int(n_test), inner, devices=devices,
                           runs_per_device=runs_per_device)
 
     if protocol == "checkpoint":
@@ -367,3 +392,24 @@ def train_curves(
     if return_learner:
         res["learner"] = jax.tree.map(np.asarray, learner)
     return res
+
+
+def compile_curves(env: HTMEnv, cfg: AlgoConfig, budgets: Sequence[int], n_seeds: int,
+                   n_test: int = 5, *, protocol: str = "checkpoint", inner: str = "while",
+                   pool: Executor | None = None) -> Future | None:
+    """Compiles, ahead of the call, the program that :func:`train_curves` (no ``devices``)
+    runs for these ``budgets`` and ``n_seeds`` seeds; the call then finds it in JAX's
+    in-memory cache. Tracing happens here, on the calling thread; with ``pool`` the XLA
+    compilation is submitted to it (XLA compiles without the GIL, so it runs while the
+    caller goes on) and its future returned, else it is done here (None)."""
+    if protocol not in ("checkpoint", "independent"):
+        raise ValueError(f"protocol must be 'checkpoint' or 'independent', got {protocol!r}")
+    b = _check_budgets(budgets)
+    keys = jax.ShapeDtypeStruct((int(n_seeds),), jax.random.key(0).dtype)
+    shape = jax.ShapeDtypeStruct((len(b) if protocol == "checkpoint" else 1,), jnp.int32)
+    batch = _batch_for(n_seeds, b[-1])
+    lowered = batch.trace(keys, shape, env, cfg, int(n_test), inner).lower()
+    if pool is None:
+        lowered.compile()
+        return None
+    return pool.submit(lowered.compile)

@@ -243,16 +243,16 @@ SHARD_SCRIPT = textwrap.dedent("""
     cfg = algorithm_config("human_watch")
     from hrcjax.rl import training
     one = train_curves(jax.random.key(0), env, cfg, [2, 6], n_seeds=5)
-    n_single = training._train_batch._cache_size()
+    n_single = training._batch_for(5, 6)._cache_size()
     sh = train_curves(jax.random.key(0), env, cfg, [2, 6], n_seeds=5, devices=jax.devices())
     for k in one:
         np.testing.assert_array_equal(one[k], sh[k])
     # the sharded call compiles the module-level jitted batch once (for its sharding) ...
-    n_compiled = training._train_batch._cache_size()
+    n_compiled = training._batch_for(5, 6)._cache_size()
     assert n_compiled == n_single + 1, (n_single, n_compiled)
     # ... and a repeat call with new keys reuses it
     again = train_curves(jax.random.key(1), env, cfg, [2, 6], n_seeds=5, devices=jax.devices())
-    assert training._train_batch._cache_size() == n_compiled, "sharded repeat call recompiled"
+    assert training._batch_for(5, 6)._cache_size() == n_compiled, "sharded repeat call recompiled"
     assert again["errors"].shape == sh["errors"].shape
     print("OK")
 """)

@@ -1,0 +1,114 @@
+"""How the Ch 5 learners are compiled (issue 16): small sweeps at XLA optimisation level 1
+give the same bits as the default level, ahead-of-time compilation is reused by the call, and
+the written-out key functions equal ``jax.random``'s."""
+
+from __future__ import annotations
+
+import jax
+import numpy as np
+import pytest
+
+from hrcjax.experiments.ch5 import ALGOS
+from hrcjax.rl import rng
+from hrcjax.rl.builder import build_env
+from hrcjax.rl.configs import algorithm_config, make_env
+from hrcjax.rl.training import (
+    SMALL_SWEEP_EPISODES,
+    _batch_for,
+    _train_batch,
+    _train_batch_small,
+    compile_curves,
+    train_curves,
+)
+from hrcjax.tasks.htm import Leaf, Parallel, Sequential, Task
+from hrcjax.tasks.preference_sets import JointPreferenceSet
+
+_COMPILES: list[str] = []
+
+
+def _count(event: str, duration: float, **kw: object) -> None:
+    if event == "/jax/core/compile/backend_compile_duration":
+        _COMPILES.append(str(kw.get("fun_name")))
+
+
+jax.monitoring.register_event_duration_secs_listener(_count)
+
+
+def _small_env(scheme: str):
+    task = Task("t", Sequential((Parallel((Leaf("a"), Leaf("b"))), Leaf("c"))))
+    prefs = JointPreferenceSet("p", ("x", "y", "no action"), ("u", "no action"),
+                               {"a": (("x", "u"),), "b": (("y", "no action"),),
+                                "c": (("x", "no action"),)})
+    return build_env(task, prefs, scheme, observation="state",
+                     num_comm=1 if scheme == "communicative" else 0)
+
+
+def _both_levels(env, cfg, budgets, n_seeds, key):
+    keys = jax.vmap(lambda i: jax.random.fold_in(key, i))(np.arange(n_seeds))
+    b = np.asarray(budgets, np.int32)
+    out = []
+    for batch in (_train_batch, _train_batch_small):
+        outs, learner = batch(keys, b, env, cfg, 5, "while")
+        out.append(jax.tree.leaves((outs, learner)))
+    return out
+
+
+def test_small_sweeps_are_compiled_at_level_1_and_large_ones_at_the_default():
+    assert _batch_for(8, 50) is _train_batch_small
+    assert _batch_for(1, SMALL_SWEEP_EPISODES) is _train_batch_small
+    assert _batch_for(2, SMALL_SWEEP_EPISODES // 2 + 1) is _train_batch
+    assert _batch_for(1024, 400) is _train_batch
+
+
+@pytest.mark.parametrize("scheme", ["communicative"])
+def test_level_1_gives_the_default_levels_bits(scheme):
+    cfg = algorithm_config(scheme)  # the thesis profile: random starts, visit counts
+    env = _small_env(scheme)
+    default, small = _both_levels(env, cfg, (1, 4, 9), 3, jax.random.key(7))
+    assert len(default) == len(small)
+    for a, b in zip(default, small, strict=True):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("profile", ["thesis", "previous"])
+@pytest.mark.parametrize("name", ALGOS)
+def test_level_1_gives_the_default_levels_bits_on_the_chair(name, profile):
+    cfg = algorithm_config(name, profile=profile)
+    default, small = _both_levels(make_env(cfg), cfg, (1, 5, 20, 60), 4, jax.random.key(3))
+    for a, b in zip(default, small, strict=True):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+
+
+def test_compile_curves_is_reused_by_the_call():
+    cfg = algorithm_config("human_watch", alpha=0.37)  # a program no other test compiles
+    env = _small_env("human_watch")
+    with pytest.raises(ValueError, match="protocol"):
+        compile_curves(env, cfg, (2, 5), 3, protocol="bootstrap")
+    _COMPILES.clear()
+    assert compile_curves(env, cfg, (2, 5), 3) is None
+    assert "jit(_train_impl)" in _COMPILES
+    _COMPILES.clear()
+    res = train_curves(jax.random.key(0), env, cfg, (2, 5), 3)
+    assert "jit(_train_impl)" not in _COMPILES, _COMPILES
+    assert res["errors"].shape == (3, 2, 5)
+
+
+def test_written_out_key_functions_equal_jax_random():
+    key = jax.random.key(11)
+    np.testing.assert_array_equal(jax.random.key_data(rng.split(key, 5)),
+                                  jax.random.key_data(jax.random.split(key, 5)))
+    np.testing.assert_array_equal(jax.random.key_data(rng.fold_in(key, 123456)),
+                                  jax.random.key_data(jax.random.fold_in(key, 123456)))
+    for shape in ((), (3,), (13, 2)):
+        np.testing.assert_array_equal(rng.uniform(key, shape), jax.random.uniform(key, shape))
+    # under jit and vmap too
+    keys = jax.random.split(key, 4)
+    got = jax.jit(jax.vmap(lambda k: rng.uniform(rng.fold_in(k, 9), (6,))))(keys)
+    want = jax.vmap(lambda k: jax.random.uniform(jax.random.fold_in(k, 9), (6,)))(keys)
+    np.testing.assert_array_equal(got, want)
+    # other key implementations go through jax.random
+    rk = jax.random.key(11, impl="rbg")
+    np.testing.assert_array_equal(jax.random.key_data(rng.split(rk, 3)),
+                                  jax.random.key_data(jax.random.split(rk, 3)))
+    np.testing.assert_array_equal(rng.uniform(rk, (4,)), jax.random.uniform(rk, (4,)))
