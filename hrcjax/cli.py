@@ -165,15 +165,27 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     for note in plan.notes:
         print(f"== note: {note}", flush=True)
     _enable_compilation_cache()
-    for name, cfg in plan.configs.items():
-        out = Path(args.out) / name
-        print(f"== reproduce {name} -> {out}" + (" (quick)" if args.quick else ""), flush=True)
-        start = time.perf_counter()
-        rc = _resumable(lambda name=name, cfg=cfg, out=out: runner.run_resolved(
-            name, cfg, out, seed=args.seed))
-        if rc:
-            return rc
-        print(f"== {name} done in {time.perf_counter() - start:.1f} s", flush=True)
+    warmed = []
+    try:
+        for later in list(plan.configs)[1:]:
+            # e.g. Chapter 5's learners compile in the background while the chapters before run
+            module = runner.EXPERIMENTS[later].load()
+            if hasattr(module, "warm_up"):
+                module.warm_up(plan.configs[later])
+                warmed.append(module)
+        for name, cfg in plan.configs.items():
+            out = Path(args.out) / name
+            print(f"== reproduce {name} -> {out}" + (" (quick)" if args.quick else ""),
+                  flush=True)
+            start = time.perf_counter()
+            rc = _resumable(lambda name=name, cfg=cfg, out=out: runner.run_resolved(
+                name, cfg, out, seed=args.seed))
+            if rc:
+                return rc
+            print(f"== {name} done in {time.perf_counter() - start:.1f} s", flush=True)
+    finally:
+        for module in warmed:
+            module.stop_warm_up()
     return 0
 
 

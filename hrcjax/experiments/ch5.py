@@ -33,12 +33,17 @@ Options are the fields of :class:`Ch5Config` (validated before any work by
 ``quick=True``: budgets (1, 5, 20, 50), 8 seeds (at least ``runs``), and the thesis protocol
 taken from the first ``runs`` seeds of the same checkpointed run (one compilation per
 algorithm).
+
+Compilation: every learner program of a run is traced up front and compiled on two background
+threads while earlier learners run (:func:`hrcjax.rl.compile_curves`); ``hrcjax reproduce
+all`` starts them even earlier, while the chapters before this one run (:func:`warm_up`).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import pathlib
+import threading
 import time
 from concurrent.futures import Future, ThreadPoolExecutor
 from typing import Any
@@ -260,12 +265,11 @@ def run_config(out_dir: pathlib.Path, cfg: Ch5Config, seed: int = 0) -> dict:
     return summary
 
 
-def _start_compiles(pool: ThreadPoolExecutor, cfg: Ch5Config) -> dict[tuple[str, ...], Future]:
-    """Traces every learner program of the run (each profile x algorithm x protocol, in run
-    order) and submits its XLA compilation to ``pool`` (:func:`hrcjax.rl.compile_curves`), so
-    that later learners compile while earlier ones trace and run. Returns ``{(profile,
-    algorithm, protocol): future}``."""
-    futures = {}
+def _programs(cfg: Ch5Config) -> list[tuple[tuple[Any, ...], Any, Any, str, int]]:
+    """The learner programs of a run, in run order: ``(key, env, algorithm config, protocol,
+    seeds)``; ``key`` names the program (profile, algorithm, protocol and every setting that
+    shapes it)."""
+    out = []
     for profile in cfg.profiles:
         for name in cfg.algorithms:
             acfg = algorithm_config(name, profile=profile, **cfg.hp)
@@ -274,8 +278,71 @@ def _start_compiles(pool: ThreadPoolExecutor, cfg: Ch5Config) -> dict[tuple[str,
             if not cfg.quick:
                 shapes.append(("independent", cfg.runs))
             for protocol, n in shapes:
-                futures[(profile, name, protocol)] = compile_curves(
-                    env, acfg, cfg.budgets, n, cfg.n_test, protocol=protocol, pool=pool)
+                key = (profile, name, protocol, n, tuple(cfg.budgets), cfg.n_test,
+                       tuple(sorted(cfg.hp.items())))
+                out.append((key, env, acfg, protocol, n))
+    return out
+
+
+_WARM: dict[tuple[Any, ...], Future] = {}  # compilations started by warm_up, by program key
+_WARM_THREADS: list[threading.Thread] = []
+
+
+def warm_up(cfg: Ch5Config) -> None:
+    """Starts compiling ``cfg``'s learner programs (:func:`hrcjax.rl.compile_curves`) on a
+    background thread, tracing included, and returns at once; :func:`run_config` with the
+    same settings then waits for them instead of compiling. ``hrcjax reproduce all`` calls it
+    so that Chapter 5's learners compile while the chapters before it run, and
+    :func:`stop_warm_up` when it ends. No-op with ``devices``."""
+    if cfg.devices is not None:
+        return
+    todo = []
+    for key, env, acfg, protocol, n in _programs(cfg):
+        if key not in _WARM:
+            _WARM[key] = fut = Future()
+            todo.append((fut, env, acfg, protocol, n))
+
+    def work() -> None:
+        for fut, env, acfg, protocol, n in todo:
+            if not fut.set_running_or_notify_cancel():
+                continue
+            try:
+                compile_curves(env, acfg, cfg.budgets, n, cfg.n_test, protocol=protocol)
+            except BaseException as e:  # noqa: BLE001 -- handed to the waiting run
+                fut.set_exception(e)
+            else:
+                fut.set_result(None)
+
+    if todo:
+        thread = threading.Thread(target=work, name="hrcjax-ch5-warm-up")
+        _WARM_THREADS.append(thread)
+        thread.start()
+
+
+def stop_warm_up() -> None:
+    """Cancels the :func:`warm_up` compilations not started yet and waits for the one in
+    progress (an interrupted ``reproduce all`` stops within one compilation, a few
+    seconds)."""
+    for key, fut in list(_WARM.items()):
+        if fut.cancel():
+            del _WARM[key]
+    while _WARM_THREADS:
+        _WARM_THREADS.pop().join()
+
+
+def _start_compiles(pool: ThreadPoolExecutor, cfg: Ch5Config) -> dict[tuple[str, ...], Future]:
+    """Traces every learner program of the run (each profile x algorithm x protocol, in run
+    order) and submits its XLA compilation to ``pool`` (:func:`hrcjax.rl.compile_curves`), so
+    that later learners compile while earlier ones trace and run; programs that
+    :func:`warm_up` started are waited for instead. Returns ``{(profile, algorithm,
+    protocol): future}``."""
+    futures = {}
+    for key, env, acfg, protocol, n in _programs(cfg):
+        fut = _WARM.pop(key, None)
+        if fut is None:
+            fut = compile_curves(env, acfg, cfg.budgets, n, cfg.n_test, protocol=protocol,
+                                 pool=pool)
+        futures[key[:3]] = fut
     return futures
 
 

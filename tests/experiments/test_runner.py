@@ -58,7 +58,10 @@ def calls(monkeypatch):
             done.append((name, cfg, Path(out_dir), seed))
             return {}
 
-        monkeypatch.setattr(importlib.import_module(module), "run_config", fake)
+        mod = importlib.import_module(module)
+        monkeypatch.setattr(mod, "run_config", fake)
+        if hasattr(mod, "warm_up"):  # no background compilation for work that never runs
+            monkeypatch.setattr(mod, "warm_up", lambda cfg: None)
     monkeypatch.setattr(cli, "_enable_compilation_cache", lambda: None)
     return done
 

@@ -112,3 +112,27 @@ def test_written_out_key_functions_equal_jax_random():
     np.testing.assert_array_equal(jax.random.key_data(rng.split(rk, 3)),
                                   jax.random.key_data(jax.random.split(rk, 3)))
     np.testing.assert_array_equal(rng.uniform(rk, (4,)), jax.random.uniform(rk, (4,)))
+
+
+def test_ch5_warm_up_compiles_in_the_background_and_the_run_reuses_it():
+    from concurrent.futures import ThreadPoolExecutor
+
+    from hrcjax.experiments import ch5
+
+    cfg = ch5.Ch5Config(algorithms=("human_watch",), budgets=(1, 3), seeds=2, runs=2,
+                        profiles=("thesis",), hp={"alpha": 0.29}, quick=True)
+    _COMPILES.clear()
+    ch5.warm_up(cfg)
+    ch5.warm_up(cfg)  # a second call starts nothing new
+    (key,) = [k for k in ch5._WARM if k[:2] == ("thesis", "human_watch") and k[3] == 2
+              and k[6] == (("alpha", 0.29),)]
+    fut = ch5._WARM[key]
+    with ThreadPoolExecutor(1) as pool:
+        got = ch5._start_compiles(pool, cfg)
+    assert got == {("thesis", "human_watch", "checkpoint"): fut}  # waited for, not redone
+    assert key not in ch5._WARM
+    assert fut.result(timeout=120) is None
+    assert _COMPILES.count("jit(_train_impl)") == 1
+    acfg = algorithm_config("human_watch", profile="thesis", alpha=0.29)
+    train_curves(jax.random.key(0), make_env(acfg), acfg, (1, 3), 2)
+    assert _COMPILES.count("jit(_train_impl)") == 1, _COMPILES
