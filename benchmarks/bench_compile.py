@@ -20,8 +20,8 @@ Entry points (the shapes of the quick reproductions unless flagged otherwise):
   observations, ``--ch4-n`` trajectories, K = 16, the Ch 4 EM budget);
 * ``ch4.sweep_states`` (the Ch 4 sweep's two compiled stages, data and model) for the quick
   Fig 4.5 configuration at K = 16;
-* ``rl.train_curves`` (``hrcjax.rl.training._train_batch``) for each Fig 5.1 algorithm, 8
-  seeds, budgets (1, 2, 5);
+* ``rl.train_curves`` (``hrcjax.rl.training._train_batch_small``: a small sweep, compiled at
+  XLA optimisation level 1) for each Fig 5.1 algorithm, 8 seeds, budgets (1, 2, 5);
 * ``dtw_distance_matrix`` (Ch 3), 16 x 16 series of length 200, no band and a 10 % band;
 * Appendix A: the jitted, vmapped ``skills.simulate`` and ``skills.extrapolation`` of the
   quick reproduction (2 agent pools).

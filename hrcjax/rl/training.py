@@ -19,6 +19,11 @@ s ∈ S", :mod:`hrcjax.rl.paths`); the flat loop draws random start states for
 shards them across devices.
 The Q tables are evaluated (:mod:`hrcjax.rl.evaluation`) at every budget of one long run;
 ``protocol="independent"`` trains a fresh run per budget instead (the thesis's protocol).
+
+Compilation: one program per (env, cfg, seeds, number of budgets, n_test). Sweeps of at most
+:data:`SMALL_SWEEP_EPISODES` seed-episodes compile at XLA optimisation level 1 (faster to
+compile, the same bits), larger ones at the default level (faster to run);
+:func:`compile_curves` compiles a sweep's program ahead of the call, on a thread pool if given.
 """
 
 from __future__ import annotations
@@ -40,8 +45,8 @@ from hrcjax.rl.rng import fold_in as rng_fold_in
 from hrcjax.rl.rng import split as rng_split
 from hrcjax.rl.steps import cached_step, init_row_values, reference_step
 
-__all__ = ["EpisodeStats", "compile_curves", "run_episode", "run_episodes", "train",
-           "train_curves"]
+__all__ = ["EpisodeStats", "SMALL_SWEEP_EPISODES", "compile_curves", "run_episode",
+           "run_episodes", "train", "train_curves"]
 
 
 class EpisodeStats(NamedTuple):
