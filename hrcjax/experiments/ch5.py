@@ -72,7 +72,8 @@ from hrcjax.rl import (
     train_curves,
 )
 
-__all__ = ["Ch5Config", "THESIS", "default_config", "format_table_5_3", "run", "run_config"]
+__all__ = ["Ch5Config", "THESIS", "default_config", "format_table_5_3", "run", "run_config",
+           "stop_warm_up", "warm_up"]
 
 ALGOS = ("single", "single_pref", "human_watch", "robot_watch", "communicative", "hmab")
 FULL_BUDGETS = (1, 2, 5, 10, 20, 30, 40, 50, 100, 200, 500, 1000, 2000, 5000)
