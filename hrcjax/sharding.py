@@ -91,9 +91,22 @@ def use_cpu_cores(num_devices: int | None = None) -> int:
 
 
 def _pad(x: Any, n_pad: int) -> Any:
+    """``x`` with its last row repeated ``n_pad`` times, made on the host (eager jnp ops would
+    compile a small program for every new shape)."""
     if n_pad == 0:
         return x
-    return jnp.concatenate([x, jnp.repeat(x[-1:], n_pad, axis=0)], axis=0)
+    if _is_key(x):
+        kd = _pad(np.asarray(jax.random.key_data(x)), n_pad)
+        return jax.random.wrap_key_data(kd, impl=jax.random.key_impl(x))
+    h = np.asarray(x)
+    return np.concatenate([h, np.repeat(h[-1:], n_pad, axis=0)], axis=0)
+
+
+def _first(x: Any, r: int) -> Any:
+    """The first ``r`` rows of an output: a NumPy array (PRNG keys: a key array)."""
+    if _is_key(x):
+        return x[:r]
+    return np.asarray(x)[:r]
 
 
 def _spans_processes(mesh: Mesh) -> bool:
@@ -188,10 +201,10 @@ def shard_runs(
             ``None``: one call with ``ceil(R / n_devices)`` runs per device.
 
     Returns:
-        ``fn``'s output, leading axis ``R``. When the devices span several processes
-        (:mod:`hrcjax.distributed`), every process must make the same call with the same
-        ``batched`` (each holds it whole); each then gets the whole output as NumPy arrays
-        (PRNG keys as key arrays on its default device).
+        ``fn``'s output, leading axis ``R``, as NumPy arrays (PRNG keys as key arrays). When
+        the devices span several processes (:mod:`hrcjax.distributed`), every process must
+        make the same call with the same ``batched`` (each holds it whole); each then gets the
+        whole output (PRNG keys on its default device).
     """
     mesh = make_mesh(devices)
     n_dev = mesh.devices.size
@@ -214,11 +227,13 @@ def shard_runs(
         padded = jax.device_put(padded, sharding)
         # A jitted ``fn`` compiles once per input sharding and follows the inputs' placement.
         out = fn(padded, *static_args)
-        return jax.tree.map(lambda x: x[:r], out)
+        return jax.tree.map(lambda x: _first(x, r), out)
     parts = []
     for start in range(0, r + n_pad, step):
-        # dynamic_slice: one compilation for every step (a static slice compiles per start)
-        chunk = jax.tree.map(lambda x, s=start: jax.lax.dynamic_slice_in_dim(x, s, step),
-                             padded)
+        # host arrays are sliced on the host; keys by dynamic_slice, one compilation for every
+        # step (a static slice compiles per start)
+        chunk = jax.tree.map(lambda x, s=start: x[s:s + step] if isinstance(x, np.ndarray)
+                             else jax.lax.dynamic_slice_in_dim(x, s, step), padded)
         parts.append(fn(jax.device_put(chunk, sharding), *static_args))
-    return jax.tree.map(lambda *p: jnp.concatenate(p, axis=0)[:r], *parts)
+    return jax.tree.map(lambda *p: _first(jnp.concatenate(p, axis=0), r) if _is_key(p[0])
+                        else np.concatenate([np.asarray(q) for q in p], axis=0)[:r], *parts)
