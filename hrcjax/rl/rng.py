@@ -103,11 +103,8 @@ def split(key: jax.Array, n: int) -> jax.Array:
     :func:`uses_threefry` holds (a smaller compiled graph, the same bits)."""
     if not uses_threefry(key):
         return jax.random.split(key, n)
-    kd = jax.random.key_data(key)
-    c = jnp.arange(n, dtype=jnp.uint32)
-    o1, o2 = threefry2x32(kd[0], kd[1], jnp.zeros_like(c), c)
-    return jax.random.wrap_key_data(jnp.stack([o1, o2], axis=-1),
-                                    impl=jax.random.key_impl(key))
+    kd = RawRNG(None).split(jax.random.key_data(key), n)
+    return jax.random.wrap_key_data(kd, impl=jax.random.key_impl(key))
 
 
 def fold_in(key: jax.Array, data: jax.Array | int) -> jax.Array:
@@ -151,14 +148,19 @@ class RawRNG(NamedTuple):
         """:func:`step_uniforms` of a raw episode key."""
         return self.uniform(self.fold_in(kd, t), 6)
 
+    def split(self, kd: jax.Array, n: int) -> jax.Array:
+        """``jax.random.split(key, n)`` of a raw key: raw keys ``(n, 2)``."""
+        if self.impl is not None:
+            return jax.random.key_data(
+                jax.random.split(jax.random.wrap_key_data(kd, impl=self.impl), n))
+        c = jnp.arange(n, dtype=jnp.uint32)
+        o1, o2 = threefry2x32(kd[0], kd[1], jnp.zeros_like(c), c)
+        return jnp.stack([o1, o2], axis=-1)
+
     def split2(self, kd: jax.Array) -> tuple[jax.Array, jax.Array]:
         """``jax.random.split(key)`` of a raw key: two raw keys."""
-        if self.impl is not None:
-            ks = jax.random.split(jax.random.wrap_key_data(kd, impl=self.impl))
-            return jax.random.key_data(ks[0]), jax.random.key_data(ks[1])
-        c = jnp.arange(2, dtype=jnp.uint32)
-        o1, o2 = threefry2x32(kd[0], kd[1], jnp.zeros_like(c), c)
-        return jnp.stack([o1[0], o2[0]]), jnp.stack([o1[1], o2[1]])
+        ks = self.split(kd, 2)
+        return ks[0], ks[1]
 
     def start_state(self, env: HTMEnv, params: EnvParams, kd_train: jax.Array,
                     e: jax.Array | int, start: str) -> jax.Array:
