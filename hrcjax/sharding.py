@@ -102,11 +102,12 @@ def _pad(x: Any, n_pad: int) -> Any:
     return np.concatenate([h, np.repeat(h[-1:], n_pad, axis=0)], axis=0)
 
 
-def _first(x: Any, r: int) -> Any:
-    """The first ``r`` rows of an output: a NumPy array (PRNG keys: a key array)."""
-    if _is_key(x):
-        return x[:r]
-    return np.asarray(x)[:r]
+def _first(parts: Sequence[Any], r: int) -> Any:
+    """The first ``r`` rows of an output's ``parts`` joined along the runs axis: a NumPy
+    array (PRNG keys: a key array)."""
+    if _is_key(parts[0]):
+        return (parts[0] if len(parts) == 1 else jnp.concatenate(parts, axis=0))[:r]
+    return np.concatenate([np.asarray(q) for q in parts], axis=0)[:r]
 
 
 def _spans_processes(mesh: Mesh) -> bool:
@@ -227,7 +228,7 @@ def shard_runs(
         padded = jax.device_put(padded, sharding)
         # A jitted ``fn`` compiles once per input sharding and follows the inputs' placement.
         out = fn(padded, *static_args)
-        return jax.tree.map(lambda x: _first(x, r), out)
+        return jax.tree.map(lambda x: _first([x], r), out)
     parts = []
     for start in range(0, r + n_pad, step):
         # host arrays are sliced on the host; keys by dynamic_slice, one compilation for every
@@ -235,5 +236,4 @@ def shard_runs(
         chunk = jax.tree.map(lambda x, s=start: x[s:s + step] if isinstance(x, np.ndarray)
                              else jax.lax.dynamic_slice_in_dim(x, s, step), padded)
         parts.append(fn(jax.device_put(chunk, sharding), *static_args))
-    return jax.tree.map(lambda *p: _first(jnp.concatenate(p, axis=0), r) if _is_key(p[0])
-                        else np.concatenate([np.asarray(q) for q in p], axis=0)[:r], *parts)
+    return jax.tree.map(lambda *p: _first(p, r), *parts)
