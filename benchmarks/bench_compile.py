@@ -18,8 +18,8 @@ Entry points (the shapes of the quick reproductions unless flagged otherwise):
 
 * ``hmm.fit_em`` / ``hmm.filter`` / ``hmm.predict`` on a Ch 4 data set (chair task, object
   observations, ``--ch4-n`` trajectories, K = 16, the Ch 4 EM budget);
-* ``ch4.sweep_states`` (the Ch 4 sweep's two compiled stages, data and model) for the quick
-  Fig 4.5 configuration at K = 16;
+* ``ch4.sweep_states`` (the Ch 4 sweep's four compiled stages: training and test data, fit,
+  score) for the quick Fig 4.5 configuration at K = 16;
 * ``rl.train_curves`` (``hrcjax.rl.training._train_batch_small``: a small sweep, compiled at
   XLA optimisation level 1) for each Fig 5.1 algorithm, 8 seeds, budgets (1, 2, 5);
 * ``dtw_distance_matrix`` (Ch 3), 16 x 16 series of length 200, no band and a 10 % band;
@@ -145,7 +145,7 @@ def bench_ch4() -> None:
         return ch4.sweep_states(cfg, k, keys)
 
     bench(
-        f"ch4.sweep_states quick fig4_5 K={k} ({cfg.runs} runs, data + model stage)",
+        f"ch4.sweep_states quick fig4_5 K={k} ({cfg.runs} runs, data, fit and score stages)",
         lambda: call(0),
         lambda: call(1),
     )

@@ -2,13 +2,15 @@
 
 Each figure is a named :class:`Ch4Config` (thesis sizes by default, see :data:`EXPERIMENTS`).
 For one number of hidden states ``K`` a whole figure column -- every run and every number of
-labelled trajectories -- is computed by two jitted calls vmapped over the runs
-(:func:`sweep_states`): the data stage draws from each run's key a fresh task instance (leaf
-signatures), a training set, the labelled subset and the test trajectories (it does not depend
-on ``K`` and is compiled once per experiment shape); the model stage draws the HMM's random
-start, trains the task HMM by EM, fits the preference model (Eq 4.1) on the labelled
+labelled trajectories -- is computed by four jitted calls vmapped over the runs
+(:func:`sweep_states`): two data stages draw from each run's key a fresh task instance (leaf
+signatures), a training set and the labelled subset, then the test trajectories and the
+random baseline (they do not depend on ``K``); the fit stage draws the HMM's random start and
+trains the task HMM by EM; the score stage fits the preference model (Eq 4.1) on the labelled
 trajectories, predicts the test trajectories' behaviours one step ahead (Eq 4.4) and counts
-errors for every label count at once (:mod:`hrcjax.support.decisions`). ``K`` sets shapes, so
+errors for every label count at once (:mod:`hrcjax.support.decisions`). Each stage is
+compiled once per setting it reads (:data:`FIT_FIELDS` etc.) and input shape, so figures
+that differ elsewhere (tasks, preference sets) share its compilations. ``K`` sets shapes, so
 :func:`sweep` loops over it in Python; ``K`` is padded with inert states to a few compiled
 sizes (:data:`STATE_BUCKETS`) and the compiled functions are cached (and compiled in the
 background while earlier ``K`` run). The runs axis can be sharded over devices
@@ -350,44 +352,59 @@ def padded_size(num_states: int, buckets: Sequence[int] | None = None) -> int:
     return min(fits) if fits else k
 
 
-def _run_data(
+def _train_data(
     key: jax.Array,
     prefs_train: PreferenceArrays,
-    prefs_test: PreferenceArrays,
     objs_train: ObjectArrays | None,
-    objs_test: ObjectArrays | None,
     *,
     cfg: Ch4Config,
     train_task: Task,
-    test_task: Task,
 ) -> dict[str, jax.Array]:
-    """Everything of one run that does not depend on K (compiled once for all K): the training
-    and test trajectories, the labelled subset (the first L = max(label_counts) of a random
-    order, nested across label counts), tolerant-mode candidates and the random baseline.
+    """The training half of one run's data (compiled once per training shape for all K): the
+    training trajectories and the labelled subset (the first L = max(label_counts) of a
+    random order or the cover, nested across label counts).
 
-    Returns a dict of ``train_obs`` (N, T+1, D), ``train_mask`` (N, T+1), ``lab_obs``,
-    ``lab_labels``, ``lab_mask`` (L, T+1, ...), ``test_obs``, ``test_mask`` (M, T'+1, ...),
-    ``test_labels`` (M, T', B), [``allowed``, ``cands``], [``baseline`` ()].
+    Returns ``train_obs`` (N, T+1, D), ``train_mask`` (N, T+1), ``lab_obs``, ``lab_labels``,
+    ``lab_mask`` (L, T+1, ...).
     """
-    k_sig, k_train, _, k_lab, k_test, k_rand = jax.random.split(key, 6)
+    k_sig, k_train, _, k_lab, _, _ = jax.random.split(key, 6)
     train = generate_dataset(k_train, k_sig, train_task, cfg.num_train, cfg.observation,
                              prefs_train, objs_train, cfg.num_features)
+    idx = _labelled_indices(k_lab, train.obs, train.mask, cfg)
+    return {"train_obs": train.obs, "train_mask": train.mask, "lab_obs": train.obs[idx],
+            "lab_labels": train.labels[idx], "lab_mask": train.mask[idx]}
+
+
+def _test_data(
+    key: jax.Array,
+    lab: dict[str, jax.Array],
+    prefs_test: PreferenceArrays,
+    objs_test: ObjectArrays | None,
+    *,
+    cfg: Ch4Config,
+    test_task: Task,
+) -> dict[str, jax.Array]:
+    """The test half of one run's data: the test trajectories, tolerant-mode candidates and
+    the random baseline (from the labelled subset ``lab``'s ``lab_labels`` and ``lab_mask``,
+    empty unless ``cfg.baseline``).
+
+    Returns ``test_obs``, ``test_mask`` (M, T'+1, ...), ``test_labels`` (M, T', B),
+    [``allowed``, ``cands``], [``baseline`` ()].
+    """
+    k_sig, _, _, _, k_test, k_rand = jax.random.split(key, 6)
     test = generate_dataset(k_test, k_sig, test_task, cfg.num_test, cfg.observation, prefs_test,
                             objs_test, cfg.num_features)
     test_labels = test.labels[:, 1:]
     leaf_mask = test.mask[:, 1:]
-    idx = _labelled_indices(k_lab, train.obs, train.mask, cfg)
-    out = {"train_obs": train.obs, "train_mask": train.mask, "lab_obs": train.obs[idx],
-           "lab_labels": train.labels[idx], "lab_mask": train.mask[idx], "test_obs": test.obs,
-           "test_mask": test.mask, "test_labels": test_labels}
+    out = {"test_obs": test.obs, "test_mask": test.mask, "test_labels": test_labels}
     allowed = cands = None
     if cfg.mode == "tolerant":
         allowed = out["allowed"] = decisions.allowed_leaves(test_task, test.leaves, leaf_mask)
         cands = out["cands"] = candidate_labels(prefs_test, test.leaves, leaf_mask)
     if cfg.baseline:
-        lab_mask = label_mask(train.mask[idx])[:, 1:]
-        sizes = baseline.label_size_distribution(train.labels[idx, 1:], lab_mask,
-                                                  train.labels.shape[-1])
+        lab_mask = label_mask(lab["lab_mask"])[:, 1:]
+        sizes = baseline.label_size_distribution(lab["lab_labels"][:, 1:], lab_mask,
+                                                  lab["lab_labels"].shape[-1])
         chosen = baseline.random_choices(k_rand, sizes, leaf_mask.shape, test_labels.shape[-1])
         _, ok = decisions.align_predictions(test.labels, test.mask, cfg.dt, cfg.first_row)
         err, _ = decisions.step_errors(chosen, test_labels, ok, cfg.rule, cfg.mode, allowed,
@@ -420,26 +437,29 @@ def _pad_steps(x: jax.Array, steps: int) -> jax.Array:
 
 def _fit_task_model(
     key: jax.Array,
-    data: dict[str, jax.Array],
+    train_obs: jax.Array,
+    train_mask: jax.Array,
     num_states: jax.Array,
     *,
     cfg: Ch4Config,
     padded_states: int,
-) -> Any:
+) -> tuple[Any, jax.Array]:
     """EM on one run's unlabelled training trajectories (K real states in ``padded_states``):
     the user-independent task model, shared by every preference set and test task scored on
-    it (:func:`training_key`)."""
+    it (:func:`training_key`). Returns the best restart's parameters and final objective."""
     k_fit = jax.random.split(key, 6)[2]
-    return hmm.fit_em(k_fit, data["train_obs"], data["train_mask"], num_states,
-                      num_iters=cfg.em_iters, tol=cfg.em_tol, num_restarts=cfg.restarts,
-                      padded_states=padded_states, init=cfg.init,
-                      initial_pseudocount=cfg.em_pseudocounts[0],
-                      transition_pseudocount=cfg.em_pseudocounts[1],
-                      emission_pseudocount=cfg.em_pseudocounts[2])
+    fit = hmm.fit_em(k_fit, train_obs, train_mask, num_states,
+                     num_iters=cfg.em_iters, tol=cfg.em_tol, num_restarts=cfg.restarts,
+                     padded_states=padded_states, init=cfg.init,
+                     initial_pseudocount=cfg.em_pseudocounts[0],
+                     transition_pseudocount=cfg.em_pseudocounts[1],
+                     emission_pseudocount=cfg.em_pseudocounts[2])
+    return fit.params, fit.final_objective[fit.best_restart]
 
 
 def _score(
-    fit: Any,
+    params: Any,
+    log_likelihood: jax.Array,
     data: dict[str, jax.Array],
     num_states: jax.Array,
     *,
@@ -450,7 +470,6 @@ def _score(
 
     Returns ``errors`` (C,), [``errors_lenient`` (C,)] and ``log_likelihood`` ().
     """
-    params = fit.params
     # Filtered test posteriors and smoothed labelled posteriors from one batched pass.
     m_test, n_lab = data["test_obs"].shape[0], data["lab_obs"].shape[0]
     steps = max(data["test_obs"].shape[1], data["lab_obs"].shape[1])
@@ -481,37 +500,7 @@ def _score(
                 pred, data["test_labels"], ok, cfg.rule, "lenient", allowed, cands).mean()
         return out
 
-    return {**jax.vmap(errors_for)(counts),
-            "log_likelihood": fit.final_objective[fit.best_restart]}
-
-
-def _run_model(
-    key: jax.Array,
-    data: dict[str, jax.Array],
-    num_states: jax.Array,
-    *,
-    cfg: Ch4Config,
-    padded_states: int,
-) -> dict[str, jax.Array]:
-    """The K-dependent part of one run: the task model (:func:`_fit_task_model`) and its
-    scores (:func:`_score`)."""
-    fit = _fit_task_model(key, data, num_states, cfg=cfg, padded_states=padded_states)
-    return _score(fit, data, num_states, cfg=cfg)
-
-
-def _run_group_model(
-    key: jax.Array,
-    datas: tuple[dict[str, jax.Array], ...],
-    num_states: jax.Array,
-    *,
-    cfgs: tuple[Ch4Config, ...],
-    padded_states: int,
-) -> tuple[dict[str, jax.Array], ...]:
-    """:func:`_run_model` for configurations sharing one :func:`training_key`: the task model
-    is trained once (on the first member's training trajectories, which every member's data
-    stage draws identically from the same run key) and each member is scored on it."""
-    fit = _fit_task_model(key, datas[0], num_states, cfg=cfgs[0], padded_states=padded_states)
-    return tuple(_score(fit, d, num_states, cfg=c) for d, c in zip(datas, cfgs, strict=True))
+    return {**jax.vmap(errors_for)(counts), "log_likelihood": log_likelihood}
 
 
 def _with_lenient(cfg: Ch4Config) -> bool:
@@ -538,38 +527,98 @@ def calibrated_reference(cfg: Ch4Config) -> dict[str, float] | None:
     return out
 
 
-def _shape_cfg(cfg: Ch4Config) -> Ch4Config:
-    # Name, title, preference set and the K list only change array values or which K are run:
-    # they share compilations.
-    return dataclasses.replace(cfg, name="", title="", preferences="", states=())
+#: The :class:`Ch4Config` fields each stage reads: the training data (:func:`_train_data`),
+#: the test data (:func:`_test_data`), the fit (:func:`_fit_task_model`) and the score
+#: (:func:`_score`). Everything else reaches a stage only through its input arrays (the
+#: preference set, the object model, the data of the stage before), whose shapes each jitted
+#: stage is compiled for: configurations equal in a stage's fields share its compilations
+#: (e.g. every Sec 4.1 figure one EM program, whatever its training task).
+TRAIN_DATA_FIELDS: tuple[str, ...] = ("train_task", "observation", "num_train",
+                                      "num_features", "label_counts", "labelled", "cover_upto",
+                                      "cover_history")
+TEST_DATA_FIELDS: tuple[str, ...] = ("test_task", "observation", "num_test", "num_features",
+                                     "rule", "mode", "dt", "first_row", "baseline")
+FIT_FIELDS: tuple[str, ...] = ("em_iters", "em_tol", "restarts", "init", "em_pseudocounts")
+SCORE_FIELDS: tuple[str, ...] = ("label_counts", "rule", "mode", "dt", "pseudocount",
+                                 "first_row")
+
+
+def _stage_cfg(cfg: Ch4Config, fields: Sequence[str]) -> Ch4Config:
+    """``cfg`` with every field but ``fields`` blanked (the key of a stage's compilations)."""
+    blank = dict(name="", title="", train_task="", test_task="", observation="",
+                 preferences="", num_train=0, label_counts=(), states=())
+    return Ch4Config(**{**blank, **{f: getattr(cfg, f) for f in fields}})
 
 
 # XLA backend (LLVM) optimisation levels, measured on 2 CPU cores (docs/benchmarks.md): the
-# data stage (sampling, a few ms to run) compiles in 1.6 s at level 0 instead of 6 s, with
-# bit-identical output; the model stage (matrix products in library calls) compiles about 20%
+# data stages (sampling, a few ms to run) compiles in 1.6 s at level 0 instead of 6 s, with
+# bit-identical output; the model stages (matrix products in library calls) compile about 20%
 # faster at level 1 than at the default with the same run time and results.
 _DATA_COMPILER_OPTIONS = {"xla_backend_optimization_level": 0}
 _MODEL_COMPILER_OPTIONS = {"xla_backend_optimization_level": 1}
 
 
 @functools.lru_cache(maxsize=64)
-def _compiled_data(cfg: Ch4Config):
-    fn = functools.partial(_run_data, cfg=cfg, train_task=get_task(cfg.train_task),
-                           test_task=get_task(cfg.test_task))
-    return jax.jit(jax.vmap(fn, in_axes=(0, None, None, None, None)),
+def _compiled_train_data(cfg: Ch4Config):
+    """``(keys (R,), prefs, objects) -> training data``, for a :func:`_data_cfgs` key."""
+    fn = functools.partial(_train_data, cfg=cfg, train_task=get_task(cfg.train_task))
+    return jax.jit(jax.vmap(fn, in_axes=(0, None, None)), compiler_options=_DATA_COMPILER_OPTIONS)
+
+
+@functools.lru_cache(maxsize=64)
+def _compiled_test_data(cfg: Ch4Config):
+    """``(keys (R,), labelled subset, prefs, objects) -> test data``."""
+    fn = functools.partial(_test_data, cfg=cfg, test_task=get_task(cfg.test_task))
+    return jax.jit(jax.vmap(fn, in_axes=(0, 0, None, None)),
                    compiler_options=_DATA_COMPILER_OPTIONS)
 
 
-@functools.lru_cache(maxsize=64)
-def _compiled_model(cfg: Ch4Config, padded_states: int):
-    fn = functools.partial(_run_model, cfg=cfg, padded_states=padded_states)
-    return jax.jit(jax.vmap(fn, in_axes=(0, 0, None)), compiler_options=_MODEL_COMPILER_OPTIONS)
+def _data_cfgs(cfg: Ch4Config) -> tuple[Ch4Config, Ch4Config]:
+    """The keys of ``cfg``'s two data-stage compilations (:data:`TRAIN_DATA_FIELDS`, with
+    the label counts reduced to their maximum, and :data:`TEST_DATA_FIELDS`)."""
+    train = dataclasses.replace(_stage_cfg(cfg, TRAIN_DATA_FIELDS),
+                                label_counts=(max(cfg.label_counts),))
+    return train, _stage_cfg(cfg, TEST_DATA_FIELDS)
+
+
+def _lab_inputs(cfg: Ch4Config, train: dict[str, Any]) -> dict[str, Any]:
+    """What the test data stage reads of the training data: the labelled labels and masks
+    for the random baseline, nothing otherwise."""
+    return {k: train[k] for k in ("lab_labels", "lab_mask")} if cfg.baseline else {}
+
+
+def _data(cfg: Ch4Config, keys: Any, run: Any = None) -> dict[str, Any]:
+    """Every run's data of ``cfg`` (both data stages; ``run(fn, batched)`` calls a stage,
+    e.g. sharded; default: a plain call)."""
+    run = run or (lambda fn, batched: fn(batched))
+    p_train, p_test, o_train, o_test = _arrays(cfg)
+    train_cfg, test_cfg = _data_cfgs(cfg)
+    train_fn, test_fn = _compiled_train_data(train_cfg), _compiled_test_data(test_cfg)
+    train = run(lambda ks: train_fn(ks, p_train, o_train), keys)
+    test = run(lambda b: test_fn(*b, p_test, o_test), (keys, _lab_inputs(cfg, train)))
+    return {**train, **test}
 
 
 @functools.lru_cache(maxsize=64)
-def _compiled_group_model(cfgs: tuple[Ch4Config, ...], padded_states: int):
-    fn = functools.partial(_run_group_model, cfgs=cfgs, padded_states=padded_states)
-    return jax.jit(jax.vmap(fn, in_axes=(0, 0, None)), compiler_options=_MODEL_COMPILER_OPTIONS)
+def _compiled_fit(fit_cfg: Ch4Config, padded_states: int):
+    """``(keys (R,), train_obs, train_mask, K) -> (params, log_likelihood (R,))``."""
+    fn = functools.partial(_fit_task_model, cfg=fit_cfg, padded_states=padded_states)
+    return jax.jit(jax.vmap(fn, in_axes=(0, 0, 0, None)),
+                   compiler_options=_MODEL_COMPILER_OPTIONS)
+
+
+@functools.lru_cache(maxsize=64)
+def _compiled_score(score_cfg: Ch4Config):
+    """``(params, log_likelihood (R,), scored data, K) -> scores`` (:func:`_scored`)."""
+    fn = functools.partial(_score, cfg=score_cfg)
+    return jax.jit(jax.vmap(fn, in_axes=(0, 0, 0, None)),
+                   compiler_options=_MODEL_COMPILER_OPTIONS)
+
+
+def _scored(data: dict[str, Any]) -> dict[str, Any]:
+    """The data-stage outputs the score stage reads (not the training trajectories nor the
+    baseline, whose shapes would otherwise key its compilations)."""
+    return {k: v for k, v in data.items() if k not in ("train_obs", "train_mask", "baseline")}
 
 
 #: The :class:`Ch4Config` fields that define the user-independent task model of a run (Sec 4.1:
@@ -615,14 +664,16 @@ def sweep_states(
     buckets: Sequence[int] | None = None,
     runs_per_device: int | None = None,
 ) -> dict[str, np.ndarray]:
-    """Every run and label count for one number of hidden states: two jitted, vmapped calls.
+    """Every run and label count for one number of hidden states: four jitted, vmapped calls.
 
-    The first (compiled once per experiment shape) draws each run's data, the second (compiled
-    once per padded number of states, :func:`padded_size`) trains the HMMs and scores them.
+    The two data stages (compiled once per data setting and shape) draw each run's training
+    and test data; the fit stage (compiled once per EM setting, padded number of states,
+    :func:`padded_size`, and training data shape) trains the HMMs; the score stage (once per
+    scoring setting and data shape) scores them.
 
     Args:
         cfg: the experiment.
-        num_states: K (a traced argument of the compiled model; its padded size is static).
+        num_states: K (a traced argument of the compiled stages; its padded size is static).
         keys: ``(R,)`` one PRNG key per run.
         devices: device list or mesh to shard the runs over (default: one device).
         buckets: state padding sizes (default :data:`STATE_BUCKETS`; ``()``: no padding).
@@ -637,24 +688,8 @@ def sweep_states(
         :mod:`hrcjax.support.decisions`), ``log_likelihood`` ``(R,)`` final EM objective, and
         ``baseline`` ``(R,)`` if asked for.
     """
-    cfg.validate()
-    shape_cfg = _shape_cfg(cfg)
-    k = int(num_states)
-    data_fn = _compiled_data(shape_cfg)
-    model_fn = _compiled_model(shape_cfg, padded_size(k, buckets))
-    arrays = _arrays(cfg)
-    k_arr = jnp.asarray(k, jnp.int32)
-    if devices is None:
-        data = data_fn(keys, *arrays)
-        out = model_fn(keys, data, k_arr)
-    else:
-        data = shard_runs(lambda ks: data_fn(ks, *arrays), keys, devices=devices,
-                          runs_per_device=runs_per_device)
-        out = shard_runs(lambda b: model_fn(*b, k_arr), (keys, data), devices=devices,
-                         runs_per_device=runs_per_device)
-    if "baseline" in data:
-        out = {**out, "baseline": data["baseline"]}
-    return {name: np.asarray(v) for name, v in out.items()}
+    return sweep_group_states([cfg], num_states, keys, devices, buckets=buckets,
+                              runs_per_device=runs_per_device)[0]
 
 
 def sweep_group_states(
@@ -667,8 +702,10 @@ def sweep_group_states(
     runs_per_device: int | None = None,
 ) -> list[dict[str, np.ndarray]]:
     """:func:`sweep_states` for configurations that share one task model: each run's HMM is
-    trained once and every member (preference set, test task, label counts, rule, ...) is
-    scored on it, in one jitted call (plus one data-stage call per member).
+    trained once (on the first member's training trajectories, which every member's data
+    stage draws identically from the same run key) and every member (preference set, test
+    task, label counts, rule, ...) is scored on it (one data-stage and one score-stage call
+    per member, one fit-stage call).
 
     Args:
         cfgs: configurations with equal :func:`training_key` (else ValueError).
@@ -687,30 +724,32 @@ def sweep_group_states(
             diff = [f for f in TRAINING_FIELDS if getattr(c, f) != getattr(cfgs[0], f)]
             raise ValueError(f"{c.name}: cannot share {cfgs[0].name}'s task model, it differs "
                              f"in {', '.join(diff)}")
-    shape_cfgs = tuple(_shape_cfg(c) for c in cfgs)
     k = int(num_states)
-    model_fn = _compiled_group_model(shape_cfgs, padded_size(k, buckets))
     k_arr = jnp.asarray(k, jnp.int32)
-    datas = []
-    for c, sc in zip(cfgs, shape_cfgs, strict=True):
-        data_fn, arrays = _compiled_data(sc), _arrays(c)
+
+    def run(fn: Any, batched: Any) -> Any:
         if devices is None:
-            datas.append(data_fn(keys, *arrays))
-        else:
-            datas.append(shard_runs(lambda ks, f=data_fn, a=arrays: f(ks, *a), keys,
-                                    devices=devices, runs_per_device=runs_per_device))
-    datas = tuple(datas)
-    if devices is None:
-        outs = model_fn(keys, datas, k_arr)
-    else:
-        outs = shard_runs(lambda b: model_fn(*b, k_arr), (keys, datas), devices=devices,
-                          runs_per_device=runs_per_device)
+            return fn(batched)
+        return shard_runs(fn, batched, devices=devices, runs_per_device=runs_per_device)
+
+    datas = [_data(c, keys, run) for c in cfgs]
+    fit_fn = _compiled_fit(_stage_cfg(cfgs[0], FIT_FIELDS), padded_size(k, buckets))
+    params, log_lik = run(lambda b: fit_fn(*b, k_arr),
+                          (keys, datas[0]["train_obs"], datas[0]["train_mask"]))
     results = []
-    for data, out in zip(datas, outs, strict=True):
+    for c, data in zip(cfgs, datas, strict=True):
+        score_fn = _compiled_score(_stage_cfg(c, SCORE_FIELDS))
+        out = run(lambda b, f=score_fn: f(*b, k_arr), (params, log_lik, _scored(data)))
         if "baseline" in data:
             out = {**out, "baseline": data["baseline"]}
         results.append({name: np.asarray(v) for name, v in out.items()})
     return results
+
+
+def _signature(tree: Any) -> tuple[Any, ...]:
+    """A hashable record of a pytree's structure, shapes and dtypes."""
+    leaves, treedef = jax.tree.flatten(tree)
+    return treedef, tuple((tuple(x.shape), str(x.dtype)) for x in leaves)
 
 
 def precompile_groups(
@@ -723,37 +762,40 @@ def precompile_groups(
     ``plan`` at ``batch`` runs and submits their XLA compilations to ``pool`` (they run while
     earlier units execute; XLA compiles without the GIL, and the later calls find the
     executables in JAX's in-memory cache). Returns ``{(member names, K): futures to wait
-    for}``; shapes already submitted are skipped."""
+    for}``; stages (with their input shapes) already submitted are skipped."""
     keys = jax.ShapeDtypeStruct((batch,), jax.random.key(0).dtype)
     k_shape = jax.ShapeDtypeStruct((), jnp.int32)
+
+    def submit(tag: tuple[Any, ...], fn: Any, *args: Any) -> tuple[Future | None, Any]:
+        tag = (*tag, batch, _signature(args))
+        fut = None
+        if tag not in _SUBMITTED:
+            fut = pool.submit(fn.trace(*args).lower().compile)
+            _SUBMITTED.add(tag)
+        return fut, jax.eval_shape(fn, *args)
+
     ready: dict[tuple[Any, ...], list[Future]] = {}
-    data_done: dict[Ch4Config, tuple[Future | None, Any]] = {}
     for members, k in plan:
         members = tuple(members)
-        shape_cfgs = tuple(_shape_cfg(c) for c in members)
-        kp = padded_size(k, buckets)
-        futs: list[Future] = []
-        shapes = []
-        for c, sc in zip(members, shape_cfgs, strict=True):
-            if sc not in data_done:
-                data_fn, arrays = _compiled_data(sc), _arrays(c)
-                tag = ("data", sc, batch)
-                fut = None
-                if tag not in _SUBMITTED:
-                    fut = pool.submit(data_fn.trace(keys, *arrays).lower().compile)
-                    _SUBMITTED.add(tag)
-                data_done[sc] = (fut, jax.eval_shape(data_fn, keys, *arrays))
-            fut, shape = data_done[sc]
-            if fut is not None:
-                futs.append(fut)
-            shapes.append(shape)
-        tag = ("group", shape_cfgs, kp, batch)
-        if tag not in _SUBMITTED:
-            lowered = _compiled_group_model(shape_cfgs, kp).trace(
-                keys, tuple(shapes), k_shape).lower()
-            futs.append(pool.submit(lowered.compile))
-            _SUBMITTED.add(tag)
-        ready[(tuple(c.name for c in members), k)] = futs
+        futs, datas = [], []
+        for c in members:
+            p_train, p_test, o_train, o_test = _arrays(c)
+            train_cfg, test_cfg = _data_cfgs(c)
+            fut, train = submit(("train", train_cfg), _compiled_train_data(train_cfg), keys,
+                                p_train, o_train)
+            fut2, test = submit(("test", test_cfg), _compiled_test_data(test_cfg), keys,
+                                _lab_inputs(c, train), p_test, o_test)
+            futs += [fut, fut2]
+            datas.append({**train, **test})
+        fit_cfg, kp = _stage_cfg(members[0], FIT_FIELDS), padded_size(k, buckets)
+        fut, (params, log_lik) = submit(("fit", fit_cfg, kp), _compiled_fit(fit_cfg, kp), keys,
+                                        datas[0]["train_obs"], datas[0]["train_mask"], k_shape)
+        futs.append(fut)
+        for c, data in zip(members, datas, strict=True):
+            score_cfg = _stage_cfg(c, SCORE_FIELDS)
+            futs.append(submit(("score", score_cfg), _compiled_score(score_cfg), params,
+                               log_lik, _scored(data), k_shape)[0])
+        ready[(tuple(c.name for c in members), k)] = [f for f in futs if f is not None]
     return ready
 
 
@@ -783,11 +825,12 @@ def sweep(
     items = progress(cfg.states, cfg.name) if show_progress else cfg.states
     pool = ThreadPoolExecutor(max_workers=2) if precompile and devices is None else None
     try:
-        ready = _start_compiles(pool, cfg, buckets) if pool is not None else {}
+        ready = (precompile_groups(pool, [((cfg,), k) for k in cfg.states], cfg.runs, buckets)
+                 if pool is not None else {})
         for k in items:
             keys = jax.random.split(jax.random.fold_in(master, k), cfg.runs)
             t0 = time.perf_counter()
-            for fut in ready.pop(padded_size(k, buckets), ()):
+            for fut in ready.pop(((cfg.name,), k), ()):
                 fut.result()  # wait for (and re-raise errors of) its background compilation
             out = sweep_states(cfg, k, keys, devices, buckets=buckets)
             results.setdefault("seconds", []).append(time.perf_counter() - t0)
@@ -797,33 +840,6 @@ def sweep(
         if pool is not None:
             pool.shutdown(wait=True, cancel_futures=True)
     return {k: np.asarray(v) for k, v in results.items()}
-
-
-def _start_compiles(
-    pool: ThreadPoolExecutor, cfg: Ch4Config, buckets: Sequence[int] | None
-) -> dict[int, list[Future]]:
-    """Submits the XLA compilations of ``cfg``'s sweep (the data stage, then each padded K in
-    sweep order) to ``pool``; they run while earlier K execute (XLA compiles without the GIL).
-    Returns ``{padded K: futures to wait for before running it}``; the later jitted calls find
-    the compiled executables in JAX's in-memory cache. Tracing happens here, on this thread."""
-    shape_cfg = _shape_cfg(cfg)
-    todo = [kp for kp in dict.fromkeys(padded_size(k, buckets) for k in cfg.states)
-            if (shape_cfg, kp, cfg.runs) not in _SUBMITTED]
-    if not todo:
-        return {}
-    arrays = _arrays(cfg)
-    keys = jax.ShapeDtypeStruct((cfg.runs,), jax.random.key(0).dtype)
-    data_fn = _compiled_data(shape_cfg)
-    data_lowered = data_fn.trace(keys, *arrays).lower()
-    data_shape = jax.eval_shape(data_fn, keys, *arrays)
-    k_shape = jax.ShapeDtypeStruct((), jnp.int32)
-    data_done = pool.submit(data_lowered.compile)
-    ready: dict[int, list[Future]] = {}
-    for kp in todo:
-        lowered = _compiled_model(shape_cfg, kp).trace(keys, data_shape, k_shape).lower()
-        ready[kp] = [data_done, pool.submit(lowered.compile)]
-        _SUBMITTED.add((shape_cfg, kp, cfg.runs))
-    return ready
 
 
 _SUBMITTED: set[tuple[Any, ...]] = set()  # shapes already compiled in background

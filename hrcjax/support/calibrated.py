@@ -9,6 +9,9 @@ values), so they are not meant for ``jax.jit``; the error counts they call are t
 
 from __future__ import annotations
 
+import functools
+
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -17,6 +20,29 @@ from hrcjax.tasks.htm import Task, enumerate_trajectories, next_leaf_probabiliti
 from hrcjax.tasks.preference_sets import PreferenceArrays, candidate_labels, label_matrix
 
 __all__ = ["calibrated_errors", "exact_next_step_probabilities"]
+
+# One compiled program per shape instead of some forty eager operations (each its own small
+# XLA compilation on a first call: about 0.4 s per reference on 2 CPU cores).
+_trajectory_errors = jax.jit(trajectory_errors, static_argnums=(3, 4))
+
+
+@functools.lru_cache(maxsize=16)
+def _enumerated(task: Task, limit: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(leaves, mask, weights)`` of every trajectory of ``task`` (read-only; a task's
+    enumeration is shared by all its preference sets and decision rules)."""
+    trajs = enumerate_trajectories(task, limit=limit)
+    T = max(len(t) for t in trajs)
+    leaves = np.full((len(trajs), T), -1, np.int32)
+    for n, tr in enumerate(trajs):
+        leaves[n, : len(tr)] = tr
+    mask = leaves >= 0
+    weights = np.ones(len(trajs))
+    for n, tr in enumerate(trajs):
+        for t, leaf in enumerate(tr):
+            weights[n] *= next_leaf_probabilities(task, tr[:t])[task.leaf_names[leaf]]
+    for a in (leaves, mask, weights):
+        a.flags.writeable = False
+    return leaves, mask, weights
 
 
 def exact_next_step_probabilities(
@@ -38,16 +64,8 @@ def exact_next_step_probabilities(
         ``(leaves (N, T) int32 with -1 padding, mask (N, T) bool, weights (N,), labels
         (N, T, B), probs (N, T, B))``.
     """
-    trajs = enumerate_trajectories(task, limit=limit)
-    T = max(len(t) for t in trajs)
-    leaves = np.full((len(trajs), T), -1, np.int32)
-    for n, tr in enumerate(trajs):
-        leaves[n, : len(tr)] = tr
-    mask = leaves >= 0
-    weights = np.ones(len(trajs))
-    for n, tr in enumerate(trajs):
-        for t, leaf in enumerate(tr):
-            weights[n] *= next_leaf_probabilities(task, tr[:t])[task.leaf_names[leaf]]
+    leaves, mask, weights = _enumerated(task, limit)
+    T = leaves.shape[1]
     labels = np.asarray(label_matrix(arrays, jnp.asarray(leaves), jnp.asarray(mask)))[:, 1:]
     probs = np.zeros_like(labels)
     for t in range(T):
@@ -57,7 +75,7 @@ def exact_next_step_probabilities(
         for idx in groups.values():
             w = weights[idx] / weights[idx].sum()
             probs[idx, t] = (w[:, None] * labels[idx, t]).sum(0)
-    return leaves, mask, weights, labels, probs
+    return leaves.copy(), mask.copy(), weights.copy(), labels, probs
 
 
 def calibrated_errors(task: Task, arrays: PreferenceArrays, rule: Rule,
@@ -84,8 +102,9 @@ def calibrated_errors(task: Task, arrays: PreferenceArrays, rule: Rule,
         allowed = allowed_leaves(task, jnp.asarray(leaves), jnp.asarray(mask))
         cands = candidate_labels(arrays, jnp.asarray(leaves), jnp.asarray(mask))
     scored = mask & (np.arange(mask.shape[1]) >= first_step - 1)[None, :]
-    e = np.asarray(trajectory_errors(jnp.asarray(probs), jnp.asarray(labels),
-                                     jnp.asarray(scored), rule, mode, allowed, cands), np.float64)
+    e = np.asarray(_trajectory_errors(jnp.asarray(probs), jnp.asarray(labels),
+                                      jnp.asarray(scored), rule, mode, allowed, cands),
+                   np.float64)
     w = w / w.sum()
     mean = float((w * e).sum())
     return {"mean": mean, "sd": float(np.sqrt((w * (e - mean) ** 2).sum()))}

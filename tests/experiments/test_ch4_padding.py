@@ -124,7 +124,7 @@ def test_sweep_padded_equals_unpadded_and_a_plain_run():
     # rounding (padding changes the order of the sums over states): 2e-7 relative after one
     # update, about 3e-5 after four here. The thesis-size sweeps agree to < 1e-6.
     np.testing.assert_allclose(padded["log_likelihood"], plain["log_likelihood"], rtol=2e-4)
-    data = ch4._compiled_data(ch4._shape_cfg(_CFG))(keys, *ch4._arrays(_CFG))
+    data = ch4._data(_CFG, keys)
     for r in range(_CFG.runs):
         run_data = jax.tree.map(lambda x, r=r: x[r], data)
         errors, loglik = _reference_run(keys[r], run_data, _CFG, 5)

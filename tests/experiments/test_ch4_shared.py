@@ -60,10 +60,11 @@ def test_the_task_model_is_trained_once_per_group(monkeypatch):
         return real(*args, **kwargs)
 
     monkeypatch.setattr(ch4, "_fit_task_model", counting)
-    cfgs = [_cfg("fig4_5", label_counts=(2,), runs=2),
-            _cfg("fig4_6", label_counts=(2,), runs=2)]
+    # em_iters=3 is used by no other test: a fresh compiled fit stage, built on `counting`
+    cfgs = [_cfg("fig4_5", label_counts=(2,), runs=2, em_iters=3),
+            _cfg("fig4_6", label_counts=(2,), runs=2, em_iters=3)]
     ch4.sweep_group_states(cfgs, 3, jax.random.split(jax.random.key(0), 2), buckets=())
-    assert len(calls) == 1  # traced once for both members (a fresh compilation: runs=2 shape)
+    assert len(calls) == 1  # traced once for both members
 
 
 def test_configurations_that_cannot_share_are_refused_and_grouped_apart():
@@ -77,3 +78,28 @@ def test_configurations_that_cannot_share_are_refused_and_grouped_apart():
         ch4.sweep_group_states([a, b], 3, jax.random.split(jax.random.key(0), 3))
     with pytest.raises(ValueError, match="em_iters"):
         ch4.sweep_group_states([a, c], 3, jax.random.split(jax.random.key(0), 3))
+
+
+def test_figures_on_other_tasks_share_the_fit_and_score_compilations():
+    # Figs 4.8 and 4.9 trained on their own tasks: other data stages, the same EM and scoring
+    # (em_iters=2 is used by no other test, so the first call compiles every stage).
+    compiled: list[str] = []
+
+    def listener(event: str, duration: float, **kw: object) -> None:
+        if event == "/jax/core/compile/backend_compile_duration":
+            compiled.append(str(kw.get("fun_name")))
+
+    jax.monitoring.register_event_duration_secs_listener(listener)
+    try:
+        a, b = (_cfg(n, label_counts=(2,), em_iters=2) for n in ("fig4_8_self", "fig4_9_self"))
+        keys = jax.random.split(jax.random.key(4), 3)
+        ch4.sweep_states(a, 3, keys)
+        first = list(compiled)
+        compiled.clear()
+        got = ch4.sweep_states(b, 3, keys)
+    finally:
+        jax.monitoring.unregister_event_duration_listener(listener)
+    assert {"jit(_fit_task_model)", "jit(_score)"} <= set(first)
+    assert "jit(_fit_task_model)" not in compiled and "jit(_score)" not in compiled
+    assert {"jit(_train_data)", "jit(_test_data)"} <= set(compiled)  # another task's data
+    assert got["errors"].shape == (3, 1)
