@@ -78,6 +78,10 @@ def start_state(env: HTMEnv, params: EnvParams, k_train: jax.Array, e: jax.Array
 _ROTATIONS = ((13, 15, 26, 6), (17, 29, 16, 24))
 
 
+# Jitted so that a learner's trace holds one call per use instead of its ~125 operations
+# (about 45% of a learner's equations otherwise); XLA inlines the call, so the compiled
+# program, and every bit it computes, is the same.
+@jax.jit
 def threefry2x32(k1: jax.Array, k2: jax.Array, x1: jax.Array,
                  x2: jax.Array) -> tuple[jax.Array, jax.Array]:
     """Threefry-2x32 (20 rounds) of counters ``(x1, x2)`` under key ``(k1, k2)`` (uint32)."""

@@ -195,6 +195,10 @@ def _train_flat(env: HTMEnv, cfg: AlgoConfig, params: EnvParams, k_train: jax.Ar
         return jax.vmap(lambda k, b0: jax.vmap(lambda c: one(k, b0 + c))(
             jnp.arange(_START_CHUNK)))(kd_train, base)
 
+    # Jitted so that its three uses (two shape queries and the loop body) trace the sampler
+    # once; XLA inlines the call, so the compiled program is unchanged.
+    fill = jax.jit(fill)
+
     def uniforms(sk, t):
         return jax.vmap(rng.step_uniforms)(sk, t)
 
