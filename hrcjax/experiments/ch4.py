@@ -926,12 +926,18 @@ def run_config(out_dir: Path, run_cfg: Ch4RunConfig, seed: int = 0) -> dict[str,
     from hrcjax.sharding import default_devices
 
     devices = run_cfg.devices if run_cfg.devices is not None else default_devices()
-    swept = sweeps.run_supportive_configs(list(figures.values()), seed, store, devices=devices)
+    # The calibrated references (host-side enumeration, a few s) are computed beside the
+    # sweeps, which mostly wait for XLA compilations.
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        refs = pool.submit(lambda: {n: calibrated_reference(c) for n, c in figures.items()})
+        swept = sweeps.run_supportive_configs(list(figures.values()), seed, store,
+                                              devices=devices)
+        refs = refs.result()
     summary: dict[str, Any] = {}
     results: dict[str, tuple[Ch4Config, dict[str, Any]]] = {}
     for name, cfg in figures.items():
         res = swept[name]
-        ref = calibrated_reference(cfg)
+        ref = refs[name]
         write_results(out_dir, name, _rows(cfg, res),
                       {**dataclasses.asdict(cfg), "calibrated_reference": ref}, seed,
                       created=False)  # a resumed run writes byte-identical files

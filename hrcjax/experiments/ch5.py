@@ -42,6 +42,7 @@ all`` starts them even earlier, while the chapters before this one run (:func:`w
 from __future__ import annotations
 
 import dataclasses
+import os
 import pathlib
 import threading
 import time
@@ -289,12 +290,14 @@ _WARM: dict[tuple[Any, ...], Future] = {}  # compilations started by warm_up, by
 _WARM_THREADS: list[threading.Thread] = []
 
 
-def warm_up(cfg: Ch5Config) -> None:
-    """Starts compiling ``cfg``'s learner programs (:func:`hrcjax.rl.compile_curves`) on a
-    background thread, tracing included, and returns at once; :func:`run_config` with the
-    same settings then waits for them instead of compiling. ``hrcjax reproduce all`` calls it
-    so that Chapter 5's learners compile while the chapters before it run, and
-    :func:`stop_warm_up` when it ends. No-op with ``devices``."""
+def warm_up(cfg: Ch5Config, threads: int = 2) -> None:
+    """Starts compiling ``cfg``'s learner programs (:func:`hrcjax.rl.compile_curves`) on
+    ``threads`` background threads, tracing included, and returns at once; :func:`run_config`
+    with the same settings then waits for them instead of compiling. ``hrcjax reproduce all``
+    calls it so that Chapter 5's learners compile while the chapters before it run, and
+    :func:`stop_warm_up` when it ends. The threads run at the lowest CPU priority (Linux
+    ``nice`` 19, per thread), so they use the cores the running chapter leaves idle instead of
+    slowing it down. No-op with ``devices``."""
     if cfg.devices is not None:
         return
     todo = []
@@ -302,9 +305,15 @@ def warm_up(cfg: Ch5Config) -> None:
         if key not in _WARM:
             _WARM[key] = fut = Future()
             todo.append((fut, env, acfg, protocol, n))
+    lock = threading.Lock()
 
     def work() -> None:
-        for fut, env, acfg, protocol, n in todo:
+        _lowest_priority()
+        while True:
+            with lock:
+                if not todo:
+                    return
+                fut, env, acfg, protocol, n = todo.pop(0)
             if not fut.set_running_or_notify_cancel():
                 continue
             try:
@@ -314,10 +323,19 @@ def warm_up(cfg: Ch5Config) -> None:
             else:
                 fut.set_result(None)
 
-    if todo:
-        thread = threading.Thread(target=work, name="hrcjax-ch5-warm-up")
+    for i in range(min(threads, len(todo))):
+        thread = threading.Thread(target=work, name=f"hrcjax-ch5-warm-up-{i}")
         _WARM_THREADS.append(thread)
         thread.start()
+
+
+def _lowest_priority() -> None:
+    """Gives the calling thread the lowest scheduling priority where the OS has per-thread
+    priorities (Linux: ``setpriority`` on the thread id); a no-op elsewhere."""
+    try:
+        os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), 19)
+    except (AttributeError, OSError):
+        pass
 
 
 def stop_warm_up() -> None:
