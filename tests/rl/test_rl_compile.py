@@ -4,6 +4,9 @@ the written-out key functions equal ``jax.random``'s."""
 
 from __future__ import annotations
 
+import os
+import sys
+
 import jax
 import numpy as np
 import pytest
@@ -136,3 +139,24 @@ def test_ch5_warm_up_compiles_in_the_background_and_the_run_reuses_it():
     acfg = algorithm_config("human_watch", profile="thesis", alpha=0.29)
     train_curves(jax.random.key(0), make_env(acfg), acfg, (1, 3), 2)
     assert _COMPILES.count("jit(_train_impl)") == 1, _COMPILES
+
+
+@pytest.mark.skipif(not hasattr(os, "setpriority") or sys.platform != "linux",
+                    reason="per-thread priorities are Linux's")
+def test_warm_up_threads_take_the_lowest_priority_and_leave_the_caller_alone():
+    import threading
+
+    from hrcjax.experiments import ch5
+
+    seen = {}
+
+    def worker() -> None:
+        ch5._lowest_priority()
+        seen["worker"] = os.getpriority(os.PRIO_PROCESS, threading.get_native_id())
+
+    before = os.getpriority(os.PRIO_PROCESS, threading.get_native_id())
+    t = threading.Thread(target=worker)
+    t.start()
+    t.join()
+    assert seen["worker"] == 19
+    assert os.getpriority(os.PRIO_PROCESS, threading.get_native_id()) == before
