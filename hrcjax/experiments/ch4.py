@@ -551,7 +551,7 @@ def _stage_cfg(cfg: Ch4Config, fields: Sequence[str]) -> Ch4Config:
 
 
 # XLA backend (LLVM) optimisation levels, measured on 2 CPU cores (docs/benchmarks.md): the
-# data stages (sampling, a few ms to run) compiles in 1.6 s at level 0 instead of 6 s, with
+# data stages (sampling, a few ms to run) compile in 1.6 s at level 0 instead of 6 s, with
 # bit-identical output; the model stages (matrix products in library calls) compile about 20%
 # faster at level 1 than at the default with the same run time and results.
 _DATA_COMPILER_OPTIONS = {"xla_backend_optimization_level": 0}
