@@ -296,8 +296,10 @@ def warm_up(cfg: Ch5Config, threads: int = 2) -> None:
     with the same settings then waits for them instead of compiling. ``hrcjax reproduce all``
     calls it so that Chapter 5's learners compile while the chapters before it run, and
     :func:`stop_warm_up` when it ends. The threads run at the lowest CPU priority (Linux
-    ``nice`` 19, per thread), so they use the cores the running chapter leaves idle instead of
-    slowing it down. No-op with ``devices``."""
+    ``nice`` 19, per thread), so their tracing yields to the running chapter (XLA's own
+    compiler threads keep their priority). No-op with ``devices``."""
+    if threads < 1:
+        raise ValueError(f"threads must be >= 1, got {threads}")
     if cfg.devices is not None:
         return
     todo = []
