@@ -7,7 +7,8 @@ Measures, side by side in one run:
   run; episodes from the start state) and hrcjax (:func:`hrcjax.rl.train_curves`, compile
   excluded) under each learner profile (:data:`hrcjax.rl.PROFILES`: ``thesis``, whose
   episodes start at random HTM states, and ``previous``) in the same run;
-* compile time of each algorithm (first call minus a second identical call);
+* compile time of each algorithm (first call minus a second identical call), also beside
+  every steps/s figure (the compile of that seed count's shape, tracing included);
 * the wall time of the 100-seed Fig 5.1 sweep (5 algorithms, budgets up to 5000, checkpoint
   protocol, compilation included).
 
@@ -133,16 +134,18 @@ def main() -> None:
         for name in args.algorithms.split(","):
             for profile in PROFILES:
                 rates: dict = {}
-                jx_rate, _ = jax_steps_per_second(name, n, 100 if args.quick else 400,
-                                                  profile=profile, repeats=args.repeats,
-                                                  rates=rates)
+                jx_rate, comp = jax_steps_per_second(name, n, 100 if args.quick else 400,
+                                                     profile=profile, repeats=args.repeats,
+                                                     rates=rates)
                 tag = "" if name == "human_watch" else f"{name}_"
                 row[f"hrcjax_{tag}{profile}_steps_per_s"] = jx_rate
                 row[f"hrcjax_{tag}{profile}_episodes_per_s"] = rates["episodes_per_s"]
+                row[f"hrcjax_{tag}{profile}_compile_s"] = comp
                 print(f"seeds {n:4d} {name:14s} {profile:8s}: numpy (human watch) "
                       f"{np_rate:12,.0f} steps/s   hrcjax {jx_rate:12,.0f} steps/s   "
                       f"x{jx_rate / np_rate:7.1f}   {rates['episodes_per_s']:10,.0f} "
-                      f"episodes/s ({rates['steps_per_episode']:.1f} steps each)", flush=True)
+                      f"episodes/s ({rates['steps_per_episode']:.1f} steps each)   "
+                      f"compile {comp:5.2f} s", flush=True)
         rows.append(row)
     out["steps_per_second"] = rows
     if args.steps_only:
