@@ -66,6 +66,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from hrcjax import hmm
+from hrcjax.compile_options import brief_program
 from hrcjax.experiments import runner
 from hrcjax.experiments.results import (
     log,
@@ -551,11 +552,15 @@ def _stage_cfg(cfg: Ch4Config, fields: Sequence[str]) -> Ch4Config:
 
 
 # XLA backend (LLVM) optimisation levels, measured on 2 CPU cores (docs/benchmarks.md): the
-# data stages (sampling, a few ms to run) compile in 1.6 s at level 0 instead of 6 s, with
-# bit-identical output; the model stages (matrix products in library calls) compile about 20%
-# faster at level 1 than at the default with the same run time and results.
-_DATA_COMPILER_OPTIONS = {"xla_backend_optimization_level": 0}
+# data stages (sampling, a few ms to run) compile in 1.6 s at level 0 instead of 6 s, and
+# faster again with the elemental emitters (hrcjax.compile_options), with bit-identical
+# output; the model stages (matrix products in library calls) compile about 20%
+# faster at level 1 than at the default with the same run time and results. The score stage
+# also takes the elemental emitters (same bits, about 1 s less per program); the fit stage
+# does not: its log-likelihoods would change in the last bit.
+_DATA_COMPILER_OPTIONS = brief_program(level=0)
 _MODEL_COMPILER_OPTIONS = {"xla_backend_optimization_level": 1}
+_SCORE_COMPILER_OPTIONS = brief_program(level=1)
 
 
 @functools.lru_cache(maxsize=64)
@@ -612,7 +617,7 @@ def _compiled_score(score_cfg: Ch4Config):
     """``(params, log_likelihood (R,), scored data, K) -> scores`` (:func:`_scored`)."""
     fn = functools.partial(_score, cfg=score_cfg)
     return jax.jit(jax.vmap(fn, in_axes=(0, 0, 0, None)),
-                   compiler_options=_MODEL_COMPILER_OPTIONS)
+                   compiler_options=_SCORE_COMPILER_OPTIONS)
 
 
 def _scored(data: dict[str, Any]) -> dict[str, Any]:

@@ -36,6 +36,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from hrcjax.compile_options import brief_program
 from hrcjax.rl import evaluation
 from hrcjax.rl.configs import AlgoConfig
 from hrcjax.rl.env import EnvParams, HTMEnv
@@ -296,11 +297,12 @@ def _train_impl(keys: jax.Array, budgets: jax.Array, env: HTMEnv, cfg: AlgoConfi
 _STATIC = ("env", "cfg", "n_test", "inner")
 _train_batch = jax.jit(_train_impl, static_argnames=_STATIC)
 # Small sweeps run for a fraction of a second, so their compilation is what a user waits for:
-# they compile at XLA backend optimisation level 1 (about 20-25% less compile time; the same
-# bits, checked for every algorithm and profile in tests/rl/test_rl_compile.py), larger ones at
-# the default level, which runs up to a third faster (docs/benchmarks.md, issue 16).
+# they compile at XLA backend optimisation level 1 with the elemental emitters
+# (hrcjax.compile_options; together about 45% less compile time; the same bits, checked for
+# every algorithm and profile in tests/rl/test_rl_compile.py), larger ones with XLA's
+# defaults, which run up to a third faster (docs/benchmarks.md, issue 16).
 _train_batch_small = jax.jit(_train_impl, static_argnames=_STATIC,
-                             compiler_options={"xla_backend_optimization_level": 1})
+                             compiler_options=brief_program(level=1))
 
 SMALL_SWEEP_EPISODES = 100_000
 """Seeds x largest budget up to which a sweep counts as small (:func:`_batch_for`)."""

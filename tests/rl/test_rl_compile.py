@@ -1,5 +1,6 @@
 """How the Ch 5 learners are compiled (issue 16): small sweeps at XLA optimisation level 1
-give the same bits as the default level, ahead-of-time compilation is reused by the call, and
+with the elemental emitters (``hrcjax.compile_options.brief_program``) give the same bits as
+XLA's defaults, ahead-of-time compilation is reused by the call, and
 the written-out key functions equal ``jax.random``'s."""
 
 from __future__ import annotations
