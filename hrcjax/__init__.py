@@ -13,6 +13,7 @@ Subpackages, one idea each (thesis sections in their docstrings):
 Modules:
     tracing       concrete-or-traced test behind every host-side input check
     sharding      runs sharded across devices (used by support sweeps and rl)
+    compile_options  XLA compile options of programs that run briefly (quick runs, small sweeps)
     cli           the ``hrcjax`` command line
 """
 

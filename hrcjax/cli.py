@@ -7,9 +7,10 @@
     hrcjax preferences                   list the built-in preference sets
     hrcjax preferences show NAME         print one as its file layout (JSON)
     hrcjax preferences export NAME FILE  write one as JSON or YAML
-    hrcjax reproduce NAME|all [--quick] [--out DIR] [--seed S] [--runs N] [--seeds N]
+    hrcjax reproduce NAME|all [--quick] [--out DIR] [--seed S] [--runs N] [--seeds N] [--jobs N]
                                          run a thesis reproduction, writing results and plots
-                                         (which options apply to which: reproduce --help)
+                                         (which options apply to which: reproduce --help;
+                                         'all' runs the chapters in parallel processes)
 
 Your own task and recordings (thesis Ch 4; file formats in ``docs/file_formats.md``):
 
@@ -33,6 +34,7 @@ command leaves no output behind.
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import sys
 import time
@@ -164,6 +166,9 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     plan = runner.plan(args.name, quick=args.quick, cli=cli)
     for note in plan.notes:
         print(f"== note: {note}", flush=True)
+    jobs = _jobs(args.jobs, len(plan.configs))
+    if jobs > 1:
+        return _reproduce_in_processes(plan, args, jobs)
     _enable_compilation_cache()
     warmed = []
     try:
@@ -187,6 +192,162 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         for module in warmed:
             module.stop_warm_up()
     return 0
+
+
+def _jobs(requested: int | None, chapters: int) -> int:
+    """Processes for ``reproduce``: ``--jobs``, else one per CPU core this process may use (at
+    most 4), never more than there are chapters."""
+    import os
+
+    if requested is None:
+        try:
+            cores = len(os.sched_getaffinity(0))
+        except AttributeError:  # not on Linux
+            cores = os.cpu_count() or 1
+        requested = min(cores, 4)
+    return max(1, min(int(requested), chapters))
+
+
+def _jobs_arg(text: str) -> int:
+    """``--jobs``: a positive integer (argparse names the option in its error)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
+    return value
+
+
+def _reproduce_in_processes(plan: Any, args: argparse.Namespace, jobs: int,
+                            work: Any = None) -> int:
+    """The chapters of ``plan`` (``reproduce all``) in ``jobs`` worker processes, each taking
+    the next chapter when it is free, the heaviest first
+    (:attr:`hrcjax.experiments.runner.Experiment.weight`). A worker runs a chapter as
+    ``hrcjax reproduce NAME`` with the same options does, so the results are those of a run on
+    its own. Most of a quick run is tracing and compiling, and tracing holds Python's global
+    lock: separate processes keep the cores busy where threads of one process cannot. Their
+    log lines interleave (each is prefixed with its chapter).
+
+    A stop request stops the running chapters after their current unit and starts no more:
+    Ctrl-C reaches every process of the terminal's group, a SIGTERM sent to this process is
+    passed on to the workers. Returns 0, or the first failing chapter's exit status (130 when
+    stopped); after a failure the running chapters finish and no new one starts. ``work``:
+    what runs a chapter, ``(name, config, out, seed=...)``, a module-level function (default
+    :func:`hrcjax.experiments.runner.run_resolved`)."""
+    import multiprocessing as mp
+    import os
+    import queue
+    import signal
+
+    from hrcjax.experiments import runner
+
+    ctx = mp.get_context("spawn")  # a forked child would inherit JAX's threads
+    todo = sorted(plan.configs, key=lambda n: -runner.EXPERIMENTS[n].weight)
+    tasks, results, stop = ctx.Queue(), ctx.Queue(), ctx.Event()
+    for name in todo:
+        tasks.put((name, plan.configs[name], str(Path(args.out) / name)))
+    workers = [ctx.Process(target=_reproduce_worker, name=f"hrcjax-reproduce-{i}",
+                           args=(tasks, results, stop, int(args.seed), work))
+               for i in range(jobs)]
+    for _ in workers:
+        tasks.put(None)  # one end marker per worker
+    running: dict[str, int] = {}  # chapter -> pid of its worker
+    ended: set[str] = set()
+    rc = 0
+
+    def on_signal(signum: int, _frame: Any) -> None:
+        stop.set()
+        if signum == signal.SIGTERM:
+            for w in workers:
+                if w.pid is not None and w.exitcode is None:
+                    os.kill(w.pid, signal.SIGTERM)
+
+    previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        for w in workers:
+            w.start()
+        while True:
+            try:
+                msg = results.get(timeout=0.2)
+            except queue.Empty:
+                if any(w.is_alive() for w in workers):
+                    continue
+                try:  # what the last worker sent just before it ended
+                    msg = results.get(timeout=0.5)
+                except queue.Empty:
+                    break
+            if msg[0] == "start":
+                _, name, pid = msg
+                running[name] = pid
+                print(f"== reproduce {name} -> {Path(args.out) / name}"
+                      + (" (quick)" if args.quick else "") + f" [process {pid}]", flush=True)
+                continue
+            _, name, code, seconds = msg
+            running.pop(name)
+            ended.add(name)
+            if code == 0:
+                print(f"== {name} done in {seconds:.1f} s", flush=True)
+            else:
+                print(f"hrcjax: reproduce {name} ended with exit status {code}",
+                      file=sys.stderr)
+                rc = rc or code
+                stop.set()
+        for w in workers:
+            w.join()
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    for name, pid in running.items():  # its worker ended without reporting (killed)
+        code = next((w.exitcode for w in workers if w.pid == pid), None) or 1
+        code = 130 if code in (-signal.SIGINT, -signal.SIGTERM) else code
+        print(f"hrcjax: reproduce {name}: its process ended with exit status {code}",
+              file=sys.stderr)
+        rc = rc or code
+    not_started = [n for n in todo if n not in ended and n not in running]
+    if not_started and not rc:
+        rc = 130  # stopped before they started
+    if not_started:
+        print(f"hrcjax: not started: {', '.join(not_started)}", file=sys.stderr)
+    return rc
+
+
+def _reproduce_worker(tasks: Any, results: Any, stop: Any, seed: int, work: Any = None) -> None:
+    """A worker process of :func:`_reproduce_in_processes`: runs chapters ``(name, config,
+    out)`` from ``tasks`` until an end marker (None) or ``stop``, reporting ``("start", name,
+    pid)`` and ``("end", name, exit status, seconds)`` on ``results``; the exit status is the
+    one ``hrcjax reproduce NAME`` would return."""
+    import os
+
+    from hrcjax.sharding import use_cpu_cores
+
+    use_cpu_cores()
+    from hrcjax.experiments import runner
+
+    _enable_compilation_cache()
+    work = runner.run_resolved if work is None else work
+    try:
+        while not stop.is_set():
+            item = tasks.get()
+            if item is None or stop.is_set():
+                break
+            name, cfg, out = item
+            results.put(("start", name, os.getpid()))
+            start = time.perf_counter()
+            try:
+                rc = _resumable(functools.partial(work, name, cfg, out, seed=seed))
+            except KeyboardInterrupt:
+                print(f"hrcjax: reproduce {name}: interrupted", file=sys.stderr)
+                rc = 130
+            except (KeyError, ValueError, OSError) as e:
+                print(f"hrcjax: error: reproduce {name}: {e}", file=sys.stderr)
+                rc = 2
+            sys.stdout.flush()
+            results.put(("end", name, rc, time.perf_counter() - start))
+            if rc:
+                break
+    except KeyboardInterrupt:  # while waiting for the next chapter
+        pass
 
 
 def _resumable(work: Any) -> int:
@@ -614,6 +775,10 @@ def _parser() -> argparse.ArgumentParser:
     rep.add_argument("--quick", action="store_true", help="small sizes (CI smoke run)")
     rep.add_argument("--out", default="results", help="output folder (default: results/)")
     rep.add_argument("--seed", type=int, default=0, help="master seed (default 0)")
+    rep.add_argument("--jobs", type=_jobs_arg, default=None,
+                     metavar="N", help="with 'all': chapters run in N processes at once, the "
+                     "heaviest first (default: one per CPU core, at most 4); 1: one process, "
+                     "in order, later chapters' learners compiled in the background")
     for opt, what in runner.CLI_OPTIONS.items():
         where = ", ".join(n for n, e in sorted(runner.EXPERIMENTS.items()) if opt in e.cli)
         kind = runner.CLI_TYPES[opt]

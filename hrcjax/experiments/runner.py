@@ -100,6 +100,9 @@ class Experiment:
             (e.g. appA's ``sim``: ``noise_sd=0.05`` sets ``sim.noise_sd``).
         prefixes: option-name prefix -> dict field (ch5: ``hp_alpha=...`` -> ``hp["alpha"]``).
         fixed: config fields set by the runner's own arguments, not by options.
+        weight: its share of a cold ``reproduce all --quick`` (measured wall seconds on 2
+            cores, docs/benchmarks.md section 6); ``all`` in parallel processes starts the
+            heaviest first.
     """
 
     name: str
@@ -111,6 +114,7 @@ class Experiment:
     sections: tuple[str, ...] = ()
     prefixes: Mapping[str, str] = dataclasses.field(default_factory=dict)
     fixed: tuple[str, ...] = ("quick",)
+    weight: float = 1.0
 
     def load(self) -> types.ModuleType:
         """The experiment's module (imported on first use)."""
@@ -126,7 +130,7 @@ EXPERIMENTS: dict[str, Experiment] = {
                  "primitives": "no motion primitives here (Ch 3 only)",
                  "profile": "Appendix A has no alternative readings profile",
                  "fresh": "it keeps no unit cache (resumable units: ch3 with bphmm, ch4)"},
-        sections=("sim",)),
+        sections=("sim",), weight=10.0),
     "ch3": Experiment(
         "ch3", "Chapter 3: primitives, Table 3.2, granularity search, participants",
         "hrcjax.experiments.ch3", "Ch3Config",
@@ -138,7 +142,8 @@ EXPERIMENTS: dict[str, Experiment] = {
              "fresh": ("fresh", "discard BP-HMM group fits cached by a run with other "
                                 "options")},
         refuses={"runs": "one simulated data set and one evaluation, no repeated runs",
-                 "seeds": "one simulated data set and one evaluation, no repeated runs"}),
+                 "seeds": "one simulated data set and one evaluation, no repeated runs"},
+        weight=13.0),
     "ch4": Experiment(
         "ch4", "Chapter 4: error vs hidden states, transfer, random baseline (Figs 4.5-4.13)",
         "hrcjax.experiments.ch4", "Ch4RunConfig",
@@ -147,7 +152,8 @@ EXPERIMENTS: dict[str, Experiment] = {
                                     "labelled set (thesis, default) or the previous readings"),
              "fresh": ("fresh", "discard units cached by a run with other options")},
         refuses={"seeds": "every run has its own seed; the number of runs is --runs",
-                 "primitives": "no motion primitives here (Ch 3 only)"}),
+                 "primitives": "no motion primitives here (Ch 3 only)"},
+        weight=32.0),
     "ch5": Experiment(
         "ch5", "Chapter 5: model-free learning (Figs 5.1-5.4, Table 5.3)",
         "hrcjax.experiments.ch5", "Ch5Config",
@@ -158,7 +164,7 @@ EXPERIMENTS: dict[str, Experiment] = {
                                      "first; quick: thesis)", lambda v: (v,))},
         refuses={"primitives": "no motion primitives here (Ch 3 only)",
                  "fresh": "it keeps no unit cache (resumable units: ch3 with bphmm, ch4)"},
-        prefixes={"hp_": "hp"}),
+        prefixes={"hp_": "hp"}, weight=27.0),
 }
 """The reproductions, by name."""
 

@@ -109,8 +109,10 @@ def test_option_is_applied_or_refused_before_work(name, option, tmp_path, capsys
 
 
 def test_all_applies_where_it_applies_and_notes_the_rest(calls, tmp_path, capsys):
+    # --jobs 1: one process, in order (the monkeypatched run_config does not reach the
+    # worker processes of the default; those are tested in tests/test_cli_parallel.py)
     argv = ["reproduce", "all", "--quick", "--runs", str(RUNS), "--seeds", str(SEEDS),
-            "--primitives", "bphmm", "--out", str(tmp_path)]
+            "--primitives", "bphmm", "--jobs", "1", "--out", str(tmp_path)]
     assert cli.main(argv) == 0
     out = capsys.readouterr().out
     assert [c[0] for c in calls] == sorted(MODULES)
