@@ -11,7 +11,7 @@ and the tests named where they are used; ``docs/benchmarks.md``, section 6):
 - ``xla_cpu_use_fusion_emitters=False``: XLA:CPU generates the code of its fused kernels
   with its elemental emitters instead of the MLIR-based fusion emitters (the default), which
   build and lower an MLIR module per kernel. Measured on 2 cores: a Chapter 5 learner
-  compiles in 2.9-3.8 instead of 4.5-6.1 CPU s at level 1, with the same steady-state speed.
+  compiles in 2.9-4.4 instead of 4.5-6.1 CPU s at level 1.
 
 On other backends (GPU) the ``xla_cpu_*`` option has no effect. Infrastructure shared by the
 chapters; no thesis section.
