@@ -31,9 +31,8 @@ def test_brief_program_options():
 
 
 def _ch4_stages(cfg: ch4.Ch4Config, keys: jax.Array) -> list[np.ndarray]:
-    for f in (ch4._compiled_train_data, ch4._compiled_test_data, ch4._compiled_fit,
-              ch4._compiled_score):
-        f.cache_clear()
+    for f in (ch4._compiled_train_data, ch4._compiled_test_data, ch4._compiled_score):
+        f.cache_clear()  # the fit stage's options are not changed: its program is reused
     out = ch4.sweep_group_states([cfg], 4, keys)
     return [np.asarray(x) for x in jax.tree.leaves(out)]
 
