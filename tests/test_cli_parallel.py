@@ -38,6 +38,7 @@ def fail_ch4(name: str, cfg: object, out: str, seed: int = 0) -> dict:
 def sleep_long(name: str, cfg: object, out: str, seed: int = 0) -> dict:
     record(name, cfg, out, seed)
     time.sleep(60)
+    (Path(out) / "finished").write_text("")  # only if SIGTERM did not reach this process
     return {}
 
 
@@ -90,14 +91,12 @@ def test_sigterm_is_passed_on_and_gives_130(tmp_path, capsys):
     timer = threading.Timer(6.0, os.kill, (os.getpid(), signal.SIGTERM))
     timer.start()
     try:
-        t0 = time.perf_counter()
         rc = cli._reproduce_in_processes(_plan(names), _args(tmp_path), 2, work=sleep_long)
-        elapsed = time.perf_counter() - t0
     finally:
         timer.cancel()
     assert rc == 130
-    assert elapsed < 40  # the workers were stopped, not waited for (60 s each)
     assert sorted(_ran(tmp_path)) == ["ch3", "ch4"]  # the two heaviest had started
+    assert not list(tmp_path.glob("*/finished"))  # stopped, not waited for
     err = capsys.readouterr().err
     assert "exit status 130" in err and "hrcjax: not started: appA" in err
     assert signal.getsignal(signal.SIGTERM) is not None  # the handler is given back
