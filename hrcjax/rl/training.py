@@ -21,8 +21,9 @@ The Q tables are evaluated (:mod:`hrcjax.rl.evaluation`) at every budget of one 
 ``protocol="independent"`` trains a fresh run per budget instead (the thesis's protocol).
 
 Compilation: one program per (env, cfg, seeds, number of budgets, n_test). Sweeps of at most
-:data:`SMALL_SWEEP_EPISODES` seed-episodes compile at XLA optimisation level 1 (faster to
-compile, the same bits), larger ones at the default level (faster to run);
+:data:`SMALL_SWEEP_EPISODES` seed-episodes compile at XLA optimisation level 1 with the
+elemental emitters (:func:`hrcjax.compile_options.brief_program`: faster to compile, the same
+bits), larger ones with XLA's defaults (faster to run);
 :func:`compile_curves` compiles a sweep's program ahead of the call, on a thread pool if given.
 """
 
