@@ -180,18 +180,35 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
                 warmed.append(module)
         for name, cfg in plan.configs.items():
             out = Path(args.out) / name
-            print(f"== reproduce {name} -> {out}" + (" (quick)" if args.quick else ""),
-                  flush=True)
+            _say_started(name, out, args.quick)
             start = time.perf_counter()
             rc = _resumable(lambda name=name, cfg=cfg, out=out: runner.run_resolved(
                 name, cfg, out, seed=args.seed))
             if rc:
                 return rc
-            print(f"== {name} done in {time.perf_counter() - start:.1f} s", flush=True)
+            _say_done(name, time.perf_counter() - start)
     finally:
         for module in warmed:
             module.stop_warm_up()
     return 0
+
+
+def _say_started(name: str, out: Path, quick: bool, pid: int | None = None) -> None:
+    """The ``== reproduce NAME -> OUT`` line (with the worker's process id, if any)."""
+    print(f"== reproduce {name} -> {out}" + (" (quick)" if quick else "")
+          + (f" [process {pid}]" if pid is not None else ""), flush=True)
+
+
+def _say_done(name: str, seconds: float) -> None:
+    print(f"== {name} done in {seconds:.1f} s", flush=True)
+
+
+def _report_error(e: Exception, where: str = "") -> int:
+    """Prints ``hrcjax: error: WHERE MESSAGE`` for a user error (a KeyError's message without
+    its quotes) and returns the exit status, 2."""
+    msg = e.args[0] if isinstance(e, KeyError) and e.args else e
+    print(f"hrcjax: error: {where}{msg}", file=sys.stderr)
+    return 2
 
 
 def _jobs(requested: int | None, chapters: int) -> int:
@@ -280,14 +297,13 @@ def _reproduce_in_processes(plan: Any, args: argparse.Namespace, jobs: int,
             if msg[0] == "start":
                 _, name, pid = msg
                 running[name] = pid
-                print(f"== reproduce {name} -> {Path(args.out) / name}"
-                      + (" (quick)" if args.quick else "") + f" [process {pid}]", flush=True)
+                _say_started(name, Path(args.out) / name, args.quick, pid)
                 continue
             _, name, code, seconds = msg
             running.pop(name)
             ended.add(name)
             if code == 0:
-                print(f"== {name} done in {seconds:.1f} s", flush=True)
+                _say_done(name, seconds)
             else:
                 print(f"hrcjax: reproduce {name} ended with exit status {code}",
                       file=sys.stderr)
@@ -340,8 +356,7 @@ def _reproduce_worker(tasks: Any, results: Any, stop: Any, seed: int, work: Any 
                 print(f"hrcjax: reproduce {name}: interrupted", file=sys.stderr)
                 rc = 130
             except (KeyError, ValueError, OSError) as e:
-                print(f"hrcjax: error: reproduce {name}: {e}", file=sys.stderr)
-                rc = 2
+                rc = _report_error(e, f"reproduce {name}: ")
             sys.stdout.flush()
             results.put(("end", name, rc, time.perf_counter() - start))
             if rc:
@@ -899,9 +914,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return int(args.func(args) or 0)
     except (KeyError, ValueError, OSError) as e:
-        msg = e.args[0] if isinstance(e, KeyError) and e.args else e
-        print(f"hrcjax: error: {msg}", file=sys.stderr)
-        return 2
+        return _report_error(e)
 
 
 if __name__ == "__main__":  # pragma: no cover
