@@ -559,7 +559,7 @@ def _stage_cfg(cfg: Ch4Config, fields: Sequence[str]) -> Ch4Config:
 # also takes the elemental emitters (same bits, about 1 s less per program); the fit stage
 # does not: its log-likelihoods would change in the last bit.
 _DATA_COMPILER_OPTIONS = brief_program(level=0)
-_MODEL_COMPILER_OPTIONS = {"xla_backend_optimization_level": 1}
+_FIT_COMPILER_OPTIONS = {"xla_backend_optimization_level": 1}
 _SCORE_COMPILER_OPTIONS = brief_program(level=1)
 
 
@@ -609,7 +609,7 @@ def _compiled_fit(fit_cfg: Ch4Config, padded_states: int):
     """``(keys (R,), train_obs, train_mask, K) -> (params, log_likelihood (R,))``."""
     fn = functools.partial(_fit_task_model, cfg=fit_cfg, padded_states=padded_states)
     return jax.jit(jax.vmap(fn, in_axes=(0, 0, 0, None)),
-                   compiler_options=_MODEL_COMPILER_OPTIONS)
+                   compiler_options=_FIT_COMPILER_OPTIONS)
 
 
 @functools.lru_cache(maxsize=64)
