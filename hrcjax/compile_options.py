@@ -13,8 +13,8 @@ and the tests named where they are used; ``docs/benchmarks.md``, section 6):
   build and lower an MLIR module per kernel. Measured on 2 cores: a Chapter 5 learner
   compiles in 2.9-4.4 instead of 4.5-6.1 CPU s at level 1.
 
-On other backends (GPU) the ``xla_cpu_*`` option has no effect. Infrastructure shared by the
-chapters; no thesis section.
+``xla_cpu_use_fusion_emitters`` is an XLA:CPU option; it is meant to leave other backends
+alone (not tried on a GPU here). Infrastructure shared by the chapters; no thesis section.
 """
 
 from __future__ import annotations
