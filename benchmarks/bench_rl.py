@@ -12,10 +12,13 @@ Measures, side by side in one run:
 * the wall time of the 100-seed Fig 5.1 sweep (5 algorithms, budgets up to 5000, checkpoint
   protocol, compilation included).
 
+With ``--devices N`` the CPU is split into N JAX devices and every hrcjax figure is also
+measured with the seeds sharded over them (each device runs its own loop).
+
 Usage::
 
     python benchmarks/bench_rl.py [--quick] [--steps-only] [--seeds 1,16,256] [--repeats 3]
-        [--algorithms human_watch,hmab] [--out results.json]
+        [--algorithms human_watch,hmab] [--devices 2] [--out results.json]
 """
 
 from __future__ import annotations
@@ -82,23 +85,24 @@ def numpy_human_watch(env, n_seeds: int, n_episodes: int, seed: int = 0) -> tupl
 
 def jax_steps_per_second(name: str, n_seeds: int, n_episodes: int, n_budgets: int = 2,
                          profile: str = "thesis", repeats: int = 1,
-                         rates: dict | None = None) -> tuple[float, float]:
+                         rates: dict | None = None, devices=None) -> tuple[float, float]:
     """(steps/s excluding compile, compile seconds) of one algorithm under ``profile``: the
     best of ``repeats`` timed calls after a first (compiling) one. The budget count fixes
     the compiled shape; use a count not used before in the process to measure compilation.
     ``rates``, if given, also receives ``episodes_per_s`` (training episodes of all seeds per
-    second, the best call) and ``steps_per_episode``."""
+    second, the best call) and ``steps_per_episode``. ``devices``: shard the seeds over these
+    devices (:func:`hrcjax.rl.train_curves`)."""
     cfg = algorithm_config(name, profile=profile)
     env = make_env(cfg)
     budgets = [max(1, n_episodes * (i + 1) // n_budgets) for i in range(n_budgets)]
     budgets = sorted(set(budgets))
     t0 = time.perf_counter()
-    train_curves(jax.random.key(0), env, cfg, budgets, n_seeds)
+    train_curves(jax.random.key(0), env, cfg, budgets, n_seeds, devices=devices)
     first = time.perf_counter() - t0
     best_rate, second = 0.0, first
     for i in range(repeats):
         t0 = time.perf_counter()
-        res = train_curves(jax.random.key(1 + i), env, cfg, budgets, n_seeds)
+        res = train_curves(jax.random.key(1 + i), env, cfg, budgets, n_seeds, devices=devices)
         sec = time.perf_counter() - t0
         second = min(second, sec)
         best_rate = max(best_rate, int(res["decisions"][:, -1].sum()) / sec)
@@ -119,8 +123,16 @@ def main() -> None:
                     help="algorithms of the hrcjax steps/s part (comma separated)")
     ap.add_argument("--repeats", type=int, default=3,
                     help="timed calls per hrcjax steps/s figure (the best is reported)")
+    ap.add_argument("--devices", type=int, default=1,
+                    help="N > 1: split the CPU into N JAX devices and also report every hrcjax "
+                         "steps/s figure with the seeds sharded over them")
     ap.add_argument("--out", help="write the numbers as JSON here")
     args = ap.parse_args()
+    if args.devices > 1:
+        from hrcjax.sharding import use_cpu_cores
+
+        use_cpu_cores(args.devices)  # before JAX starts its backends
+    sharded = {f"{len(jax.devices())}dev": jax.devices()} if args.devices > 1 else {}
     out: dict = {"machine": {"platform": platform.platform(), "cpus": os.cpu_count(),
                              "jax": jax.__version__, "devices": str(jax.devices()),
                              "loadavg_start": os.getloadavg()}}
@@ -146,6 +158,15 @@ def main() -> None:
                       f"x{jx_rate / np_rate:7.1f}   {rates['episodes_per_s']:10,.0f} "
                       f"episodes/s ({rates['steps_per_episode']:.1f} steps each)   "
                       f"compile {comp:5.2f} s", flush=True)
+                for label, devs in sharded.items():
+                    sh_rate, sh_comp = jax_steps_per_second(
+                        name, n, 100 if args.quick else 400, profile=profile,
+                        repeats=args.repeats, devices=devs)
+                    row[f"hrcjax_{tag}{profile}_{label}_steps_per_s"] = sh_rate
+                    row[f"hrcjax_{tag}{profile}_{label}_compile_s"] = sh_comp
+                    print(f"seeds {n:4d} {name:14s} {profile:8s}: sharded over {label}: "
+                          f"hrcjax {sh_rate:12,.0f} steps/s   x{sh_rate / jx_rate:5.2f} of one "
+                          f"device   compile {sh_comp:5.2f} s", flush=True)
         rows.append(row)
     out["steps_per_second"] = rows
     if args.steps_only:

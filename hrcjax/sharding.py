@@ -40,7 +40,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
-__all__ = ["default_devices", "make_mesh", "shard_runs", "use_cpu_cores"]
+__all__ = ["default_devices", "make_mesh", "per_device", "shard_runs", "use_cpu_cores"]
 
 _AXIS = "runs"
 
@@ -58,6 +58,26 @@ def make_mesh(devices: Sequence[jax.Device] | Mesh | None = None) -> Mesh:
         raise ValueError("shard_runs needs at least one device")
     return Mesh(np.asarray(devs), (_AXIS,))
 
+
+
+def per_device(fn: Callable[..., Any], devices: Sequence[jax.Device] | Mesh | None = None,
+               num_replicated: int = 0) -> Callable[..., Any]:
+    """``fn`` as each device's own program (``jax.shard_map`` over the runs axis of
+    :func:`make_mesh` ``(devices)``): its first argument is split along the runs axis, the next
+    ``num_replicated`` arguments are whole on every device, and every output is split along the
+    runs axis. Wrap it in ``jax.jit`` and pass it to :func:`shard_runs`.
+
+    For functions whose runs never interact but whose work depends on the data, e.g. a
+    ``while_loop`` that runs until every run is done: under plain ``jit`` of the vmapped
+    function XLA's partitioner makes the loop condition global, so every device waits for the
+    others (an all-reduce) at every iteration; here each device ends its loop when its own runs
+    are done. The results are those of the vmapped function on each device's runs."""
+    mesh = make_mesh(devices)
+    specs = (PartitionSpec(_AXIS),) + (PartitionSpec(),) * int(num_replicated)
+    # check_vma=False: fn has no collectives, and loops whose carry starts from constants (not
+    # device-varying) would otherwise need every initial value marked as varying.
+    return jax.shard_map(fn, mesh=mesh, in_specs=specs, out_specs=PartitionSpec(_AXIS),
+                         check_vma=False)
 
 def default_devices() -> list[jax.Device] | None:
     """This process's devices when it has more than one (several GPUs, or CPU devices made by

@@ -24,6 +24,20 @@ SCRIPT = textwrap.dedent("""
     for a, b in zip(single, sharded):
         assert a.shape == b.shape, (a.shape, b.shape)
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    # per_device: a loop whose trip count depends on the run (Collatz steps of n + offset)
+    from hrcjax.sharding import per_device
+    def collatz(ns, offset):
+        def body(c):
+            x, k = c
+            go = x > 1
+            return jnp.where(go, jnp.where(x % 2 == 0, x // 2, 3 * x + 1), x), k + go
+        return jax.lax.while_loop(lambda c: jnp.any(c[0] > 1), body, (ns + offset, 0 * ns))[1]
+    ns = jnp.array([1, 6, 7, 27, 2, 3, 97], jnp.int32)
+    expected = [0, 8, 16, 111, 1, 7, 118]          # Collatz step counts of ns
+    fn = jax.jit(per_device(collatz, jax.devices(), num_replicated=1))
+    np.testing.assert_array_equal(shard_runs(fn, ns, np.int32(0), devices=jax.devices()),
+                                  expected)
+    assert "all-reduce" not in fn.lower(jnp.arange(8), np.int32(0)).compile().as_text()
     print("OK")
 """)
 

@@ -29,6 +29,7 @@ bits), larger ones with XLA's defaults (faster to run);
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable, Sequence
 from concurrent.futures import Executor, Future
 from typing import Any, NamedTuple
@@ -36,6 +37,7 @@ from typing import Any, NamedTuple
 import jax
 import jax.numpy as jnp
 import numpy as np
+from jax.sharding import Mesh
 
 from hrcjax.compile_options import brief_program
 from hrcjax.rl import evaluation
@@ -46,6 +48,7 @@ from hrcjax.rl.rng import RawRNG, episode_reset, step_uniforms, uses_threefry
 from hrcjax.rl.rng import fold_in as rng_fold_in
 from hrcjax.rl.rng import split as rng_split
 from hrcjax.rl.steps import cached_step, init_row_values, reference_step
+from hrcjax.sharding import make_mesh, per_device, shard_runs
 
 __all__ = ["EpisodeStats", "SMALL_SWEEP_EPISODES", "compile_curves", "run_episode",
            "run_episodes", "train", "train_curves"]
@@ -309,12 +312,29 @@ SMALL_SWEEP_EPISODES = 100_000
 """Seeds x largest budget up to which a sweep counts as small (:func:`_batch_for`)."""
 
 
+def _is_small(n_seeds: int, max_budget: int) -> bool:
+    return int(n_seeds) * max(int(max_budget), 1) <= SMALL_SWEEP_EPISODES
+
+
 def _batch_for(n_seeds: int, max_budget: int):
     """The jitted batch a sweep of ``n_seeds`` seeds trained to ``max_budget`` episodes uses:
     ``_train_batch_small`` up to :data:`SMALL_SWEEP_EPISODES` seed-episodes, else
     ``_train_batch``."""
-    small = int(n_seeds) * max(int(max_budget), 1) <= SMALL_SWEEP_EPISODES
-    return _train_batch_small if small else _train_batch
+    return _train_batch_small if _is_small(n_seeds, max_budget) else _train_batch
+
+
+@functools.lru_cache(maxsize=64)
+def _per_device_batch(mesh: Mesh, env: HTMEnv, cfg: AlgoConfig, n_test: int, inner: str,
+                      small: bool):
+    """The batch of :func:`_batch_for` for seeds sharded over ``mesh``, as each device's own
+    program (:func:`hrcjax.sharding.per_device`): every device runs the flat loop of its own
+    seeds until they are done. Jitted as a whole the loop's condition (some seed of any device
+    still running) was reduced across devices at every decision epoch: 1.3-2.0 M steps/s on
+    two CPU devices against 3.9-4.5 M on one (Human Watch, 1024 seeds; docs/benchmarks.md).
+    Cached, so a repeat call reuses its compilation."""
+    body = functools.partial(_train_impl, env=env, cfg=cfg, n_test=n_test, inner=inner)
+    return jax.jit(per_device(body, mesh, num_replicated=1),
+                   compiler_options=brief_program(level=1) if small else None)
 
 
 def train(key: jax.Array, env: HTMEnv, cfg: AlgoConfig, budgets: Sequence[int], *,
@@ -382,13 +402,11 @@ def train_curves(
     batch = _batch_for(n_seeds, b[-1])
 
     def call(ks, bud):
-        bud = jnp.asarray(bud)
         if devices is None:
-            return batch(ks, bud, env, cfg, int(n_test), inner)
-        from hrcjax.sharding import shard_runs
-
-        # A module-level jitted batch, so a repeat sharded call reuses its compilation.
-        return shard_runs(batch, ks, bud, env, cfg, int(n_test), inner, devices=devices,
+            return batch(ks, jnp.asarray(bud), env, cfg, int(n_test), inner)
+        mesh = make_mesh(devices)
+        fn = _per_device_batch(mesh, env, cfg, int(n_test), inner, batch is _train_batch_small)
+        return shard_runs(fn, ks, np.asarray(bud, np.int32), devices=mesh,
                           runs_per_device=runs_per_device)
 
     if protocol == "checkpoint":

@@ -231,7 +231,7 @@ def test_hyperparameter_and_budget_validation():
 
 
 SHARD_SCRIPT = textwrap.dedent("""
-    import jax, numpy as np
+    import jax, jax.numpy as jnp, numpy as np
     from hrcjax.rl import algorithm_config, build_env, make_env, train_curves
     from hrcjax.tasks.preference_sets import JointPreferenceSet
     from hrcjax.tasks.htm import Leaf, Sequential, Task, Parallel
@@ -242,18 +242,28 @@ SHARD_SCRIPT = textwrap.dedent("""
     env = build_env(task, prefs, "human_watch", observation="state")
     cfg = algorithm_config("human_watch")
     from hrcjax.rl import training
+    from hrcjax.sharding import make_mesh
     one = train_curves(jax.random.key(0), env, cfg, [2, 6], n_seeds=5)
-    n_single = training._batch_for(5, 6)._cache_size()
     sh = train_curves(jax.random.key(0), env, cfg, [2, 6], n_seeds=5, devices=jax.devices())
     for k in one:
         np.testing.assert_array_equal(one[k], sh[k])
-    # the sharded call compiles the module-level jitted batch once (for its sharding) ...
-    n_compiled = training._batch_for(5, 6)._cache_size()
-    assert n_compiled == n_single + 1, (n_single, n_compiled)
-    # ... and a repeat call with new keys reuses it
+    # the sharded call compiles its per-device program once ...
+    fn = training._per_device_batch(make_mesh(jax.devices()), env, cfg, 5, "while", True)
+    assert fn._cache_size() == 1, fn._cache_size()
+    # ... a repeat call with new keys reuses it
     again = train_curves(jax.random.key(1), env, cfg, [2, 6], n_seeds=5, devices=jax.devices())
-    assert training._batch_for(5, 6)._cache_size() == n_compiled, "sharded repeat call recompiled"
+    assert fn._cache_size() == 1, "sharded repeat call recompiled"
     assert again["errors"].shape == sh["errors"].shape
+    # ... and each device runs its own loop: no collective in the program (a jit of the whole
+    # batch reduces the loop condition across devices at every decision epoch)
+    keys = jax.vmap(lambda i: jax.random.fold_in(jax.random.key(0), i))(jnp.arange(8))
+    hlo = fn.lower(keys, np.array([2, 6], np.int32)).compile().as_text()
+    assert "all-reduce" not in hlo and "all-gather" not in hlo
+    whole = training._batch_for(8, 6).lower(
+        jax.device_put(keys, jax.sharding.NamedSharding(make_mesh(jax.devices()),
+                                                        jax.sharding.PartitionSpec("runs"))),
+        jnp.asarray([2, 6]), env, cfg, 5, "while").compile().as_text()
+    assert "all-reduce" in whole  # the check above can fail
     print("OK")
 """)
 
