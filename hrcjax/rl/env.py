@@ -279,6 +279,19 @@ def step(
     return step_u(jax.random.uniform(key, (3,)), env, state, action, params)
 
 
+def _joint_outcome(params: EnvParams, s: jax.Array, a: jax.Array, h: jax.Array,
+                   j: jax.Array) -> tuple[jax.Array, jax.Array, jax.Array]:
+    """``(trans_next, valid, bonus)`` of the joint action ``(a, h)`` and candidate ``j`` in
+    state ``s``, read as one row of a table that packs the three (the bonus by its bits): a
+    vmapped step then makes one gather instead of three (each a separate CPU kernel)."""
+    packed = jnp.stack([params.trans_next,
+                        jnp.broadcast_to(params.valid[..., None], params.trans_next.shape
+                                         ).astype(jnp.int32),
+                        jax.lax.bitcast_convert_type(params.bonus, jnp.int32)], axis=-1)
+    row = packed[s, a, h, j]
+    return row[0], row[1] > 0, jax.lax.bitcast_convert_type(row[2], jnp.float32)
+
+
 def step_u(
     u: jax.Array, env: HTMEnv, state: EnvState, action: jax.Array, params: EnvParams
 ) -> tuple[Obs, EnvState, jax.Array, StepInfo]:
@@ -295,9 +308,7 @@ def step_u(
     if env.scheme == "human_watch":
         hj = _sample(params.hw_cdf[s, a], u_h)
         h, j = hj // J, hj % J
-        s_prim = params.trans_next[s, a, h, j]
-        v_prim = params.valid[s, a, h]
-        bonus = params.bonus[s, a, h, j]
+        s_prim, v_prim, bonus = _joint_outcome(params, s, a, h, j)
         if env.has_options:
             o = jnp.clip(action - R, 0, env.num_robot_options - 1)
             Jo = params.opt_next.shape[-1]
@@ -316,9 +327,7 @@ def step_u(
     else:
         h = state.h
         j = _sample(params.trans_cdf[s, a, h], u_j)
-        s_next = params.trans_next[s, a, h, j]
-        valid = params.valid[s, a, h]
-        bonus = params.bonus[s, a, h, j]
+        s_next, valid, bonus = _joint_outcome(params, s, a, h, j)
         if env.scheme == "communicative":
             communicated = ~prim
             s_next = jnp.where(communicated, s, s_next)

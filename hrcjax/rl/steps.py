@@ -33,8 +33,8 @@ from hrcjax.rl.policy import (
     Learner,
     _hash_noise,
     greedy_action,
+    masked,
     nash_value,
-    robot_values,
     row_index,
 )
 
@@ -108,11 +108,14 @@ def _reward(env: HTMEnv, cfg: AlgoConfig, learner: Learner, row: jax.Array, h: j
 def _update_entries(env: HTMEnv, cfg: AlgoConfig, params: EnvParams, learner: Learner, obs: Obs,
                     action: jax.Array, info: StepInfo, obs_next: Obs, active: jax.Array | bool,
                     nash_next: tuple[jax.Array, jax.Array] | None = None,
+                    rows: tuple[jax.Array, jax.Array] | None = None,
                     ) -> tuple[_Entries, jax.Array]:
     """The table entries one step writes (index, new value, whether to write) and its reward;
     reading the tables only (the writes are applied by :func:`_apply`). ``nash_next``: the
     friend Nash values ``(primitives, options)`` of the next observation's rows if already
-    known (the training loop's row-value cache), else computed from the tables."""
+    known (the training loop's row-value cache), else computed from the tables. ``rows``: the
+    written entries' rows ``(q[row, a, :] (H,), q_opt[x, o, :] (OH,))`` if already read, else
+    the old values are read from the tables."""
     R = env.R
     active = jnp.asarray(active)
     row = row_index(env, obs.x, obs.human)
@@ -137,12 +140,13 @@ def _update_entries(env: HTMEnv, cfg: AlgoConfig, params: EnvParams, learner: Le
         o = jnp.clip(action - R, 0, env.num_robot_options - 1)
         oh = jnp.clip(info.h, 0, env.num_human_options - 1)
         target_o = reward + cfg.gamma * jnp.where(terminal_next, 0.0, nash_opt)
-        old_o = jnp.nan_to_num(learner.q_opt[obs.x, o, oh], nan=0.0)
+        old_o = jnp.nan_to_num(learner.q_opt[obs.x, o, oh] if rows is None else rows[1][oh],
+                               nan=0.0)
         new_o = (1 - cfg.alpha) * old_o + cfg.alpha * target_o
         write_o = info.option & active
     a = jnp.clip(action, 0, learner.q.shape[1] - 1)
     target = reward + cfg.gamma * jnp.where(terminal_next, 0.0, nash_prim)
-    old = jnp.nan_to_num(learner.q[row, a, h], nan=0.0)
+    old = jnp.nan_to_num(learner.q[row, a, h] if rows is None else rows[0][h], nan=0.0)
     new = (1 - cfg.alpha) * old + cfg.alpha * target
     write = ~info.option & active
     e = _Entries(row=row, a=a, h=h, new=new, write=write, xo=obs.x, o=o, oh=oh, new_o=new_o,
@@ -201,9 +205,10 @@ def reference_step(
 
 class RowValues(NamedTuple):
     """Caches of the flat training loop (``unvisited="robot"``), derived from the tables: ``v
-    (N, Xq, A)`` the value of each robot action in each Q row (:func:`robot_values`; robot
-    watch, whose Nash value is over joint entries: the best joint entry, never-met ones at 0)
-    and ``vo (N, X, OR)`` the same for options. A row's greedy choice (human watch,
+    (N, Xq, A)`` the value of each robot action in each Q row
+    (:func:`hrcjax.rl.policy.robot_values`; robot watch, whose Nash value is over joint
+    entries: the best joint entry, never-met ones at 0) and ``vo (N, X, OR)`` the same for
+    options. A row's greedy choice (human watch,
     communicative) and its Nash value (the max) read ``A`` cached values instead of the ``A x
     H`` row of the table; a step's write updates one cached value from the written ``(row,
     a)`` entries."""
@@ -212,8 +217,16 @@ class RowValues(NamedTuple):
     vo: jax.Array
 
 
+def _robot_value(values: jax.Array) -> jax.Array:
+    """:func:`hrcjax.rl.policy.robot_values` of one action's ``values (..., H)``, the maximum
+    as a chain of elementwise maxima (:func:`_row_max`)."""
+    m = _row_max(masked(values))
+    return jnp.where(jnp.isfinite(m), m, 0.0)
+
+
 def _action_value(env: HTMEnv, values: jax.Array) -> jax.Array:
     """``values (..., H)`` of one robot action -> its cached value (see :class:`RowValues`)."""
+    from hrcjax.rl.policy import robot_values
     if env.scheme == "robot_watch":
         return jnp.max(jnp.nan_to_num(values, nan=0.0), axis=-1)
     return robot_values(values)
@@ -281,15 +294,21 @@ def cached_step(
     row_next = row_index(env, obs2.x, obs2.human)
     nash_prim = _row_max(rv.v[n, row_next])
     nash_opt = _row_max(rv.vo[n, obs2.x]) if env.has_options else nash_prim
+    # The written action's entries before the write (the indices of _update_entries): the
+    # old value of the update, and after the write the action's new cached value. Every
+    # table write takes its old value from these gathers, so that XLA reads before it writes
+    # and updates the tables in place (no copy).
+    qa_old = learner.q[n, row, jnp.clip(action, 0, learner.q.shape[2] - 1)]  # (N, H)
+    if env.has_options:
+        o_w = jnp.clip(action - R, 0, env.num_robot_options - 1)
+        qo_old = learner.q_opt[n, obs.x, o_w]  # (N, OH)
+    else:
+        qo_old = jnp.zeros((N, 1), jnp.float32)
     e, _ = jax.vmap(
-        lambda lrn, o, a, i, o2, act, nn: _update_entries(env, cfg, params, lrn, o, a, i, o2,
-                                                          act, nn)
-    )(learner, obs, action, info, obs2, active, (nash_prim, nash_opt))
-    # The written action's entries after the write (row == e.row) give its new cached value.
-    # Every table write takes its old value from these gathers, so that XLA reads before it
-    # writes and updates the tables in place (no copy).
+        lambda lrn, o, a, i, o2, act, nn, rw: _update_entries(env, cfg, params, lrn, o, a, i,
+                                                              o2, act, nn, rw)
+    )(learner, obs, action, info, obs2, active, (nash_prim, nash_opt), (qa_old, qo_old))
     at_h = jnp.arange(H) == e.h[:, None]
-    qa_old = learner.q[n, e.row, e.a]  # (N, H)
     qa = jnp.where(at_h, e.new[:, None], qa_old)
     old_q = jnp.take_along_axis(qa_old, e.h[:, None], axis=1)[:, 0]
     q = learner.q.at[n, e.row, e.a, e.h].set(jnp.where(e.write, e.new, old_q))
@@ -299,12 +318,11 @@ def cached_step(
     if env.has_options:
         OH = env.num_human_options
         at_oh = jnp.arange(OH) == e.oh[:, None]
-        qo_old = q_opt[n, e.xo, e.o]  # (N, OH)
         qo = jnp.where(at_oh, e.new_o[:, None], qo_old)
         old_qo = jnp.take_along_axis(qo_old, e.oh[:, None], axis=1)[:, 0]
         q_opt = q_opt.at[n, e.xo, e.o, e.oh].set(jnp.where(e.write_o, e.new_o, old_qo))
         idx = (n, e.xo, e.o)
-        vo = vo.at[idx].set(jnp.where(e.write_o, robot_values(qo), vo[idx]))
+        vo = vo.at[idx].set(jnp.where(e.write_o, _action_value(env, qo), vo[idx]))
     if env.scheme == "communicative":
         freq = freq.at[n, e.row, e.h].set(e.freq_new)
     learner = Learner(q=q, q_opt=q_opt, freq=freq)
