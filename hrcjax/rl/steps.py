@@ -33,8 +33,8 @@ from hrcjax.rl.policy import (
     Learner,
     _hash_noise,
     greedy_action,
-    masked,
     nash_value,
+    robot_values,
     row_index,
 )
 
@@ -205,10 +205,9 @@ def reference_step(
 
 class RowValues(NamedTuple):
     """Caches of the flat training loop (``unvisited="robot"``), derived from the tables: ``v
-    (N, Xq, A)`` the value of each robot action in each Q row
-    (:func:`hrcjax.rl.policy.robot_values`; robot watch, whose Nash value is over joint
-    entries: the best joint entry, never-met ones at 0) and ``vo (N, X, OR)`` the same for
-    options. A row's greedy choice (human watch,
+    (N, Xq, A)`` the value of each robot action in each Q row (:func:`robot_values`; robot
+    watch, whose Nash value is over joint entries: the best joint entry, never-met ones at 0)
+    and ``vo (N, X, OR)`` the same for options. A row's greedy choice (human watch,
     communicative) and its Nash value (the max) read ``A`` cached values instead of the ``A x
     H`` row of the table; a step's write updates one cached value from the written ``(row,
     a)`` entries."""
@@ -217,16 +216,8 @@ class RowValues(NamedTuple):
     vo: jax.Array
 
 
-def _robot_value(values: jax.Array) -> jax.Array:
-    """:func:`hrcjax.rl.policy.robot_values` of one action's ``values (..., H)``, the maximum
-    as a chain of elementwise maxima (:func:`_row_max`)."""
-    m = _row_max(masked(values))
-    return jnp.where(jnp.isfinite(m), m, 0.0)
-
-
 def _action_value(env: HTMEnv, values: jax.Array) -> jax.Array:
     """``values (..., H)`` of one robot action -> its cached value (see :class:`RowValues`)."""
-    from hrcjax.rl.policy import robot_values
     if env.scheme == "robot_watch":
         return jnp.max(jnp.nan_to_num(values, nan=0.0), axis=-1)
     return robot_values(values)
@@ -295,7 +286,7 @@ def cached_step(
     nash_prim = _row_max(rv.v[n, row_next])
     nash_opt = _row_max(rv.vo[n, obs2.x]) if env.has_options else nash_prim
     # The written action's entries before the write (the indices of _update_entries): the
-    # old value of the update, and after the write the action's new cached value. Every
+    # update's old value, and after the write the action's new cached value. Every
     # table write takes its old value from these gathers, so that XLA reads before it writes
     # and updates the tables in place (no copy).
     qa_old = learner.q[n, row, jnp.clip(action, 0, learner.q.shape[2] - 1)]  # (N, H)
@@ -322,7 +313,7 @@ def cached_step(
         old_qo = jnp.take_along_axis(qo_old, e.oh[:, None], axis=1)[:, 0]
         q_opt = q_opt.at[n, e.xo, e.o, e.oh].set(jnp.where(e.write_o, e.new_o, old_qo))
         idx = (n, e.xo, e.o)
-        vo = vo.at[idx].set(jnp.where(e.write_o, _action_value(env, qo), vo[idx]))
+        vo = vo.at[idx].set(jnp.where(e.write_o, robot_values(qo), vo[idx]))
     if env.scheme == "communicative":
         freq = freq.at[n, e.row, e.h].set(e.freq_new)
     learner = Learner(q=q, q_opt=q_opt, freq=freq)
