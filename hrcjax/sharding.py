@@ -8,6 +8,8 @@ per run). :func:`shard_runs` runs such a function with that axis split across a 
 (or a 1-D mesh): it pads the axis to a multiple of the device count by repeating the last run,
 places the inputs with a ``NamedSharding`` over a ``"runs"`` mesh axis, calls the jitted
 function (its computation follows the inputs' sharding), and cuts the padding off again.
+:func:`per_device` makes such a function each device's own program (a ``shard_map``), for
+loops whose length depends on the runs.
 
 The devices may belong to several processes (a ``jax.distributed`` job, see
 :mod:`hrcjax.distributed` and ``docs/cluster.md``): every process then makes the same call

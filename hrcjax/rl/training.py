@@ -16,7 +16,8 @@ All give bit-identical results (same keys per episode and step, :mod:`hrcjax.rl.
 steps change nothing). Each episode starts where ``cfg.start`` says (Algs 1-5 "Start in state
 s ∈ S", :mod:`hrcjax.rl.paths`); the flat loop draws random start states for
 ``_START_CHUNK`` episodes of every seed at a time. :func:`train_curves` vmaps over seeds and
-shards them across devices.
+shards them across devices, each device running the loop of its own seeds
+(:func:`hrcjax.sharding.per_device`).
 The Q tables are evaluated (:mod:`hrcjax.rl.evaluation`) at every budget of one long run;
 ``protocol="independent"`` trains a fresh run per budget instead (the thesis's protocol).
 
