@@ -61,7 +61,6 @@ def make_mesh(devices: Sequence[jax.Device] | Mesh | None = None) -> Mesh:
     return Mesh(np.asarray(devs), (_AXIS,))
 
 
-
 def per_device(fn: Callable[..., Any], devices: Sequence[jax.Device] | Mesh | None = None,
                num_replicated: int = 0) -> Callable[..., Any]:
     """``fn`` as each device's own program (``jax.shard_map`` over the runs axis of
@@ -80,6 +79,7 @@ def per_device(fn: Callable[..., Any], devices: Sequence[jax.Device] | Mesh | No
     # device-varying) would otherwise need every initial value marked as varying.
     return jax.shard_map(fn, mesh=mesh, in_specs=specs, out_specs=PartitionSpec(_AXIS),
                          check_vma=False)
+
 
 def default_devices() -> list[jax.Device] | None:
     """This process's devices when it has more than one (several GPUs, or CPU devices made by

@@ -283,7 +283,8 @@ def _joint_outcome(params: EnvParams, s: jax.Array, a: jax.Array, h: jax.Array,
                    j: jax.Array) -> tuple[jax.Array, jax.Array, jax.Array]:
     """``(trans_next, valid, bonus)`` of the joint action ``(a, h)`` and candidate ``j`` in
     state ``s``, read as one row of a table that packs the three (the bonus by its bits): a
-    vmapped step then makes one gather instead of three (each a separate CPU kernel)."""
+    vmapped step then makes one gather instead of three (each a separate CPU kernel). With the
+    learners' constant tables XLA builds the packed table at compile time."""
     packed = jnp.stack([params.trans_next,
                         jnp.broadcast_to(params.valid[..., None], params.trans_next.shape
                                          ).astype(jnp.int32),

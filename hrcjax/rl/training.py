@@ -306,36 +306,35 @@ _train_batch = jax.jit(_train_impl, static_argnames=_STATIC)
 # (hrcjax.compile_options; together about 45% less compile time; the same bits, checked for
 # every algorithm and profile in tests/rl/test_rl_compile.py), larger ones with XLA's
 # defaults, which run up to a third faster (docs/benchmarks.md, issue 16).
+_SMALL_OPTIONS = brief_program(level=1)
 _train_batch_small = jax.jit(_train_impl, static_argnames=_STATIC,
-                             compiler_options=brief_program(level=1))
+                             compiler_options=_SMALL_OPTIONS)
 
 SMALL_SWEEP_EPISODES = 100_000
 """Seeds x largest budget up to which a sweep counts as small (:func:`_batch_for`)."""
-
-
-def _is_small(n_seeds: int, max_budget: int) -> bool:
-    return int(n_seeds) * max(int(max_budget), 1) <= SMALL_SWEEP_EPISODES
 
 
 def _batch_for(n_seeds: int, max_budget: int):
     """The jitted batch a sweep of ``n_seeds`` seeds trained to ``max_budget`` episodes uses:
     ``_train_batch_small`` up to :data:`SMALL_SWEEP_EPISODES` seed-episodes, else
     ``_train_batch``."""
-    return _train_batch_small if _is_small(n_seeds, max_budget) else _train_batch
+    small = int(n_seeds) * max(int(max_budget), 1) <= SMALL_SWEEP_EPISODES
+    return _train_batch_small if small else _train_batch
 
 
 @functools.lru_cache(maxsize=64)
 def _per_device_batch(mesh: Mesh, env: HTMEnv, cfg: AlgoConfig, n_test: int, inner: str,
                       small: bool):
-    """The batch of :func:`_batch_for` for seeds sharded over ``mesh``, as each device's own
-    program (:func:`hrcjax.sharding.per_device`): every device runs the flat loop of its own
-    seeds until they are done. Jitted as a whole the loop's condition (some seed of any device
+    """The batch of :func:`_batch_for` (``small``: ``_train_batch_small``'s compile options)
+    for seeds sharded over ``mesh``, as each device's own program
+    (:func:`hrcjax.sharding.per_device`): every device runs the flat loop of its own seeds
+    until they are done. Jitted as a whole the loop's condition (some seed of any device
     still running) was reduced across devices at every decision epoch: 1.3-2.0 M steps/s on
     two CPU devices against 3.9-4.5 M on one (Human Watch, 1024 seeds; docs/benchmarks.md).
     Cached, so a repeat call reuses its compilation."""
     body = functools.partial(_train_impl, env=env, cfg=cfg, n_test=n_test, inner=inner)
     return jax.jit(per_device(body, mesh, num_replicated=1),
-                   compiler_options=brief_program(level=1) if small else None)
+                   compiler_options=_SMALL_OPTIONS if small else None)
 
 
 def train(key: jax.Array, env: HTMEnv, cfg: AlgoConfig, budgets: Sequence[int], *,
