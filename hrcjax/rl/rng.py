@@ -182,19 +182,48 @@ class RawRNG(NamedTuple):
         if self.impl is not None:
             return sample_start(start_key(jax.random.wrap_key_data(ek, impl=self.impl)), env,
                                 params, start)
-        k_traj, k_pos = self.split2(self.fold_in(ek, jnp.uint32(START_TAG)))
-        u = self.uniform(k_pos, 1)[0]
-        if start == "uniform":
-            states = np.flatnonzero(~np.asarray(env.tables.terminal)).astype(np.int32)
-            i = jnp.minimum(jnp.floor(u * len(states)), len(states) - 1).astype(jnp.int32)
-            return jnp.asarray(states)[i]
-        if start != "path":
+        if start == "path":
+            return self._path_state(env, params, *self._path_draws(env, ek))
+        if start != "uniform":
             raise ValueError(f"unknown start {start!r}")
-        draws = self.uniform(k_traj, max(1, htm._num_draws(env.task.root)))
+        _, k_pos = self.split2(self.fold_in(ek, jnp.uint32(START_TAG)))
+        u = self.uniform(k_pos, 1)[0]
+        states = np.flatnonzero(~np.asarray(env.tables.terminal)).astype(np.int32)
+        i = jnp.minimum(jnp.floor(u * len(states)), len(states) - 1).astype(jnp.int32)
+        return jnp.asarray(states)[i]
+
+    def _path_draws(self, env: HTMEnv, ek: jax.Array) -> tuple[jax.Array, jax.Array]:
+        """``start="path"``, written-out threefry: the trajectory's draws ``(D,)`` and the
+        position's uniform of the episode with raw key ``ek``."""
+        k_traj, k_pos = self.split2(self.fold_in(ek, jnp.uint32(START_TAG)))
+        return (self.uniform(k_traj, max(1, htm._num_draws(env.task.root))),
+                self.uniform(k_pos, 1)[0])
+
+    @staticmethod
+    def _path_state(env: HTMEnv, params: EnvParams, draws: jax.Array,
+                    u: jax.Array) -> jax.Array:
+        """The state at the position ``u`` picks of the trajectory ``draws`` make."""
         states, _, live = trajectory_path(sample_leaves(draws, env.task), env, params)
         n = jnp.sum(live.astype(jnp.int32))
         i = jnp.minimum(jnp.floor(u * n).astype(jnp.int32), n - 1)
         return states[i]
+
+    def start_states(self, env: HTMEnv, params: EnvParams, eks: jax.Array,
+                     start: str) -> jax.Array:
+        """:meth:`start_of_episode` of every raw episode key of ``eks (..., 2)``: the same
+        states. With ``"path"`` and the written-out threefry the draws of all the keys are
+        made first and passed through a ``lax.cond`` whose predicate (not batched) always
+        holds, so that XLA computes every draw once: fused, it recomputed the hash inside
+        each reduction of ``sample_leaves`` that reads the draws (a refill of 1024 x 128
+        chair episodes on one core: 0.091-0.097 s before, 0.073-0.079 s after)."""
+        batch, flat = eks.shape[:-1], eks.reshape(-1, 2)
+        if self.impl is not None or start != "path":
+            return jax.vmap(lambda ek: self.start_of_episode(env, params, ek, start))(
+                flat).reshape(batch)
+        draws, u = jax.vmap(lambda ek: self._path_draws(env, ek))(flat)
+        draws = jax.lax.cond(jnp.all(u < 2.0), lambda: draws, lambda: jnp.zeros_like(draws))
+        return jax.vmap(lambda d, uu: self._path_state(env, params, d, uu))(
+            draws, u).reshape(batch)
 
     def episode_start(self, env: HTMEnv, params: EnvParams, kd_train: jax.Array,
                       e: jax.Array | int, s: jax.Array | None = None

@@ -194,12 +194,9 @@ def _train_flat(env: HTMEnv, cfg: AlgoConfig, params: EnvParams, k_train: jax.Ar
     def fill(base):
         """Start states ``(N, C)`` and raw keys ``(N, C, 2)`` of episodes ``base .. base + C
         - 1`` of every seed."""
-        def one(kd, e):
-            ek = rng.fold_in(kd, e)
-            return rng.start_of_episode(env, params, ek, cfg.start), ek
-
-        return jax.vmap(lambda k, b0: jax.vmap(lambda c: one(k, b0 + c))(
+        eks = jax.vmap(lambda k, b0: jax.vmap(lambda c: rng.fold_in(k, b0 + c))(
             jnp.arange(_START_CHUNK)))(kd_train, base)
+        return rng.start_states(env, params, eks, cfg.start), eks
 
     # Jitted so that its three uses (two shape queries and the loop body) trace the sampler
     # once; XLA inlines the call, so the compiled program is unchanged.
