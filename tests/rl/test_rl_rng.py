@@ -42,6 +42,12 @@ def test_raw_start_state_equals_jax_random(start):
     new = jax.jit(jax.vmap(lambda k: jax.vmap(
         lambda e: raw.start_state(env, params, jax.random.key_data(k), e, start))(es)))(keys)
     np.testing.assert_array_equal(np.asarray(ref), np.asarray(new))
+    # the batched form the training loop's refill uses (draws first, then the states)
+    eks = jax.vmap(lambda k: jax.vmap(lambda e: raw.fold_in(jax.random.key_data(k), e))(es))(
+        keys)
+    batched = jax.jit(lambda e: raw.start_states(env, params, e, start))(eks)
+    assert batched.shape == ref.shape
+    np.testing.assert_array_equal(np.asarray(ref), np.asarray(batched))
 
 
 def test_raw_split_equals_jax_random():
