@@ -36,6 +36,7 @@ from __future__ import annotations
 import argparse
 import functools
 import json
+import os
 import sys
 import time
 from collections.abc import Sequence
@@ -144,8 +145,6 @@ def _cmd_prefs_export(args: argparse.Namespace) -> int:
 def _enable_compilation_cache() -> None:
     """Persist compiled sweeps across runs (``$HRCJAX_CACHE``, default ~/.cache/hrcjax/xla);
     a repeated reproduction then skips most of its compile time. ``HRCJAX_CACHE=off`` disables."""
-    import os
-
     import jax
 
     where = os.environ.get("HRCJAX_CACHE", str(Path.home() / ".cache" / "hrcjax" / "xla"))
@@ -203,6 +202,10 @@ def _say_done(name: str, seconds: float) -> None:
     print(f"== {name} done in {seconds:.1f} s", flush=True)
 
 
+_USER_ERRORS = (KeyError, ValueError, OSError)
+"""What the command reports as a user error (exit status 2) instead of a traceback."""
+
+
 def _report_error(e: Exception, where: str = "") -> int:
     """Prints ``hrcjax: error: WHERE MESSAGE`` for a user error (a KeyError's message without
     its quotes) and returns the exit status, 2."""
@@ -214,8 +217,6 @@ def _report_error(e: Exception, where: str = "") -> int:
 def _jobs(requested: int | None, chapters: int) -> int:
     """Processes for ``reproduce``: ``--jobs``, else one per CPU core this process may use (at
     most 4), never more than there are chapters."""
-    import os
-
     if requested is None:
         try:
             cores = len(os.sched_getaffinity(0))
@@ -253,7 +254,6 @@ def _reproduce_in_processes(plan: Any, args: argparse.Namespace, jobs: int,
     what runs a chapter, ``(name, config, out, seed=...)``, a module-level function (default
     :func:`hrcjax.experiments.runner.run_resolved`)."""
     import multiprocessing as mp
-    import os
     import queue
     import signal
 
@@ -333,8 +333,6 @@ def _reproduce_worker(tasks: Any, results: Any, stop: Any, seed: int, work: Any 
     out)`` from ``tasks`` until an end marker (None) or ``stop``, reporting ``("start", name,
     pid)`` and ``("end", name, exit status, seconds)`` on ``results``; the exit status is the
     one ``hrcjax reproduce NAME`` would return."""
-    import os
-
     from hrcjax.sharding import use_cpu_cores
 
     use_cpu_cores()
@@ -355,7 +353,7 @@ def _reproduce_worker(tasks: Any, results: Any, stop: Any, seed: int, work: Any 
             except KeyboardInterrupt:
                 print(f"hrcjax: reproduce {name}: interrupted", file=sys.stderr)
                 rc = 130
-            except (KeyError, ValueError, OSError) as e:
+            except _USER_ERRORS as e:
                 rc = _report_error(e, f"reproduce {name}: ")
             sys.stdout.flush()
             results.put(("end", name, rc, time.perf_counter() - start))
@@ -913,7 +911,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
         return int(args.func(args) or 0)
-    except (KeyError, ValueError, OSError) as e:
+    except _USER_ERRORS as e:
         return _report_error(e)
 
 
