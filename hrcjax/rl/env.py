@@ -296,8 +296,8 @@ def _joint_outcome(params: EnvParams, s: jax.Array, a: jax.Array, h: jax.Array,
 def step_u(
     u: jax.Array, env: HTMEnv, state: EnvState, action: jax.Array, params: EnvParams
 ) -> tuple[Obs, EnvState, jax.Array, StepInfo]:
-    """:func:`step` driven by three uniforms ``u (3,)`` instead of a key."""
-    u_h, u_j, u_next = u[0], u[1], u[2]
+    """:func:`step` driven by three uniforms ``u (3,)`` (``u_h, u_j, u_next``) instead of a
+    key; under human watch only ``u_h`` is read, and ``u`` may be ``(1,)``."""
     s = state.s
     R, _H = env.R, env.H
     J = params.trans_next.shape[-1]
@@ -307,6 +307,7 @@ def step_u(
     option = jnp.bool_(False)
     n_prim = jnp.int32(1)
     if env.scheme == "human_watch":
+        u_h = u[0]
         hj = _sample(params.hw_cdf[s, a], u_h)
         h, j = hj // J, hj % J
         s_prim, v_prim, bonus = _joint_outcome(params, s, a, h, j)
@@ -327,6 +328,7 @@ def step_u(
             s_next, valid = s_prim, v_prim
     else:
         h = state.h
+        u_j, u_next = u[1], u[2]
         j = _sample(params.trans_cdf[s, a, h], u_j)
         s_next, valid, bonus = _joint_outcome(params, s, a, h, j)
         if env.scheme == "communicative":

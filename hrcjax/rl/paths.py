@@ -18,9 +18,16 @@ Training start state (``AlgoConfig.start``; every Q-LEARNING procedure of Algs 1
 
 The start of episode ``e`` of a seed is drawn from its own key, :func:`start_key` of the
 episode key (:mod:`hrcjax.rl.rng`), so it does not depend on how the training loop is batched.
+
+The learners' sampler (:meth:`hrcjax.rl.rng.RawRNG.start_states`) follows a trajectory with
+:func:`path_automaton`, the walk of :func:`trajectory_path` as one table lookup per pair step
+(the same states: ``tests/rl/test_rl_rng.py``).
 """
 
 from __future__ import annotations
+
+import functools
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -29,7 +36,8 @@ import numpy as np
 from hrcjax.rl.env import EnvParams, HTMEnv
 from hrcjax.tasks.htm import sample_trajectories
 
-__all__ = ["STARTS", "START_TAG", "trajectory_path", "test_paths", "start_key", "sample_start"]
+__all__ = ["STARTS", "START_TAG", "trajectory_path", "test_paths", "start_key", "sample_start",
+           "PathAutomaton", "path_automaton", "path_start"]
 
 STARTS = ("initial", "path", "uniform")
 
@@ -60,6 +68,89 @@ def trajectory_path(leaves: jax.Array, env: HTMEnv,
     init = (params.start, jnp.int32(0), jnp.int32(0))
     _, out = jax.lax.scan(body, init, None, length=env.max_path)
     return out
+
+
+class PathAutomaton(NamedTuple):
+    """:func:`trajectory_path`'s walk as a deterministic automaton over its carried pairs
+    ``(task state s, leaf-level hypothesis y)`` reachable from ``(start, 0)``: ``Z`` nodes,
+    node 0 the start.
+
+    ``step (Z, L + 1)`` int32: ``2 * next node + (the step moves to the next leaf)`` by ``leaf +
+    1`` (``leaf = -1``: a trajectory's padding); ``state (Z,)`` int32: the node's task state;
+    ``live (Z,)`` bool: the node's hypothesis is not terminal."""
+
+    step: np.ndarray
+    state: np.ndarray
+    live: np.ndarray
+
+
+def _index(i: np.ndarray, n: int) -> np.ndarray:
+    """jnp's reading of an index into an axis of size ``n`` (negative from the end, clamped)."""
+    return np.clip(np.where(i < 0, i + n, i), 0, n - 1)
+
+
+@functools.lru_cache(maxsize=32)
+def path_automaton(env: HTMEnv) -> PathAutomaton:
+    """The :class:`PathAutomaton` of ``env``'s tables (built once per environment).
+
+    One step of :func:`trajectory_path` reads its pair, next state and next hypothesis from
+    four tables and the leaf; all of it depends on ``(s, y)`` and the leaf only, so the walk is
+    one lookup per pair step in a table of the reachable pairs (a breadth-first closure over
+    every leaf value, also leaves that do not continue ``y``, read as the walk reads them).
+    The table has at most ``S * Y`` rows (the chair: 115 of 81 * 92); no trajectory is
+    enumerated."""
+    T = env.tables
+    cur, leaf_of, pair_of, next_of, terminal = (np.asarray(getattr(T, f)) for f in (
+        "hyp_cur", "hyp_leaf", "hyp_pair", "hyp_next", "hyp_terminal"))
+    trans = np.asarray(T.trans_next)[..., 0]
+    S, R, H = trans.shape
+    Y = cur.shape[0]
+    leaf_values = np.arange(-1, len(env.task.leaf_names))
+    nodes = {(int(T.start), 0): 0}
+    order = [(int(T.start), 0)]
+    rows = []
+    head = 0
+    while head < len(order):
+        frontier = np.asarray(order[head:], np.int64)
+        head = len(order)
+        s, y = frontier[:, 0:1], frontier[:, 1:2]
+        boundary = cur[y] < 0
+        k = np.where(boundary, np.argmax(leaf_of[y[:, 0], :, None] == leaf_values, axis=1), 0)
+        live = ~terminal[y]
+        pair = pair_of[y, k]
+        s2 = np.where(live, trans[_index(s, S), _index(pair[..., 0], R),
+                                  _index(pair[..., 1], H)], s)
+        y2 = np.where(live, _index(next_of[y, k], Y), y)
+        for srow, yrow, inc in zip(s2, y2, (boundary & live)[:, 0], strict=True):
+            row = []
+            for key in zip(srow.tolist(), yrow.tolist(), strict=True):
+                if key not in nodes:
+                    nodes[key] = len(order)
+                    order.append(key)
+                row.append(2 * nodes[key] + int(inc))
+            rows.append(row)
+    states = np.asarray(order, np.int32)
+    return PathAutomaton(np.asarray(rows, np.int32), states[:, 0], ~terminal[states[:, 1]])
+
+
+def path_start(leaves: jax.Array, u: jax.Array, env: HTMEnv) -> jax.Array:
+    """``start="path"``: the state at position ``min(floor(u * n), n - 1)`` of the pair-level
+    path of ``leaves (T,)`` (a row of :func:`sample_trajectories`; ``n`` its live steps), as
+    :func:`sample_start` picks it from :func:`trajectory_path` with ``env.params()``, walked by
+    :func:`path_automaton` (two gathers per step instead of seven)."""
+    A = path_automaton(env)
+    step, live = jnp.asarray(A.step), jnp.asarray(A.live)
+    T = leaves.shape[0]
+
+    def body(c, _):
+        z, i = c
+        w = step[z, leaves[jnp.minimum(i, T - 1)] + 1]
+        return (w >> 1, i + (w & 1)), z
+
+    _, zs = jax.lax.scan(body, (jnp.int32(0), jnp.int32(0)), None, length=env.max_path)
+    n = jnp.sum(live[zs].astype(jnp.int32))
+    i = jnp.minimum(jnp.floor(u * n).astype(jnp.int32), n - 1)
+    return jnp.asarray(A.state)[zs[i]]
 
 
 def test_paths(key: jax.Array, env: HTMEnv, params: EnvParams, n: int):

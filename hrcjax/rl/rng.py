@@ -32,13 +32,13 @@ import numpy as np
 
 from hrcjax.rl import paths
 from hrcjax.rl.env import EnvParams, EnvState, HTMEnv, Obs, reset, reset_u
-from hrcjax.rl.paths import START_TAG, sample_start, start_key, trajectory_path
+from hrcjax.rl.paths import START_TAG, path_start, sample_start, start_key, trajectory_path
 from hrcjax.tasks import htm
 from hrcjax.tasks.htm import sample_leaves
 
-__all__ = ["step_uniforms", "episode_reset", "episode_start", "start_state", "threefry2x32",
-           "uses_threefry", "RawRNG", "sample_leaves", "test_paths", "split", "fold_in",
-           "uniform"]
+__all__ = ["step_uniforms", "step_width", "episode_reset", "episode_start", "start_state",
+           "threefry2x32", "uses_threefry", "RawRNG", "sample_leaves", "test_paths", "split",
+           "fold_in", "uniform"]
 
 
 def step_uniforms(episode_key: jax.Array, t: jax.Array) -> jax.Array:
@@ -46,6 +46,13 @@ def step_uniforms(episode_key: jax.Array, t: jax.Array) -> jax.Array:
     (:func:`hrcjax.rl.steps.select_action_u`), three for the human
     (:func:`hrcjax.rl.env.step_u`)."""
     return jax.random.uniform(jax.random.fold_in(episode_key, t), (6,))
+
+
+def step_width(env: HTMEnv) -> int:
+    """How many of the :func:`step_uniforms` a step of ``env`` reads, in order: the robot's
+    three (explore, random action, tie-break) and the human's, only ``u_h`` under human watch
+    (4), ``u_h, u_j, u_next`` otherwise (6; :func:`hrcjax.rl.env.step_u`)."""
+    return 4 if env.scheme == "human_watch" else 6
 
 
 def episode_reset(episode_key: jax.Array, env: HTMEnv, params: EnvParams,
@@ -148,9 +155,11 @@ class RawRNG(NamedTuple):
         bits = (o1 ^ o2) >> jnp.uint32(9) | jnp.uint32(0x3F800000)
         return jax.lax.bitcast_convert_type(bits, jnp.float32) - jnp.float32(1.0)
 
-    def step_uniforms(self, kd: jax.Array, t: jax.Array) -> jax.Array:
-        """:func:`step_uniforms` of a raw episode key."""
-        return self.uniform(self.fold_in(kd, t), 6)
+    def step_uniforms(self, kd: jax.Array, t: jax.Array, n: int = 6) -> jax.Array:
+        """:func:`step_uniforms` of a raw episode key; with ``n < 6`` its first ``n`` entries
+        only (the same values: entry i is the hash of counter i), for a step that reads no
+        more (:func:`step_width`)."""
+        return self.uniform(self.fold_in(kd, t), n)
 
     def split(self, kd: jax.Array, n: int) -> jax.Array:
         """``jax.random.split(key, n)`` of a raw key: raw keys ``(n, 2)``."""
@@ -202,11 +211,9 @@ class RawRNG(NamedTuple):
     @staticmethod
     def _path_state(env: HTMEnv, params: EnvParams, draws: jax.Array,
                     u: jax.Array) -> jax.Array:
-        """The state at the position ``u`` picks of the trajectory ``draws`` make."""
-        states, _, live = trajectory_path(sample_leaves(draws, env.task), env, params)
-        n = jnp.sum(live.astype(jnp.int32))
-        i = jnp.minimum(jnp.floor(u * n).astype(jnp.int32), n - 1)
-        return states[i]
+        """The state at the position ``u`` picks of the trajectory ``draws`` make (walked by
+        :func:`hrcjax.rl.paths.path_automaton`; ``params`` are ``env.params()``)."""
+        return path_start(sample_leaves(draws, env.task), u, env)
 
     def start_states(self, env: HTMEnv, params: EnvParams, eks: jax.Array,
                      start: str) -> jax.Array:

@@ -190,7 +190,8 @@ def reference_step(
 ) -> tuple[Learner, Obs, EnvState, jax.Array, StepInfo, jax.Array]:
     """One decision epoch of a batch of seeds (leading axis ``N`` on every argument but
     ``env``, ``cfg``, ``params``) from the six uniforms ``u (N, 6)`` of
-    :func:`hrcjax.rl.rng.step_uniforms`: the robot's choice, the step and the update (masked
+    :func:`hrcjax.rl.rng.step_uniforms` (or their first :func:`hrcjax.rl.rng.step_width`, 4
+    under human watch): the robot's choice, the step and the update (masked
     where ``active`` is False). Returns ``(learner', obs', state', done, info, reward)``."""
     action = jax.vmap(lambda lrn, o, uu: select_action_u(env, cfg, lrn, o, uu))(
         learner, obs, u[:, :3])

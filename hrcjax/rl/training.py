@@ -45,7 +45,7 @@ from hrcjax.rl import evaluation
 from hrcjax.rl.configs import AlgoConfig
 from hrcjax.rl.env import EnvParams, HTMEnv
 from hrcjax.rl.policy import Learner, init_learner
-from hrcjax.rl.rng import RawRNG, episode_reset, step_uniforms, uses_threefry
+from hrcjax.rl.rng import RawRNG, episode_reset, step_uniforms, step_width, uses_threefry
 from hrcjax.rl.rng import fold_in as rng_fold_in
 from hrcjax.rl.rng import split as rng_split
 from hrcjax.rl.steps import cached_step, init_row_values, reference_step
@@ -188,6 +188,7 @@ def _train_flat(env: HTMEnv, cfg: AlgoConfig, params: EnvParams, k_train: jax.Ar
     rng = RawRNG(None if uses_threefry(k_train) else jax.random.key_impl(k_train))
     kd_train = jax.random.key_data(k_train)
     fast = cfg.unvisited == "robot"
+    width = step_width(env)  # the uniforms a step reads: the others are not hashed
     random_start = cfg.start != "initial"
     n = jnp.arange(N)
 
@@ -203,7 +204,7 @@ def _train_flat(env: HTMEnv, cfg: AlgoConfig, params: EnvParams, k_train: jax.Ar
     fill = jax.jit(fill)
 
     def uniforms(sk, t):
-        return jax.vmap(rng.step_uniforms)(sk, t)
+        return jax.vmap(lambda k, tt: rng.step_uniforms(k, tt, width))(sk, t)
 
     def episode_starts(ep, reset, starts):
         """(obs, env state, raw key) of episode ``ep (N,)`` of every seed, and the chunks
@@ -321,15 +322,20 @@ def _batch_for(n_seeds: int, max_budget: int):
 
 @functools.lru_cache(maxsize=64)
 def _per_device_batch(mesh: Mesh, env: HTMEnv, cfg: AlgoConfig, n_test: int, inner: str,
-                      small: bool):
+                      small: bool, learner: bool = True):
     """The batch of :func:`_batch_for` (``small``: ``_train_batch_small``'s compile options)
     for seeds sharded over ``mesh``, as each device's own program
     (:func:`hrcjax.sharding.per_device`): every device runs the flat loop of its own seeds
     until they are done. Jitted as a whole the loop's condition (some seed of any device
     still running) was reduced across devices at every decision epoch: 1.3-2.0 M steps/s on
     two CPU devices against 3.9-4.5 M on one (Human Watch, 1024 seeds; docs/benchmarks.md).
-    Cached, so a repeat call reuses its compilation."""
-    body = functools.partial(_train_impl, env=env, cfg=cfg, n_test=n_test, inner=inner)
+    Cached, so a repeat call reuses its compilation. Without ``learner`` it returns the curves
+    only, ``(outs, None)``: :func:`hrcjax.sharding.shard_runs` hands back every output as
+    NumPy arrays, and the tables of 1024 chair seeds (34 MB) took 20-30 ms to gather."""
+    def body(keys, budgets):
+        outs, lrn = _train_impl(keys, budgets, env=env, cfg=cfg, n_test=n_test, inner=inner)
+        return outs, (lrn if learner else None)
+
     return jax.jit(per_device(body, mesh, num_replicated=1),
                    compiler_options=_SMALL_OPTIONS if small else None)
 
@@ -402,7 +408,8 @@ def train_curves(
         if devices is None:
             return batch(ks, jnp.asarray(bud), env, cfg, int(n_test), inner)
         mesh = make_mesh(devices)
-        fn = _per_device_batch(mesh, env, cfg, int(n_test), inner, batch is _train_batch_small)
+        fn = _per_device_batch(mesh, env, cfg, int(n_test), inner, batch is _train_batch_small,
+                               return_learner)
         return shard_runs(fn, ks, np.asarray(bud, np.int32), devices=mesh,
                           runs_per_device=runs_per_device)
 

@@ -456,6 +456,16 @@ def _place(
     seqs: Sequence[jax.Array], lens: Sequence[jax.Array], offsets: Sequence[jax.Array], size: int
 ) -> jax.Array:
     """Writes each padded child sequence at its offset in an array of ``size`` (-1 padded)."""
+    if size * sum(int(s.shape[0]) for s in seqs) <= _PLACE_COMPARE_MAX:
+        # Entry p is the child entry k with off + k == p (k < n; the children's spans are
+        # disjoint), found by comparisons: one fused kernel instead of a scatter per child.
+        p = jnp.arange(size)[:, None]
+        out = jnp.zeros((size,), jnp.int32)
+        for seq, n, off in zip(seqs, lens, offsets, strict=True):
+            k = jnp.arange(seq.shape[0])[None, :]
+            hit = (p == off + k) & (k < n)
+            out = out + jnp.sum(jnp.where(hit, seq[None, :] + 1, 0), axis=1, dtype=jnp.int32)
+        return out - 1
     out = jnp.full((size,), -1, dtype=jnp.int32)
     for seq, n, off in zip(seqs, lens, offsets, strict=True):
         pos = jnp.arange(seq.shape[0])
@@ -472,6 +482,7 @@ def _num_draws(node: Node) -> int:
     return own + sum(_num_draws(c) for c in node.children)
 
 
+_PLACE_COMPARE_MAX = 1024  # size x child entries up to which _place compares instead of scattering
 _COMPARE_MAX = 16  # parallel nodes up to this many children order by comparisons, not a sort
 
 

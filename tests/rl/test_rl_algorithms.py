@@ -248,7 +248,8 @@ SHARD_SCRIPT = textwrap.dedent("""
     for k in one:
         np.testing.assert_array_equal(one[k], sh[k])
     # the sharded call compiles its per-device program once ...
-    fn = training._per_device_batch(make_mesh(jax.devices()), env, cfg, 5, "while", True)
+    fn = training._per_device_batch(make_mesh(jax.devices()), env, cfg, 5, "while", True,
+                                    False)
     assert fn._cache_size() == 1, fn._cache_size()
     # ... a repeat call with new keys reuses it
     again = train_curves(jax.random.key(1), env, cfg, [2, 6], n_seeds=5, devices=jax.devices())
