@@ -148,9 +148,14 @@ def path_start(leaves: jax.Array, u: jax.Array, env: HTMEnv) -> jax.Array:
         return (w >> 1, i + (w & 1)), z
 
     _, zs = jax.lax.scan(body, (jnp.int32(0), jnp.int32(0)), None, length=env.max_path)
-    n = jnp.sum(live[zs].astype(jnp.int32))
-    i = jnp.minimum(jnp.floor(u * n).astype(jnp.int32), n - 1)
-    return jnp.asarray(A.state)[zs[i]]
+    return jnp.asarray(A.state)[zs[_position(u, live[zs])]]
+
+
+def _position(u: jax.Array, live: jax.Array) -> jax.Array:
+    """The position ``min(floor(u * n), n - 1)`` of a path's ``n`` live steps (``live (P,)``)
+    that ``start="path"`` starts at."""
+    n = jnp.sum(live.astype(jnp.int32))
+    return jnp.minimum(jnp.floor(u * n).astype(jnp.int32), n - 1)
 
 
 def test_paths(key: jax.Array, env: HTMEnv, params: EnvParams, n: int):
@@ -180,9 +185,7 @@ def sample_start(key: jax.Array, env: HTMEnv, params: EnvParams, start: str) -> 
     if start == "path":
         leaves, _ = sample_trajectories(k_traj, env.task, 1)
         states, _, live = trajectory_path(leaves[0], env, params)
-        n = jnp.sum(live.astype(jnp.int32))
-        i = jnp.minimum(jnp.floor(u * n).astype(jnp.int32), n - 1)
-        return states[i]
+        return states[_position(u, live)]
     raise ValueError(f"start must be one of {STARTS}, got {start!r}")
 
 
