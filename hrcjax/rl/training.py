@@ -43,7 +43,7 @@ from jax.sharding import Mesh
 from hrcjax.compile_options import brief_program
 from hrcjax.rl import evaluation
 from hrcjax.rl.configs import AlgoConfig
-from hrcjax.rl.env import EnvParams, HTMEnv
+from hrcjax.rl.env import EnvParams, EnvState, HTMEnv, Obs
 from hrcjax.rl.policy import Learner, init_learner
 from hrcjax.rl.rng import RawRNG, episode_reset, step_uniforms, step_width, uses_threefry
 from hrcjax.rl.rng import fold_in as rng_fold_in
@@ -71,6 +71,26 @@ def _masked(done, new, old):
     return jax.tree.map(
         lambda n, o: jnp.where(done.reshape(done.shape + (1,) * (n.ndim - done.ndim)), o, n),
         new, old)
+
+
+def _varying(env: HTMEnv, obs: Obs, st: EnvState) -> tuple:
+    """The fields of ``(obs, st)`` that can change under ``env``'s scheme: the observation,
+    state and epoch, the pending human action but under human watch, the reply under
+    communicative (the others are -1 throughout, and ``obs.human`` repeats ``h`` or the reply;
+    :func:`hrcjax.rl.env.reset_u`, :func:`hrcjax.rl.env.step_u`). The flat loop carries only
+    these: carried, a constant field cost a select and a copy per decision epoch."""
+    return (obs.x, st.s, st.t, None if env.scheme == "human_watch" else st.h,
+            st.reply if env.scheme == "communicative" else None)
+
+
+def _rebuild(env: HTMEnv, v: tuple) -> tuple[Obs, EnvState]:
+    """``(obs, st)`` from :func:`_varying`'s fields."""
+    x, s, t, h, reply = v
+    none = jnp.full_like(s, -1)
+    h = none if h is None else h
+    reply = none if reply is None else reply
+    human = {"human_watch": none, "robot_watch": h, "communicative": reply}[env.scheme]
+    return Obs(x, human), EnvState(s=s, h=h, reply=reply, t=t)
 
 
 def _batch_step(env: HTMEnv, cfg: AlgoConfig, params: EnvParams, carry, t, ep_keys):
@@ -236,11 +256,13 @@ def _train_flat(env: HTMEnv, cfg: AlgoConfig, params: EnvParams, k_train: jax.Ar
     # per seed: episode index in ep; the uniforms of the coming step are carried (computed at
     # the end of the previous iteration) so that XLA materialises them once
     u0 = placeholder(jax.eval_shape(uniforms, sk0, st0.t))
-    run0 = (obs0, st0, sk0, zero, (zero, zero, zero), u0, starts0, jnp.bool_(True))
+    run0 = (_varying(env, obs0, st0), sk0, zero, (zero, zero, zero), u0, starts0,
+            jnp.bool_(True))
     learner0 = (learner0, init_row_values(env, N) if fast else None)
 
     def body(c, b):
-        (learner, rv), (obs, st, sk, ep, totals, u, starts, first) = c
+        (learner, rv), (v, sk, ep, totals, u, starts, first) = c
+        obs, st = _rebuild(env, v)
         active = (ep < b) & ~first
         if fast:
             learner, rv, obs2, st2, done, info = cached_step(env, cfg, params, learner, rv,
@@ -258,11 +280,12 @@ def _train_flat(env: HTMEnv, cfg: AlgoConfig, params: EnvParams, k_train: jax.Ar
         obs2, st2 = _masked(~active, (obs2, st2), (obs, st))
         obs2, st2, sk2 = _masked(~reset, new, (obs2, st2, sk))
         u2 = uniforms(sk2, st2.t)
-        return (learner, rv), (obs2, st2, sk2, ep2, totals, u2, starts, jnp.bool_(False))
+        return (learner, rv), (_varying(env, obs2, st2), sk2, ep2, totals, u2, starts,
+                               jnp.bool_(False))
 
     def segment(c, b):
-        lrn, run = jax.lax.while_loop(lambda c: jnp.any(c[1][3] < b), lambda c: body(c, b), c)
-        return (lrn, run), (evaluate_at(lrn[0], b), run[4])
+        lrn, run = jax.lax.while_loop(lambda c: jnp.any(c[1][2] < b), lambda c: body(c, b), c)
+        return (lrn, run), (evaluate_at(lrn[0], b), run[3])
 
     ((learner, _), _), (ev, totals) = jax.lax.scan(segment, (learner0, run0), budgets)
     return learner, ev, totals
