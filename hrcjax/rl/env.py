@@ -72,6 +72,7 @@ __all__ = [
     "EnvParams",
     "EnvState",
     "Obs",
+    "observed_human",
     "StepInfo",
     "reset",
     "reset_u",
@@ -234,13 +235,18 @@ def _sample(cdf: jax.Array, u: jax.Array) -> jax.Array:
     return jnp.minimum(jnp.sum(cdf <= u), cdf.shape[-1] - 1).astype(jnp.int32)
 
 
-def _observe(env: HTMEnv, p: EnvParams, st: EnvState) -> Obs:
-    x = p.obs[st.s]
+def observed_human(env: HTMEnv, st: EnvState) -> jax.Array:
+    """``Obs.human`` of a state: the pending human action (robot watch), the reply
+    (communicative), else -1 (of ``st.s``'s shape)."""
     if env.scheme == "robot_watch":
-        return Obs(x, st.h)
+        return st.h
     if env.scheme == "communicative":
-        return Obs(x, st.reply)
-    return Obs(x, jnp.int32(-1))
+        return st.reply
+    return jnp.full_like(st.s, -1)
+
+
+def _observe(env: HTMEnv, p: EnvParams, st: EnvState) -> Obs:
+    return Obs(p.obs[st.s], observed_human(env, st))
 
 
 def reset(key: jax.Array, env: HTMEnv, params: EnvParams) -> tuple[Obs, EnvState]:

@@ -37,7 +37,7 @@ from hrcjax.rl.env import EnvParams, HTMEnv
 from hrcjax.tasks.htm import sample_trajectories
 
 __all__ = ["STARTS", "START_TAG", "trajectory_path", "test_paths", "start_key", "sample_start",
-           "PathAutomaton", "path_automaton", "path_start"]
+           "PathAutomaton", "path_automaton", "path_start", "uniform_start"]
 
 STARTS = ("initial", "path", "uniform")
 
@@ -151,6 +151,13 @@ def path_start(leaves: jax.Array, u: jax.Array, env: HTMEnv) -> jax.Array:
     return jnp.asarray(A.state)[zs[_position(u, live[zs])]]
 
 
+def uniform_start(u: jax.Array, env: HTMEnv) -> jax.Array:
+    """``start="uniform"``: the non-terminal task state that the uniform ``u`` picks."""
+    states = np.flatnonzero(~np.asarray(env.tables.terminal)).astype(np.int32)
+    i = jnp.minimum(jnp.floor(u * len(states)), len(states) - 1).astype(jnp.int32)
+    return jnp.asarray(states)[i]
+
+
 def _position(u: jax.Array, live: jax.Array) -> jax.Array:
     """The position ``min(floor(u * n), n - 1)`` of a path's ``n`` live steps (``live (P,)``)
     that ``start="path"`` starts at."""
@@ -179,9 +186,7 @@ def sample_start(key: jax.Array, env: HTMEnv, params: EnvParams, start: str) -> 
     k_traj, k_pos = jax.random.split(key)
     u = jax.random.uniform(k_pos)
     if start == "uniform":
-        states = np.flatnonzero(~np.asarray(env.tables.terminal)).astype(np.int32)
-        i = jnp.minimum(jnp.floor(u * len(states)), len(states) - 1).astype(jnp.int32)
-        return jnp.asarray(states)[i]
+        return uniform_start(u, env)
     if start == "path":
         leaves, _ = sample_trajectories(k_traj, env.task, 1)
         states, _, live = trajectory_path(leaves[0], env, params)

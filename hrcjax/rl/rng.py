@@ -32,7 +32,14 @@ import numpy as np
 
 from hrcjax.rl import paths
 from hrcjax.rl.env import EnvParams, EnvState, HTMEnv, Obs, reset, reset_u
-from hrcjax.rl.paths import START_TAG, path_start, sample_start, start_key, trajectory_path
+from hrcjax.rl.paths import (
+    START_TAG,
+    path_start,
+    sample_start,
+    start_key,
+    trajectory_path,
+    uniform_start,
+)
 from hrcjax.tasks import htm
 from hrcjax.tasks.htm import sample_leaves
 
@@ -192,14 +199,12 @@ class RawRNG(NamedTuple):
             return sample_start(start_key(jax.random.wrap_key_data(ek, impl=self.impl)), env,
                                 params, start)
         if start == "path":
-            return self._path_state(env, params, *self._path_draws(env, ek))
+            draws, u = self._path_draws(env, ek)
+            return path_start(sample_leaves(draws, env.task), u, env)
         if start != "uniform":
             raise ValueError(f"unknown start {start!r}")
         _, k_pos = self.split2(self.fold_in(ek, jnp.uint32(START_TAG)))
-        u = self.uniform(k_pos, 1)[0]
-        states = np.flatnonzero(~np.asarray(env.tables.terminal)).astype(np.int32)
-        i = jnp.minimum(jnp.floor(u * len(states)), len(states) - 1).astype(jnp.int32)
-        return jnp.asarray(states)[i]
+        return uniform_start(self.uniform(k_pos, 1)[0], env)
 
     def _path_draws(self, env: HTMEnv, ek: jax.Array) -> tuple[jax.Array, jax.Array]:
         """``start="path"``, written-out threefry: the trajectory's draws ``(D,)`` and the
@@ -207,13 +212,6 @@ class RawRNG(NamedTuple):
         k_traj, k_pos = self.split2(self.fold_in(ek, jnp.uint32(START_TAG)))
         return (self.uniform(k_traj, max(1, htm._num_draws(env.task.root))),
                 self.uniform(k_pos, 1)[0])
-
-    @staticmethod
-    def _path_state(env: HTMEnv, params: EnvParams, draws: jax.Array,
-                    u: jax.Array) -> jax.Array:
-        """The state at the position ``u`` picks of the trajectory ``draws`` make (walked by
-        :func:`hrcjax.rl.paths.path_automaton`; ``params`` are ``env.params()``)."""
-        return path_start(sample_leaves(draws, env.task), u, env)
 
     def start_states(self, env: HTMEnv, params: EnvParams, eks: jax.Array,
                      start: str) -> jax.Array:
@@ -229,7 +227,8 @@ class RawRNG(NamedTuple):
                 flat).reshape(batch)
         draws, u = jax.vmap(lambda ek: self._path_draws(env, ek))(flat)
         draws = jax.lax.cond(jnp.all(u < 2.0), lambda: draws, lambda: jnp.zeros_like(draws))
-        return jax.vmap(lambda d, uu: self._path_state(env, params, d, uu))(
+        # the trajectory walked by hrcjax.rl.paths.path_automaton (params: env.params())
+        return jax.vmap(lambda d, uu: path_start(sample_leaves(d, env.task), uu, env))(
             draws, u).reshape(batch)
 
     def episode_start(self, env: HTMEnv, params: EnvParams, kd_train: jax.Array,

@@ -43,7 +43,7 @@ from jax.sharding import Mesh
 from hrcjax.compile_options import brief_program
 from hrcjax.rl import evaluation
 from hrcjax.rl.configs import AlgoConfig
-from hrcjax.rl.env import EnvParams, EnvState, HTMEnv, Obs
+from hrcjax.rl.env import EnvParams, EnvState, HTMEnv, Obs, observed_human
 from hrcjax.rl.policy import Learner, init_learner
 from hrcjax.rl.rng import RawRNG, episode_reset, step_uniforms, step_width, uses_threefry
 from hrcjax.rl.rng import fold_in as rng_fold_in
@@ -87,10 +87,8 @@ def _rebuild(env: HTMEnv, v: tuple) -> tuple[Obs, EnvState]:
     """``(obs, st)`` from :func:`_varying`'s fields."""
     x, s, t, h, reply = v
     none = jnp.full_like(s, -1)
-    h = none if h is None else h
-    reply = none if reply is None else reply
-    human = {"human_watch": none, "robot_watch": h, "communicative": reply}[env.scheme]
-    return Obs(x, human), EnvState(s=s, h=h, reply=reply, t=t)
+    st = EnvState(s=s, h=none if h is None else h, reply=none if reply is None else reply, t=t)
+    return Obs(x, observed_human(env, st)), st
 
 
 def _batch_step(env: HTMEnv, cfg: AlgoConfig, params: EnvParams, carry, t, ep_keys):
