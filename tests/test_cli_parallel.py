@@ -29,6 +29,18 @@ def record(name: str, cfg: object, out: str, seed: int = 0) -> dict:
     return {}
 
 
+def record_together(name: str, cfg: object, out: str, seed: int = 0) -> dict:
+    """:func:`record`, and no chapter ends before two have started: a worker that spawned
+    late (under load, a second process can take longer to start than a chapter here takes)
+    still takes its first chapter before the other worker takes a third."""
+    record(name, cfg, out, seed)
+    deadline = time.time() + 60
+    while len(list(Path(out).parent.glob("*/ran.json"))) < 2 and time.time() < deadline:
+        time.sleep(0.05)
+    time.sleep(0.3)
+    return {}
+
+
 def fail_ch4(name: str, cfg: object, out: str, seed: int = 0) -> dict:
     if name == "ch4":
         raise ValueError("no such file: x.csv")
@@ -56,7 +68,8 @@ def _ran(tmp_path: Path) -> dict[str, dict]:
 
 def test_every_chapter_runs_once_in_a_worker_heaviest_first(tmp_path, capsys):
     names = sorted(runner.EXPERIMENTS)
-    assert cli._reproduce_in_processes(_plan(names), _args(tmp_path), 2, work=record) == 0
+    assert cli._reproduce_in_processes(_plan(names), _args(tmp_path), 2,
+                                       work=record_together) == 0
     ran = _ran(tmp_path)
     assert sorted(ran) == names
     assert all(r["name"] == n and r["cfg"] == f"config of {n}" and r["seed"] == 7
