@@ -2,6 +2,8 @@
 
     python benchmarks/bench_ch4.py [--figure fig4_5] [--runs 10] [--iters 50]
                                    [--buckets 16 64] [--no-sweep] [--no-table]
+    python benchmarks/bench_ch4.py --fit-runs [--figure fig4_12] [--runs 100]
+                                   [--states 16 64 128 256] [--repeats 2]
 
 1. The whole sweep as ``hrcjax reproduce`` runs it (:func:`hrcjax.experiments.ch4.sweep`, with
    its background compilation), in a fresh Python process, compilation included, no persistent
@@ -9,6 +11,12 @@
 2. Per number of hidden states K (in this process, compiled shapes shared across K as the
    sweep shares them): the first call (compile, if its padded shape is new, + run) and a second
    call with new keys (steady state), wall and CPU seconds, and the totals.
+
+``--fit-runs`` instead times the fit stage alone (EM of every run, as the sweep calls it) with
+the runs vmapped and with them mapped one after another (``lax.map``), interleaved, best of
+``--repeats`` steady calls each, on one device or sharded over ``--devices`` CPU devices as
+``hrcjax reproduce`` shards them (issue 16: whether batching the runs is faster;
+``sweep(..., fit_runs=)``, :data:`hrcjax.experiments.ch4.FIT_RUNS`).
 
 No persistent XLA cache is enabled here (only ``hrcjax reproduce`` turns it on).
 """
@@ -24,7 +32,9 @@ import sys
 import time
 
 import jax
+import numpy as np
 
+from hrcjax.experiments import ch4
 from hrcjax.experiments.ch4 import EXPERIMENTS, padded_size, sweep_states
 
 _SWEEP = """
@@ -50,6 +60,49 @@ def _fresh_sweep(figure: str, runs: int, iters: int, buckets: tuple[int, ...] | 
             f"CPU (load {load:.2f} -> {os.getloadavg()[0]:.2f})")
 
 
+def _cpu_timed(fn, *args) -> tuple[float, float, object]:
+    t0, c0 = time.perf_counter(), time.process_time()
+    out = jax.block_until_ready(fn(*args))
+    return time.perf_counter() - t0, time.process_time() - c0, out
+
+
+def fit_runs_table(cfg: ch4.Ch4Config, buckets: tuple[int, ...] | None, repeats: int,
+                   devices: int = 1) -> None:
+    """The fit stage per K, runs vmapped against runs mapped (``lax.map``), same inputs; with
+    ``devices > 1`` the runs are sharded over that many CPU devices as ``hrcjax reproduce``
+    shards them (:func:`hrcjax.sharding.shard_runs`)."""
+    from hrcjax.sharding import shard_runs
+
+    print(f"# fit stage on {len(jax.devices()[:devices])} device(s)")
+    print(f"{'K':>5} {'padded':>6} {'vmap s':>8} {'map s':>8} {'vmap cpu s':>11} "
+          f"{'map cpu s':>10} {'vmap/map':>9} {'same bits':>10}")
+    fit_cfg = ch4._stage_cfg(cfg, ch4.FIT_FIELDS)
+    for k in cfg.states:
+        keys = jax.random.split(jax.random.fold_in(jax.random.key(0), k), cfg.runs)
+        data = ch4._data(cfg, keys)
+        kp = padded_size(k, buckets)
+        k_arr = jax.numpy.asarray(k, "int32")
+        args = (keys, data["train_obs"], data["train_mask"])
+        fns = {}
+        for m in (False, True):
+            f = ch4._compiled_fit(fit_cfg, kp, m)
+            fns[m] = ((lambda *b, f=f, ka=k_arr: f(*b, ka)) if devices == 1 else
+                      (lambda *b, f=f, ka=k_arr: shard_runs(lambda x: f(*x, ka), b,
+                                                            devices=jax.devices()[:devices])))
+        outs = {m: jax.block_until_ready(f(*args)) for m, f in fns.items()}  # compile
+        best = {m: (np.inf, np.inf) for m in fns}
+        for _ in range(repeats):
+            for m, f in fns.items():
+                wall, cpu, _ = _cpu_timed(f, *args)
+                best[m] = min(best[m], (wall, cpu))
+        same = all(bool(np.array_equal(a, b)) for a, b in
+                   zip(jax.tree.leaves(outs[False]), jax.tree.leaves(outs[True]), strict=True))
+        v, m = best[False], best[True]
+        print(f"{k:>5} {kp:>6} {v[0]:>8.2f} {m[0]:>8.2f} {v[1]:>11.2f} {m[1]:>10.2f} "
+              f"{v[0] / m[0]:>9.2f} {str(same):>10}", flush=True)
+    print(f"# load {os.getloadavg()[0]:.2f}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--figure", default="fig4_5", choices=sorted(EXPERIMENTS))
@@ -60,7 +113,18 @@ def main() -> None:
                     help="state padding sizes (default: ch4.STATE_BUCKETS; none given: no padding)")
     ap.add_argument("--no-sweep", action="store_true", help="skip the fresh-process sweep")
     ap.add_argument("--no-table", action="store_true", help="skip the per-K table")
+    ap.add_argument("--fit-runs", action="store_true",
+                    help="only time the fit stage, runs vmapped against runs mapped")
+    ap.add_argument("--repeats", type=int, default=2, help="steady calls per variant (--fit-runs)")
+    ap.add_argument("--devices", type=int, default=1,
+                    help="CPU devices to shard the runs over (--fit-runs; 2 as hrcjax reproduce)")
+    ap.add_argument("--profile", choices=sorted(ch4.PROFILES), default=None,
+                    help="apply a reading profile (--fit-runs; default: the config's fields)")
     args = ap.parse_args()
+    if args.devices > 1:
+        from hrcjax.sharding import use_cpu_cores
+
+        use_cpu_cores(args.devices)
     buckets = None if args.buckets is None else tuple(args.buckets)
     cfg = dataclasses.replace(EXPERIMENTS[args.figure], runs=args.runs, em_iters=args.iters)
     if args.states:
@@ -70,6 +134,12 @@ def main() -> None:
           f"{'default' if buckets is None else buckets}")
     print(f"# {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
           f"jax {jax.__version__}, load {os.getloadavg()[0]:.2f}", flush=True)
+    if args.fit_runs:
+        if args.profile:
+            cfg = ch4.apply_profile(cfg, args.profile)
+            print(f"# profile {args.profile}: init {cfg.init}, labelled {cfg.labelled}")
+        fit_runs_table(cfg, buckets, args.repeats, args.devices)
+        return
     if not args.no_sweep:
         if args.states:
             print("# (the fresh-process sweep runs the figure's own K list)")

@@ -3,19 +3,21 @@
 Each figure is a named :class:`Ch4Config` (thesis sizes by default, see :data:`EXPERIMENTS`).
 For one number of hidden states ``K`` a whole figure column -- every run and every number of
 labelled trajectories -- is computed by four jitted calls vmapped over the runs
-(:func:`sweep_states`): two data stages draw from each run's key a fresh task instance (leaf
-signatures), a training set and the labelled subset, then the test trajectories and the
-random baseline (they do not depend on ``K``); the fit stage draws the HMM's random start and
-trains the task HMM by EM; the score stage fits the preference model (Eq 4.1) on the labelled
-trajectories, predicts the test trajectories' behaviours one step ahead (Eq 4.4) and counts
-errors for every label count at once (:mod:`hrcjax.support.decisions`). Each stage is
-compiled once per setting it reads (:data:`FIT_FIELDS` etc.) and input shape, so figures
-that differ elsewhere (tasks, preference sets) share its compilations. ``K`` sets shapes, so
-:func:`sweep` loops over it in Python; ``K`` is padded with inert states to a few compiled
-sizes (:data:`STATE_BUCKETS`) and the compiled functions are cached (and compiled in the
-background while earlier ``K`` run). The runs axis can be sharded over devices
-(``devices=``, also of several processes), with identical errors (the log-likelihood's float
-rounding can depend on the runs per device unless ``runs_per_device`` fixes it).
+(:func:`sweep_states`; ``fit_runs="map"`` runs the fit stage's runs one after another, as fast
+or faster on one device from 64 states on, :data:`FIT_RUNS`). Two data stages draw from each
+run's key a fresh task instance (leaf signatures), a training set and the labelled subset, then
+the test trajectories and the random baseline (they do not depend on ``K``); the fit stage
+draws the HMM's random start and trains the task HMM by EM; the score stage fits the preference
+model (Eq 4.1) on the labelled trajectories, predicts the test trajectories' behaviours one
+step ahead (Eq 4.4) and counts errors for every label count at once
+(:mod:`hrcjax.support.decisions`). Each stage is compiled once per setting it reads
+(:data:`FIT_FIELDS` etc.) and input shape, so figures that differ elsewhere (tasks, preference
+sets) share its compilations. ``K`` sets shapes, so :func:`sweep` loops over it in Python;
+``K`` is padded with inert states to a few compiled sizes (:data:`STATE_BUCKETS`) and the
+compiled functions are cached (and compiled in the background while earlier ``K`` run). The
+runs axis can be sharded over devices (``devices=``, also of several processes), with identical
+errors (the log-likelihood's float rounding can depend on the runs per device unless
+``runs_per_device`` fixes it; a mapped fit stage's does not).
 
 ``hrcjax reproduce ch4 [--quick] [--runs N] [--seed S] [--out DIR]`` runs :func:`run_config`
 with the :class:`Ch4RunConfig` that :mod:`hrcjax.experiments.runner` resolves (``--runs``: runs
@@ -88,9 +90,10 @@ from hrcjax.tasks.observations import ObjectArrays, compile_objects, object_mode
 from hrcjax.tasks.preference_sets import PreferenceArrays, candidate_labels, compile_preferences
 
 __all__ = ["Ch4Config", "Ch4RunConfig", "EXPERIMENTS", "PROFILES", "DEFAULT_PROFILE",
-           "STATE_BUCKETS", "TRAINING_FIELDS", "apply_profile", "default_config",
-           "group_configs", "padded_size", "precompile_groups", "quick_config", "sweep",
-           "sweep_group_states", "sweep_states", "run", "run_config", "training_key"]
+           "STATE_BUCKETS", "FIT_RUNS", "TRAINING_FIELDS", "apply_profile",
+           "default_config", "group_configs", "padded_size",
+           "precompile_groups", "quick_config", "sweep", "sweep_group_states", "sweep_states",
+           "run", "run_config", "training_key"]
 
 _POW2 = tuple(2**i for i in range(1, 9))  # 2 .. 256
 _NUM_RULES = 4  # rule arrays padded so preference sets share compilations
@@ -604,12 +607,39 @@ def _data(cfg: Ch4Config, keys: Any, run: Any = None) -> dict[str, Any]:
     return {**train, **test}
 
 
+#: How the fit stage goes over the runs (``fit_runs`` of :func:`sweep` and
+#: :func:`sweep_states`): ``"vmap"`` (default) as one batch, ``"map"`` one after another
+#: (``lax.map``). Batched, every array of the EM loop has a runs axis ((R, N, T, K)
+#: posteriors: 20 MB per array for 10 Fig 4.12 runs at K = 128, 200 MB for 100), streamed
+#: through memory at every step; one run at a time stays in cache. Fit stage on 2 CPU cores,
+#: vmap time / map time (``benchmarks/bench_ch4.py --fit-runs``, docs/benchmarks.md issue 16
+#: section 9): on one device 1.44-1.59 at K = 64-128 with 100 Fig 4.12 runs and 0.96-1.42 at
+#: K = 64-256 with 10 runs (at K = 16 0.83-1.32); sharded over the two CPU devices that
+#: ``hrcjax reproduce`` makes, 0.65-0.94 at K = 64-256 (the two devices' unbatched products
+#: slow each other down). ``"vmap"`` stays the default: it is the faster one where the
+#: reproductions run, and the two modes differ in float rounding, which a 256-state EM can
+#: carry into an error count, so switching would move the reproductions' results.
+FIT_RUNS: tuple[str, ...] = ("vmap", "map")
+
+
+def _check_fit_runs(fit_runs: str) -> bool:
+    """Whether ``fit_runs`` (a :data:`FIT_RUNS` name) maps the runs; ValueError otherwise."""
+    if fit_runs not in FIT_RUNS:
+        raise ValueError(f"fit_runs must be one of {FIT_RUNS}, got {fit_runs!r}")
+    return fit_runs == "map"
+
+
 @functools.lru_cache(maxsize=64)
-def _compiled_fit(fit_cfg: Ch4Config, padded_states: int):
-    """``(keys (R,), train_obs, train_mask, K) -> (params, log_likelihood (R,))``."""
+def _compiled_fit(fit_cfg: Ch4Config, padded_states: int, mapped: bool = False):
+    """``(keys (R,), train_obs, train_mask, K) -> (params, log_likelihood (R,))``; the runs
+    vmapped, or mapped one after another (``mapped``, :data:`FIT_RUNS`)."""
     fn = functools.partial(_fit_task_model, cfg=fit_cfg, padded_states=padded_states)
-    return jax.jit(jax.vmap(fn, in_axes=(0, 0, 0, None)),
-                   compiler_options=_FIT_COMPILER_OPTIONS)
+    if mapped:
+        def over_runs(keys, obs, mask, k):
+            return jax.lax.map(lambda run: fn(*run, k), (keys, obs, mask))
+    else:
+        over_runs = jax.vmap(fn, in_axes=(0, 0, 0, None))
+    return jax.jit(over_runs, compiler_options=_FIT_COMPILER_OPTIONS)
 
 
 @functools.lru_cache(maxsize=64)
@@ -668,6 +698,7 @@ def sweep_states(
     *,
     buckets: Sequence[int] | None = None,
     runs_per_device: int | None = None,
+    fit_runs: str = "vmap",
 ) -> dict[str, np.ndarray]:
     """Every run and label count for one number of hidden states: four jitted, vmapped calls.
 
@@ -686,6 +717,10 @@ def sweep_states(
             (:func:`hrcjax.sharding.shard_runs`: fixed, the float rounding of
             ``log_likelihood`` does not depend on the number of devices or processes; the
             errors never do).
+        fit_runs: how the fit stage goes over the runs, ``"vmap"`` (default) or ``"map"``
+            (:data:`FIT_RUNS`: ``"map"`` is as fast or faster on one device from K = 64 on, slower
+            sharded over the CPU devices of one host; its float rounding differs from
+            ``"vmap"``'s, and a mapped run's fit does not depend on the runs beside it).
 
     Returns:
         ``errors`` ``(R, len(label_counts))`` mean errors per test trajectory (for tolerant
@@ -694,7 +729,7 @@ def sweep_states(
         ``baseline`` ``(R,)`` if asked for.
     """
     return sweep_group_states([cfg], num_states, keys, devices, buckets=buckets,
-                              runs_per_device=runs_per_device)[0]
+                              runs_per_device=runs_per_device, fit_runs=fit_runs)[0]
 
 
 def sweep_group_states(
@@ -705,6 +740,7 @@ def sweep_group_states(
     *,
     buckets: Sequence[int] | None = None,
     runs_per_device: int | None = None,
+    fit_runs: str = "vmap",
 ) -> list[dict[str, np.ndarray]]:
     """:func:`sweep_states` for configurations that share one task model: each run's HMM is
     trained once (on the first member's training trajectories, which every member's data
@@ -714,13 +750,15 @@ def sweep_group_states(
 
     Args:
         cfgs: configurations with equal :func:`training_key` (else ValueError).
-        num_states, keys, devices, buckets, runs_per_device: as :func:`sweep_states`.
+        num_states, keys, devices, buckets, runs_per_device, fit_runs: as
+            :func:`sweep_states`.
 
     Returns:
         One :func:`sweep_states` result per member, in order; for the same keys the errors
         equal those of training each member separately.
     """
     cfgs = tuple(cfgs)
+    mapped = _check_fit_runs(fit_runs)
     if not cfgs:
         raise ValueError("sweep_group_states needs at least one configuration")
     for c in cfgs:
@@ -738,7 +776,7 @@ def sweep_group_states(
         return shard_runs(fn, batched, devices=devices, runs_per_device=runs_per_device)
 
     datas = [_data(c, keys, run) for c in cfgs]
-    fit_fn = _compiled_fit(_stage_cfg(cfgs[0], FIT_FIELDS), padded_size(k, buckets))
+    fit_fn = _compiled_fit(_stage_cfg(cfgs[0], FIT_FIELDS), padded_size(k, buckets), mapped)
     params, log_lik = run(lambda b: fit_fn(*b, k_arr),
                           (keys, datas[0]["train_obs"], datas[0]["train_mask"]))
     results = []
@@ -762,6 +800,7 @@ def precompile_groups(
     plan: Sequence[tuple[Sequence[Ch4Config], int]],
     batch: int,
     buckets: Sequence[int] | None = None,
+    fit_runs: str = "vmap",
 ) -> dict[tuple[Any, ...], list[Future]]:
     """Traces the compiled stages of :func:`sweep_group_states` for every ``(members, K)`` of
     ``plan`` at ``batch`` runs and submits their XLA compilations to ``pool`` (they run while
@@ -793,7 +832,9 @@ def precompile_groups(
             futs += [fut, fut2]
             datas.append({**train, **test})
         fit_cfg, kp = _stage_cfg(members[0], FIT_FIELDS), padded_size(k, buckets)
-        fut, (params, log_lik) = submit(("fit", fit_cfg, kp), _compiled_fit(fit_cfg, kp), keys,
+        mapped = _check_fit_runs(fit_runs)
+        fut, (params, log_lik) = submit(("fit", fit_cfg, kp, mapped),
+                                        _compiled_fit(fit_cfg, kp, mapped), keys,
                                         datas[0]["train_obs"], datas[0]["train_mask"], k_shape)
         futs.append(fut)
         for c, data in zip(members, datas, strict=True):
@@ -812,6 +853,7 @@ def sweep(
     *,
     buckets: Sequence[int] | None = None,
     precompile: bool = True,
+    fit_runs: str = "vmap",
 ) -> dict[str, Any]:
     """The whole experiment: every K of ``cfg.states``, ``cfg.runs`` runs each.
 
@@ -819,25 +861,28 @@ def sweep(
     which other K are swept (nor, beyond float rounding, on the state padding ``buckets``, see
     :func:`sweep_states`). With ``precompile`` (and no ``devices``), every compiled shape is
     traced up front and compiled on two background threads while the earlier K run.
+    ``fit_runs``: as :func:`sweep_states` (``"map"``: as fast or faster on one device from
+    K = 64 on).
 
     Returns:
         ``{"errors": (S, R, C), "log_likelihood": (S, R), ["baseline": (S, R)], "seconds": (S,)}``
         for ``S`` states, ``R`` runs, ``C`` label counts.
     """
     cfg.validate()
+    _check_fit_runs(fit_runs)
     master = jax.random.key(seed)
     results: dict[str, list] = {}
     items = progress(cfg.states, cfg.name) if show_progress else cfg.states
     pool = ThreadPoolExecutor(max_workers=2) if precompile and devices is None else None
     try:
-        ready = (precompile_groups(pool, [((cfg,), k) for k in cfg.states], cfg.runs, buckets)
-                 if pool is not None else {})
+        ready = (precompile_groups(pool, [((cfg,), k) for k in cfg.states], cfg.runs, buckets,
+                                   fit_runs) if pool is not None else {})
         for k in items:
             keys = jax.random.split(jax.random.fold_in(master, k), cfg.runs)
             t0 = time.perf_counter()
             for fut in ready.pop(((cfg.name,), k), ()):
                 fut.result()  # wait for (and re-raise errors of) its background compilation
-            out = sweep_states(cfg, k, keys, devices, buckets=buckets)
+            out = sweep_states(cfg, k, keys, devices, buckets=buckets, fit_runs=fit_runs)
             results.setdefault("seconds", []).append(time.perf_counter() - t0)
             for name, v in out.items():
                 results.setdefault(name, []).append(v)
