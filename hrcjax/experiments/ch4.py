@@ -630,9 +630,10 @@ def _check_fit_runs(fit_runs: str) -> bool:
 
 
 @functools.lru_cache(maxsize=64)
-def _compiled_fit(fit_cfg: Ch4Config, padded_states: int, mapped: bool = False):
+def _compiled_fit(fit_cfg: Ch4Config, padded_states: int, mapped: bool):
     """``(keys (R,), train_obs, train_mask, K) -> (params, log_likelihood (R,))``; the runs
-    vmapped, or mapped one after another (``mapped``, :data:`FIT_RUNS`)."""
+    vmapped, or mapped one after another (``mapped``, :data:`FIT_RUNS`; no default, so that
+    every caller hits the same cache entry)."""
     fn = functools.partial(_fit_task_model, cfg=fit_cfg, padded_states=padded_states)
     if mapped:
         def over_runs(keys, obs, mask, k):
@@ -818,6 +819,7 @@ def precompile_groups(
             _SUBMITTED.add(tag)
         return fut, jax.eval_shape(fn, *args)
 
+    mapped = _check_fit_runs(fit_runs)
     ready: dict[tuple[Any, ...], list[Future]] = {}
     for members, k in plan:
         members = tuple(members)
@@ -832,7 +834,6 @@ def precompile_groups(
             futs += [fut, fut2]
             datas.append({**train, **test})
         fit_cfg, kp = _stage_cfg(members[0], FIT_FIELDS), padded_size(k, buckets)
-        mapped = _check_fit_runs(fit_runs)
         fut, (params, log_lik) = submit(("fit", fit_cfg, kp, mapped),
                                         _compiled_fit(fit_cfg, kp, mapped), keys,
                                         datas[0]["train_obs"], datas[0]["train_mask"], k_shape)
