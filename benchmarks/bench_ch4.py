@@ -60,9 +60,10 @@ def _fresh_sweep(figure: str, runs: int, iters: int, buckets: tuple[int, ...] | 
             f"CPU (load {load:.2f} -> {os.getloadavg()[0]:.2f})")
 
 
-def _cpu_timed(fn, *args) -> tuple[float, float, object]:
+def _cpu_timed(fn, *args, **kwargs) -> tuple[float, float, object]:
+    """``(wall s, CPU s, result)`` of one call, waited for."""
     t0, c0 = time.perf_counter(), time.process_time()
-    out = jax.block_until_ready(fn(*args))
+    out = jax.block_until_ready(fn(*args, **kwargs))
     return time.perf_counter() - t0, time.process_time() - c0, out
 
 
@@ -151,14 +152,13 @@ def main() -> None:
     tot = [0.0, 0.0, 0.0, 0.0]
     master = jax.random.key(0)
     for k in cfg.states:
-        keys = jax.random.split(jax.random.fold_in(master, k), cfg.runs)
-        t0, c0 = time.perf_counter(), time.process_time()
-        sweep_states(cfg, k, keys, buckets=buckets)
-        t1, c1 = time.perf_counter(), time.process_time()
-        sweep_states(cfg, k, jax.random.split(jax.random.fold_in(master, k + 1), cfg.runs),
-                     buckets=buckets)
-        t2, c2 = time.perf_counter(), time.process_time()
-        row = (t1 - t0, t2 - t1, c1 - c0, c2 - c1)
+        first = _cpu_timed(sweep_states, cfg, k,
+                           jax.random.split(jax.random.fold_in(master, k), cfg.runs),
+                           buckets=buckets)
+        steady = _cpu_timed(sweep_states, cfg, k,
+                            jax.random.split(jax.random.fold_in(master, k + 1), cfg.runs),
+                            buckets=buckets)
+        row = (first[0], steady[0], first[1], steady[1])
         tot = [a + b for a, b in zip(tot, row, strict=True)]
         print(f"{k:>5} {padded_size(k, buckets):>6} {row[0]:>13.2f} {row[1]:>9.2f} "
               f"{row[2]:>12.2f} {row[3]:>13.2f}", flush=True)
