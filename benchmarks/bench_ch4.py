@@ -35,7 +35,8 @@ import jax
 import numpy as np
 
 from hrcjax.experiments import ch4
-from hrcjax.experiments.ch4 import EXPERIMENTS, padded_size, sweep_states
+from hrcjax.experiments.ch4 import EXPERIMENTS, engine, padded_size, sweep_states
+from hrcjax.experiments.ch4.config import stage_config
 
 _SWEEP = """
 import dataclasses, time, os
@@ -77,16 +78,16 @@ def fit_runs_table(cfg: ch4.Ch4Config, buckets: tuple[int, ...] | None, repeats:
     print(f"# fit stage on {len(jax.devices()[:devices])} device(s)")
     print(f"{'K':>5} {'padded':>6} {'vmap s':>8} {'map s':>8} {'vmap cpu s':>11} "
           f"{'map cpu s':>10} {'vmap/map':>9} {'same bits':>10}")
-    fit_cfg = ch4._stage_cfg(cfg, ch4.FIT_FIELDS)
+    fit_cfg = stage_config(cfg, ch4.FIT_FIELDS)
     for k in cfg.states:
         keys = jax.random.split(jax.random.fold_in(jax.random.key(0), k), cfg.runs)
-        data = ch4._data(cfg, keys)
+        data = engine.run_data(cfg, keys)
         kp = padded_size(k, buckets)
         k_arr = jax.numpy.asarray(k, "int32")
         args = (keys, data["train_obs"], data["train_mask"])
         fns = {}
         for m in (False, True):
-            f = ch4._compiled_fit(fit_cfg, kp, m)
+            f = engine.compiled_fit(fit_cfg, kp, m)
             fns[m] = ((lambda *b, f=f, ka=k_arr: f(*b, ka)) if devices == 1 else
                       (lambda *b, f=f, ka=k_arr: shard_runs(lambda x: f(*x, ka), b,
                                                             devices=jax.devices()[:devices])))

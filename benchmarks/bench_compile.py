@@ -20,7 +20,7 @@ Entry points (the shapes of the quick reproductions unless flagged otherwise):
   observations, ``--ch4-n`` trajectories, K = 16, the Ch 4 EM budget);
 * ``ch4.sweep_states`` (the Ch 4 sweep's four compiled stages: training and test data, fit,
   score) for the quick Fig 4.5 configuration at K = 16;
-* ``rl.train_curves`` (``hrcjax.rl.training._train_batch_small``: a small sweep, compiled at
+* ``rl.train_curves`` (``hrcjax.rl.training.train_batch_small``: a small sweep, compiled at
   XLA optimisation level 1) for each Fig 5.1 algorithm, 8 seeds, budgets (1, 2, 5);
 * ``dtw_distance_matrix`` (Ch 3), 16 x 16 series of length 200, no band and a 10 % band;
 * Appendix A: the jitted, vmapped ``skills.simulate`` and ``skills.extrapolation`` of the
@@ -28,7 +28,7 @@ Entry points (the shapes of the quick reproductions unless flagged otherwise):
 
 Persistent compilation cache: a plain Python process (this script by default) has none, so
 every first call compiles. ``hrcjax reproduce`` turns JAX's persistent cache on
-(``hrcjax/cli.py``: ``$HRCJAX_CACHE``, default ``~/.cache/hrcjax/xla``; only compilations of
+(``hrcjax/cli/common.py``: ``$HRCJAX_CACHE``, default ``~/.cache/hrcjax/xla``; only compilations of
 at least 1 s are stored). ``HRCJAX_CACHE=off hrcjax reproduce ...`` disables it; clear it with
 ``rm -rf ~/.cache/hrcjax/xla`` (or the directory ``$HRCJAX_CACHE`` names). ``--cache DIR``
 (``--cache hrcjax`` for the CLI's directory) enables the same cache here: run twice to see the

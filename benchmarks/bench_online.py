@@ -56,7 +56,7 @@ import numpy as np  # noqa: E402
 import hrcjax  # noqa: E402
 from hrcjax import hmm  # noqa: E402
 from hrcjax.hmm.bernoulli import BernoulliHMMParams  # noqa: E402
-from hrcjax.support import decisions, online  # noqa: E402
+from hrcjax.support import decisions, kernels, online  # noqa: E402
 from hrcjax.support.model import SupportModel  # noqa: E402
 from hrcjax.support.preference_model import predict_behaviours  # noqa: E402
 
@@ -116,11 +116,11 @@ def loop_dispatch_floor(model: SupportModel, obs: np.ndarray) -> float:
 @jax.jit
 def _scan_steps(model: SupportModel, obs: jax.Array) -> jax.Array:
     def body(b: jax.Array, o: jax.Array) -> tuple[jax.Array, jax.Array]:
-        b, _, a = online._step_impl(om, b, o, model.dt)
+        b, _, a = kernels.step(om, b, o, model.dt)
         return b, a
 
-    om = online._as_online(model)
-    return jax.lax.scan(body, online._init_belief_impl(om), obs)[1]
+    om = kernels.as_online(model)
+    return jax.lax.scan(body, kernels.init_belief(om), obs)[1]
 
 
 def loop_scan(model: SupportModel, obs: np.ndarray) -> float:
@@ -134,7 +134,7 @@ def _prefix_step(model: SupportModel, obs: np.ndarray, mask: np.ndarray | None,
                  last: int) -> jax.Array:
     filt = hmm.filter(model.hmm, obs, mask)[:, last]
     probs = predict_behaviours(filt, model.hmm.transition, model.preference_probs, 1)
-    return decisions._decide(probs, "threshold")
+    return decisions.decide(probs, "threshold")
 
 
 def loop_growing_prefix(model: SupportModel, obs: np.ndarray, steps: int) -> float:

@@ -1,4 +1,4 @@
-"""XLA compile options for programs that run for a fraction of a second (issue 16).
+"""XLA compile options for programs that run for a fraction of a second.
 
 A quick reproduction or a small sweep spends most of its time in XLA compilation, not in
 running. Two XLA:CPU options shorten the compilation of such programs; each program that uses

@@ -31,11 +31,14 @@ from typing import Any
 import jax
 import numpy as np
 
-__all__ = ["agree_any", "barrier", "broadcast", "initialize", "is_writer", "process_count",
-           "process_index"]
+__all__ = ["agree_any", "barrier", "broadcast", "cluster_job", "initialize", "initialize_state",
+           "is_writer", "process_count", "process_index"]
 
 _ENV_VARS = ("JAX_COORDINATOR_ADDRESS", "JAX_NUM_PROCESSES", "JAX_PROCESS_ID")
-_state: dict[str, bool] = {}  # "done": initialize ran; "multi": it started a process group
+initialize_state: dict[str, bool] = {}
+"""What :func:`initialize` decided: empty until it succeeds, then ``{"done": True, "multi": M}``
+(M: it started or found a process group). Replacing it with ``{}`` makes the next call decide
+again (tests)."""
 
 
 def _env_int(name: str) -> int | None:
@@ -48,7 +51,7 @@ def _env_int(name: str) -> int | None:
         raise ValueError(f"${name} must be an integer, got {value!r}") from None
 
 
-def _cluster_job() -> bool:
+def cluster_job() -> bool:
     """Whether a SLURM step or an Open MPI job of more than one task launched this process."""
     slurm = ("SLURM_JOB_ID", "SLURM_STEP_NODELIST", "SLURM_NTASKS", "SLURM_PROCID",
              "SLURM_LOCALID")
@@ -116,18 +119,18 @@ def initialize(
         RuntimeError: JAX's backends already started in this process (some JAX computation,
             or ``jax.devices()``, ran before this call), so it cannot join a process group.
     """
-    if _state.get("done"):
-        return _state["multi"]
+    if initialize_state.get("done"):
+        return initialize_state["multi"]
     if jax.distributed.is_initialized():  # someone called jax.distributed.initialize directly
-        _state.update(done=True, multi=jax.process_count() > 1)
-        return _state["multi"]
+        initialize_state.update(done=True, multi=jax.process_count() > 1)
+        return initialize_state["multi"]
     params = _explicit(coordinator, num_processes, process_id,
                        ("coordinator", "num_processes", "process_id"))
     auto = False
     if params is None:
         if _env_int("JAX_NUM_PROCESSES") == 1:
             params = ("", 1, 0)
-        elif _cluster_job():
+        elif cluster_job():
             # SLURM / Open MPI: JAX's cluster detection fills in what the JAX_* variables
             # leave unset (jax.distributed itself reads $JAX_COORDINATOR_ADDRESS).
             auto = True
@@ -139,7 +142,7 @@ def initialize(
             if params is None:
                 params = ("", 1, 0)
     if params is not None and params[1] == 1:
-        _state.update(done=True, multi=False)
+        initialize_state.update(done=True, multi=False)
         return False
     # Cross-process computations on CPU devices need a CPU collectives implementation; gloo
     # (over TCP, via the coordination service) needs nothing beyond jaxlib.
@@ -162,7 +165,7 @@ def initialize(
                 "computation, jax.devices(), jax.device_put, ...): JAX's backends already "
                 "started in this process, so it cannot join a multi-process job") from e
         raise
-    _state.update(done=True, multi=True)
+    initialize_state.update(done=True, multi=True)
     return True
 
 

@@ -93,7 +93,7 @@ def use_cpu_cores(num_devices: int | None = None) -> int:
     else 2 on a machine with at least 2 cores), so that a sweep sharded over them
     (:func:`default_devices`) keeps every core busy: one device's computation of a Ch 4 unit
     (sequential scans of batched products) used 1.5 of 2 cores, two devices 1.9
-    (docs/benchmarks.md, issue 15). A no-op (returning the current count) when the user has
+    (docs/benchmarks.md). A no-op (returning the current count) when the user has
     set the CPU device count (``XLA_FLAGS``' ``xla_force_host_platform_device_count``,
     ``JAX_NUM_CPU_DEVICES``) or JAX's backends have already started; call it before any JAX
     computation. ``HRCJAX_CPU_DEVICES=1`` keeps one device."""

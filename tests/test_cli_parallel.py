@@ -1,8 +1,9 @@
-"""``hrcjax reproduce all`` in worker processes (``hrcjax.cli._reproduce_in_processes``, issue
-16): every chapter runs once, in another process, the heaviest first; a failure or a stop
-request starts no further chapter and gives the failing exit status. The chapters' work is
-replaced by the small module-level functions below (a worker process imports this module by
-name: ``tests`` is on the path, ``pyproject.toml``), which record what ran where."""
+"""``hrcjax reproduce all`` in worker processes
+(:func:`hrcjax.cli.reproduce.reproduce_in_processes`): every chapter runs once, in another
+process, the heaviest first; a failure or a stop request starts no further chapter and gives
+the failing exit status. The chapters' work is replaced by the small module-level functions
+below (a worker process imports this module by name: ``tests`` is on the path,
+``pyproject.toml``), which record what ran where."""
 
 from __future__ import annotations
 
@@ -17,6 +18,7 @@ from pathlib import Path
 import pytest
 
 from hrcjax import cli
+from hrcjax.cli.reproduce import reproduce_in_processes, worker_count
 from hrcjax.experiments import runner
 
 
@@ -68,8 +70,8 @@ def _ran(tmp_path: Path) -> dict[str, dict]:
 
 def test_every_chapter_runs_once_in_a_worker_heaviest_first(tmp_path, capsys):
     names = sorted(runner.EXPERIMENTS)
-    assert cli._reproduce_in_processes(_plan(names), _args(tmp_path), 2,
-                                       work=record_together) == 0
+    assert reproduce_in_processes(_plan(names), _args(tmp_path), 2,
+                                  work=record_together) == 0
     ran = _ran(tmp_path)
     assert sorted(ran) == names
     assert all(r["name"] == n and r["cfg"] == f"config of {n}" and r["seed"] == 7
@@ -89,7 +91,7 @@ def test_every_chapter_runs_once_in_a_worker_heaviest_first(tmp_path, capsys):
 
 def test_a_failing_chapter_starts_no_further_one(tmp_path, capfd):
     names = ["appA", "ch3", "ch4"]  # ch4 is the heaviest: it starts first and fails
-    rc = cli._reproduce_in_processes(_plan(names), _args(tmp_path), 1, work=fail_ch4)
+    rc = reproduce_in_processes(_plan(names), _args(tmp_path), 1, work=fail_ch4)
     assert rc == 2
     assert _ran(tmp_path) == {}  # one worker: nothing after ch4
     captured = capfd.readouterr()  # the worker's own message is on the shared stderr
@@ -104,7 +106,7 @@ def test_sigterm_is_passed_on_and_gives_130(tmp_path, capsys):
     timer = threading.Timer(6.0, os.kill, (os.getpid(), signal.SIGTERM))
     timer.start()
     try:
-        rc = cli._reproduce_in_processes(_plan(names), _args(tmp_path), 2, work=sleep_long)
+        rc = reproduce_in_processes(_plan(names), _args(tmp_path), 2, work=sleep_long)
     finally:
         timer.cancel()
     assert rc == 130
@@ -116,9 +118,9 @@ def test_sigterm_is_passed_on_and_gives_130(tmp_path, capsys):
 
 
 def test_jobs_option(tmp_path, capsys):
-    assert cli._jobs(None, 1) == 1
-    assert 1 <= cli._jobs(None, 4) <= 4
-    assert cli._jobs(3, 2) == 2 and cli._jobs(1, 4) == 1
+    assert worker_count(None, 1) == 1
+    assert 1 <= worker_count(None, 4) <= 4
+    assert worker_count(3, 2) == 2 and worker_count(1, 4) == 1
     with pytest.raises(SystemExit):
         cli.main(["reproduce", "all", "--quick", "--jobs", "0", "--out", str(tmp_path)])
     assert "argument --jobs: must be >= 1, got 0" in capsys.readouterr().err

@@ -14,6 +14,7 @@ import pytest
 
 from hrcjax.compile_options import LEGACY_EMITTERS, brief_program
 from hrcjax.experiments import ch4
+from hrcjax.experiments.ch4 import engine
 
 
 def test_brief_program_options():
@@ -31,7 +32,7 @@ def test_brief_program_options():
 
 
 def _ch4_stages(cfg: ch4.Ch4Config, keys: jax.Array) -> list[np.ndarray]:
-    for f in (ch4._compiled_train_data, ch4._compiled_test_data, ch4._compiled_score):
+    for f in (engine.compiled_train_data, engine.compiled_test_data, engine.compiled_score):
         f.cache_clear()  # the fit stage's options are not changed: its program is reused
     out = ch4.sweep_group_states([cfg], 4, keys)
     return [np.asarray(x) for x in jax.tree.leaves(out)]
@@ -43,13 +44,13 @@ def test_ch4_data_and_score_stages_give_the_default_bits(monkeypatch):
                               states=(4,), runs=2, num_test=2, em_iters=3)
     keys = jax.random.split(jax.random.key(5), 2)
     brief = _ch4_stages(cfg, keys)
-    assert ch4._DATA_COMPILER_OPTIONS["xla_cpu_use_fusion_emitters"] is False
-    assert ch4._SCORE_COMPILER_OPTIONS["xla_cpu_use_fusion_emitters"] is False
-    for name in ("_DATA_COMPILER_OPTIONS", "_SCORE_COMPILER_OPTIONS"):
-        monkeypatch.setattr(ch4, name, {})  # XLA's defaults
+    assert engine.DATA_COMPILER_OPTIONS["xla_cpu_use_fusion_emitters"] is False
+    assert engine.SCORE_COMPILER_OPTIONS["xla_cpu_use_fusion_emitters"] is False
+    for name in ("DATA_COMPILER_OPTIONS", "SCORE_COMPILER_OPTIONS"):
+        monkeypatch.setattr(engine, name, {})  # XLA's defaults
     default = _ch4_stages(cfg, keys)
     monkeypatch.undo()
-    for f in (ch4._compiled_train_data, ch4._compiled_test_data, ch4._compiled_score):
+    for f in (engine.compiled_train_data, engine.compiled_test_data, engine.compiled_score):
         f.cache_clear()
     assert len(brief) == len(default) and len(brief) > 0
     for a, b in zip(brief, default, strict=True):

@@ -157,6 +157,7 @@ def _launch(script, tmp_path, pids, ndev, out, parts):
 
 def _cpu_collectives_available() -> bool:
     try:
+        # private: jaxlib has no public test for its CPU (gloo) collectives
         from jax._src.lib import _jax
     except ImportError:
         return False
@@ -223,7 +224,7 @@ def test_initialize_validates_its_arguments(monkeypatch):
         if k.startswith(("JAX_COORDINATOR", "JAX_NUM_PROCESSES", "JAX_PROCESS_ID", "SLURM_",
                          "OMPI_")):
             monkeypatch.delenv(k)
-    monkeypatch.setattr(hd, "_state", {})
+    monkeypatch.setattr(hd, "initialize_state", {})
     with pytest.raises(ValueError, match="missing num_processes, process_id"):
         hd.initialize("127.0.0.1:1234")
     with pytest.raises(ValueError, match="missing coordinator"):
@@ -238,13 +239,13 @@ def test_initialize_validates_its_arguments(monkeypatch):
     monkeypatch.setenv("JAX_NUM_PROCESSES", "two")
     with pytest.raises(ValueError, match="must be an integer"):
         hd.initialize()
-    assert hd._state == {}  # nothing was decided by the failed calls
+    assert hd.initialize_state == {}  # nothing was decided by the failed calls
     monkeypatch.setenv("JAX_NUM_PROCESSES", "1")
     assert hd.initialize() is False
     assert hd.initialize("127.0.0.1:1234", 2, 1) is False  # no-op once initialised
-    monkeypatch.setattr(hd, "_state", {})
+    monkeypatch.setattr(hd, "initialize_state", {})
     assert hd.initialize("127.0.0.1:1234", 1, 0) is False  # one process: no process group
-    monkeypatch.setattr(hd, "_state", {})
+    monkeypatch.setattr(hd, "initialize_state", {})
     monkeypatch.delenv("JAX_NUM_PROCESSES")
     monkeypatch.delenv("JAX_COORDINATOR_ADDRESS")
     assert hd.initialize() is False  # no multi-process environment
@@ -253,14 +254,14 @@ def test_initialize_validates_its_arguments(monkeypatch):
              "SLURM_PROCID": "0", "SLURM_LOCALID": "0"}
     for k, v in slurm.items():
         monkeypatch.setenv(k, v)
-    assert not hd._cluster_job()
+    assert not hd.cluster_job()
     monkeypatch.setenv("SLURM_NTASKS", "2")
-    assert hd._cluster_job()
+    assert hd.cluster_job()
 
 
 def test_initialize_after_jax_started_is_a_clear_error(monkeypatch):
     jax.devices()  # the backends run in this (test) process
-    monkeypatch.setattr(hd, "_state", {})
+    monkeypatch.setattr(hd, "initialize_state", {})
     with pytest.raises(RuntimeError, match="must run before any other JAX call"):
         hd.initialize(f"127.0.0.1:{_free_port()}", 2, 1, timeout_s=5)
 

@@ -33,6 +33,7 @@ import numpy as np
 
 from hrcjax import skills as sk
 from hrcjax.experiments import runner
+from hrcjax.experiments.configuration import check
 from hrcjax.experiments.results import log, new_figure, package_versions, save_figure, write_json
 from hrcjax.io.atomic import atomic_open
 
@@ -84,13 +85,13 @@ class AppAConfig:
         return 2 if self.quick else 10
 
     def validate(self) -> None:
-        """Refuses impossible values (:class:`hrcjax.experiments.runner.InvalidField`)."""
-        runner.check(self.n_runs is None or self.n_runs >= 1, "n_runs", "must be >= 1")
-        runner.check(self.traces is None or self.n_runs in (None, 1), "n_runs",
+        """Refuses impossible values (:class:`~hrcjax.experiments.configuration.InvalidField`)."""
+        check(self.n_runs is None or self.n_runs >= 1, "n_runs", "must be >= 1")
+        check(self.traces is None or self.n_runs in (None, 1), "n_runs",
                      "recorded traces are one run (leave n_runs unset)")
         for name in ("traces", "skill_table"):
             path = getattr(self, name)
-            runner.check(path is None or pathlib.Path(path).is_file(), name,
+            check(path is None or pathlib.Path(path).is_file(), name,
                          f"no such file: {path}")
 
 

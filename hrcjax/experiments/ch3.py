@@ -36,10 +36,19 @@ from typing import Any
 import jax
 import numpy as np
 
+from hrcjax import __version__
 from hrcjax.experiments import runner
-from hrcjax.experiments.results import log, new_figure, save_figure, write_json, write_results
-from hrcjax.experiments.units import UnitStore
+from hrcjax.experiments.configuration import check
+from hrcjax.experiments.results import (
+    config_digest,
+    log,
+    new_figure,
+    save_figure,
+    write_json,
+    write_results,
+)
 from hrcjax.hmm import bphmm
+from hrcjax.io.units import UnitStore
 from hrcjax.primitives import granularity as gr
 from hrcjax.primitives import mocap
 
@@ -142,8 +151,7 @@ class Ch3Config:
     quick: bool = False
 
     def validate(self) -> None:
-        """Refuses impossible values (:class:`hrcjax.experiments.runner.InvalidField`)."""
-        check = runner.check
+        """Refuses impossible values (:class:`~hrcjax.experiments.configuration.InvalidField`)."""
         check(self.num_participants >= 2, "num_participants", "must be >= 2 (one trial of "
               "each is held out, the others train)")
         sim = mocap.MocapSimConfig()
@@ -344,9 +352,6 @@ def run(out_dir: Path, quick: bool = False, seed: int = 0, **options: Any) -> di
 
 def run_config(out_dir: Path, cfg: Ch3Config, seed: int = 0) -> dict:
     """The work of :func:`run` for a resolved, validated ``cfg``."""
-    from hrcjax import __version__
-    from hrcjax.experiments.sweep import config_digest
-
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     if cfg.primitives == "gaussian" and cfg.profile != "thesis":

@@ -8,13 +8,13 @@ Sec 5.6 at every training budget. Two protocols:
 * ``thesis``: the thesis's 3 independent runs per budget x 5 random test trajectories (error
   bars: s.d. over the 15 values) -- ``runs`` runs (``--runs``);
 * ``seeds``: ``seeds`` seeds (``--seeds``, default 100), each one long run evaluated at every
-  budget (SPEC §5), 5 test trajectories per seed; 95% t-intervals over the seeds' means.
+  budget, 5 test trajectories per seed; 95% t-intervals over the seeds' means.
 
 Every algorithm runs under each learner profile of ``profiles`` (:data:`hrcjax.rl.PROFILES`):
 ``thesis`` (the default: training episodes start at a random state of a random HTM trajectory,
 Algs 1-5 "Start in state s ∈ S"; HMAB-RL test paths skip the states inside an option, Sec 5.6;
 the communicative counter counts the human's action on every visit, Sec 5.5.2) and
-``previous`` (the readings before issue 13), with the same keys.
+``previous`` (the earlier readings), with the same keys.
 
 Writes into ``out_dir`` (the first profile; each further one into ``out_dir/<profile>/``):
 ``fig5_1`` .. ``fig5_4`` result files (JSON + CSV via
@@ -42,7 +42,6 @@ all`` starts them even earlier, while the chapters before this one run (:func:`w
 from __future__ import annotations
 
 import dataclasses
-import os
 import pathlib
 import threading
 import time
@@ -53,6 +52,8 @@ import jax
 import numpy as np
 
 from hrcjax.experiments import runner
+from hrcjax.experiments.compiles import background_compiles, lowest_priority
+from hrcjax.experiments.configuration import check
 from hrcjax.experiments.results import (
     log,
     new_figure,
@@ -73,8 +74,9 @@ from hrcjax.rl import (
     train_curves,
 )
 
-__all__ = ["Ch5Config", "THESIS", "default_config", "format_table_5_3", "run", "run_config",
-           "stop_warm_up", "warm_up"]
+__all__ = ["Ch5Config", "HUMAN_LEVEL", "THESIS", "default_config", "format_table_5_3",
+           "plot_learning_curves", "run", "run_config", "start_compiles", "stop_warm_up",
+           "warm_up", "warm_up_futures"]
 
 ALGOS = ("single", "single_pref", "human_watch", "robot_watch", "communicative", "hmab")
 FULL_BUDGETS = (1, 2, 5, 10, 20, 30, 40, 50, 100, 200, 500, 1000, 2000, 5000)
@@ -143,8 +145,7 @@ class Ch5Config:
         return max(8, self.runs) if self.quick else 100
 
     def validate(self) -> None:
-        """Refuses impossible values (:class:`hrcjax.experiments.runner.InvalidField`)."""
-        check = runner.check
+        """Refuses impossible values (:class:`~hrcjax.experiments.configuration.InvalidField`)."""
         check(self.runs >= 1, "runs", "must be >= 1")
         check(self.seeds is None or self.seeds >= 1, "seeds", "must be >= 1")
         check(not self.quick or self.num_seeds >= self.runs, "seeds",
@@ -198,7 +199,7 @@ def format_table_5_3(env, trace: dict) -> str:
     return "\n".join(lines)
 
 
-def _plot(path: pathlib.Path, budgets, curves: dict, title: str, band: str,
+def plot_learning_curves(path: pathlib.Path, budgets, curves: dict, title: str, band: str,
           xlabel: str = "training episodes", xs: dict | None = None,
           labels: dict | None = None, human_level: float | None = HUMAN_LEVEL) -> None:
     labels = LABELS if labels is None else labels
@@ -242,16 +243,12 @@ def run_config(out_dir: pathlib.Path, cfg: Ch5Config, seed: int = 0) -> dict:
     out_dir = pathlib.Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     profiles = {}
-    pool = ThreadPoolExecutor(max_workers=2) if cfg.devices is None else None
-    try:
-        compiles = _start_compiles(pool, cfg) if pool is not None else {}
+    with background_compiles(cfg.devices is None) as pool:
+        compiles = start_compiles(pool, cfg) if pool is not None else {}
         for i, profile in enumerate(cfg.profiles):
             where = out_dir if i == 0 else out_dir / profile
             log("ch5", f"profile {profile!r} -> {where}")
             profiles[profile] = _run_profile(where, cfg, profile, seed, compiles)
-    finally:
-        if pool is not None:
-            pool.shutdown(wait=True, cancel_futures=True)
     main = profiles[cfg.profiles[0]]
     summary = {"thesis": THESIS, "profile": cfg.profiles[0], "hrcjax": main["hrcjax"],
                "summary": main["summary"], "config": main["config"],
@@ -310,7 +307,7 @@ def warm_up(cfg: Ch5Config, threads: int = 2) -> None:
     lock = threading.Lock()
 
     def work() -> None:
-        _lowest_priority()
+        lowest_priority()
         while True:
             with lock:
                 if not todo:
@@ -331,13 +328,9 @@ def warm_up(cfg: Ch5Config, threads: int = 2) -> None:
         thread.start()
 
 
-def _lowest_priority() -> None:
-    """Gives the calling thread the lowest scheduling priority where the OS has per-thread
-    priorities (Linux: ``setpriority`` on the thread id); a no-op elsewhere."""
-    try:
-        os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), 19)
-    except (AttributeError, OSError):
-        pass
+def warm_up_futures() -> dict[tuple[Any, ...], Future]:
+    """The :func:`warm_up` compilations not yet claimed by a run, by program key (a copy)."""
+    return dict(_WARM)
 
 
 def stop_warm_up() -> None:
@@ -351,7 +344,8 @@ def stop_warm_up() -> None:
         _WARM_THREADS.pop().join()
 
 
-def _start_compiles(pool: ThreadPoolExecutor, cfg: Ch5Config) -> dict[tuple[str, ...], Future]:
+def start_compiles(pool: ThreadPoolExecutor,
+                   cfg: Ch5Config) -> dict[tuple[str, ...], Future]:
     """Traces every learner program of the run (each profile x algorithm x protocol, in run
     order) and submits its XLA compilation to ``pool`` (:func:`hrcjax.rl.compile_curves`), so
     that later learners compile while earlier ones trace and run; programs that
@@ -411,7 +405,7 @@ def _summary_block(results: dict, budgets: tuple[int, ...], protocol: str) -> di
 def _run_profile(out_dir: pathlib.Path, cfg: Ch5Config, profile: str, seed: int,
                  compiles: dict[tuple[str, ...], Future] | None = None) -> dict:
     """One profile's curves, plots, Table 5.3 and summary, written into ``out_dir``
-    (``compiles``: :func:`_start_compiles`' futures, waited for before each call)."""
+    (``compiles``: :func:`start_compiles`' futures, waited for before each call)."""
     compiles = {} if compiles is None else compiles
 
     def compiled(name: str, protocol: str) -> None:
@@ -494,8 +488,8 @@ def _run_profile(out_dir: pathlib.Path, cfg: Ch5Config, profile: str, seed: int,
                                     if r["algorithm"] == name]
             what = (f"{runs} runs x {n_test} trajectories, s.d." if protocol == "thesis"
                     else f"{n_seeds} seeds, 95% CI")
-            _plot(out_dir / f"{fname}.png", budgets, curves, f"{fig.replace('_', '.')} "
-                  f"({what})", band)
+            plot_learning_curves(out_dir / f"{fname}.png", budgets, curves,
+                                 f"{fig.replace('_', '.')} ({what})", band)
             written.append(out_dir / f"{fname}.png")
 
     # Fig 5.4 bottom: errors vs states visited
@@ -522,9 +516,9 @@ def _run_profile(out_dir: pathlib.Path, cfg: Ch5Config, profile: str, seed: int,
                 curves[name] = [summarise(r["errors"][:, k, :].mean(-1))
                                 for k in range(len(budgets))]
                 xs[name] = r["decisions"].mean(0)
-        _plot(out_dir / "fig5_4_states_visited.png", budgets, curves,
-              "fig5.4 bottom (errors vs decision epochs visited)", "ci",
-              xlabel="states visited (decision epochs) during training", xs=xs)
+        plot_learning_curves(out_dir / "fig5_4_states_visited.png", budgets, curves,
+                             "fig5.4 bottom (errors vs decision epochs visited)", "ci",
+                             xlabel="states visited (decision epochs) during training", xs=xs)
         written.append(out_dir / "fig5_4_states_visited.png")
 
     # Table 5.3

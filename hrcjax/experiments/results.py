@@ -11,6 +11,7 @@ object-oriented API, no global pyplot state) and written with :func:`save_figure
 from __future__ import annotations
 
 import csv
+import hashlib
 import json
 import math
 import platform
@@ -23,10 +24,11 @@ from typing import Any, TypeVar
 
 import numpy as np
 
+from hrcjax import __version__
 from hrcjax.io.atomic import atomic_open, atomic_write
 
-__all__ = ["log", "new_figure", "package_versions", "progress", "save_figure", "summarise",
-           "write_json", "write_results"]
+__all__ = ["config_digest", "log", "new_figure", "package_versions", "progress", "save_figure",
+           "summarise", "write_json", "write_results"]
 
 T = TypeVar("T")
 
@@ -43,12 +45,17 @@ def package_versions() -> dict[str, str]:
             out[name] = metadata.version(name)
         except metadata.PackageNotFoundError:
             if name == "hrcjax":
-                import hrcjax
-
-                out[name] = getattr(hrcjax, "__version__", "unknown")
+                out[name] = __version__
             else:
                 out[name] = "not installed"
     return out
+
+
+def config_digest(doc: Any) -> str:
+    """sha256 of a canonical JSON of ``doc`` (sorted keys; non-JSON values by ``str``): the
+    identity of a run's configuration in its unit cache."""
+    text = json.dumps(doc, sort_keys=True, default=str, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()
 
 
 def log(experiment: str, msg: str) -> None:

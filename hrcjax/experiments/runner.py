@@ -29,12 +29,20 @@ from __future__ import annotations
 
 import dataclasses
 import importlib
-import os
 import types
 import typing
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
+
+from hrcjax.experiments.configuration import (
+    CoerceError,
+    ConfigError,
+    InvalidField,
+    check,
+    coerce,
+    show_value,
+)
 
 __all__ = ["CLI_CHOICES", "CLI_OPTIONS", "CLI_TYPES", "EXPERIMENTS", "Experiment",
            "InvalidField", "OptionError", "Plan", "check", "describe_options", "names", "plan",
@@ -47,7 +55,7 @@ CLI_OPTIONS: dict[str, str] = {
     "seeds": "seeds of the checkpointed (one long run per seed) protocol",
     "primitives": "primitive learner: gaussian (finite Gaussian HMM) or bphmm (beta-process HMM)",
     "profile": "the readings of the thesis: thesis (argued from the text, default) or previous "
-               "(the readings before issues 12, 13 and 18)",
+               "(the earlier readings)",
     "fresh": "discard the unit cache (--out/.units) of a run with other options instead of "
              "refusing it",
 }
@@ -59,29 +67,15 @@ CLI_CHOICES: dict[str, tuple[str, ...]] = {"primitives": ("gaussian", "bphmm"),
                                            "profile": ("thesis", "previous")}
 
 
-class OptionError(ValueError):
+class OptionError(ConfigError):
     """An option refused before any work starts.
 
     The message is always ``reproduce <experiment>: option <option>: <problem>``.
     """
 
     def __init__(self, experiment: str, option: str, problem: str) -> None:
-        self.experiment, self.option, self.problem = experiment, option, problem
-        super().__init__(f"reproduce {experiment}: option {option}: {problem}")
-
-
-class InvalidField(ValueError):
-    """Raised by a config's ``validate()`` for an impossible value of one field."""
-
-    def __init__(self, field: str, problem: str) -> None:
-        self.field, self.problem = field, problem
-        super().__init__(f"{field}: {problem}")
-
-
-def check(ok: bool, field: str, problem: str) -> None:
-    """Raises :class:`InvalidField` ``(field, problem)`` unless ``ok`` (for ``validate()``)."""
-    if not ok:
-        raise InvalidField(field, problem)
+        self.experiment, self.option = experiment, option
+        super().__init__(f"reproduce {experiment}", f"option {option}", problem)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -199,80 +193,16 @@ def describe_options() -> str:
 # Resolution
 
 
-def _type_name(tp: Any) -> str:
-    if tp is type(None):
-        return "None"
-    if isinstance(tp, type):
-        return tp.__name__
-    return str(tp).replace("typing.", "")
-
-
-def _coerce(value: Any, tp: Any) -> Any:
-    """``value`` as an instance of the annotation ``tp`` (lists become tuples, ints floats,
-    paths strings), or TypeError."""
-    origin, args = typing.get_origin(tp), typing.get_args(tp)
-    if tp is Any:
-        return value
-    if origin in (typing.Union, types.UnionType):
-        for alt in args:
-            try:
-                return _coerce(value, alt)
-            except TypeError:
-                continue
-        raise TypeError
-    if tp is type(None):
-        if value is None:
-            return None
-        raise TypeError
-    if tp is bool:
-        if isinstance(value, bool):
-            return value
-        raise TypeError
-    if tp is int:
-        if isinstance(value, bool) or not hasattr(value, "__index__"):
-            raise TypeError
-        return int(value.__index__())
-    if tp is float:
-        if isinstance(value, bool) or not hasattr(value, "__float__"):
-            raise TypeError
-        return float(value)
-    if tp is str:
-        if isinstance(value, str):
-            return value
-        if isinstance(value, os.PathLike):
-            return os.fspath(value)
-        raise TypeError
-    if origin is tuple:
-        if isinstance(value, (str, bytes)) or not isinstance(value, Sequence):
-            raise TypeError
-        if len(args) == 2 and args[1] is Ellipsis:
-            return tuple(_coerce(v, args[0]) for v in value)
-        if len(args) != len(value):
-            raise TypeError
-        return tuple(_coerce(v, a) for v, a in zip(value, args, strict=True))
-    if origin is dict or tp is dict:
-        if not isinstance(value, Mapping):
-            raise TypeError
-        return dict(value)
-    if isinstance(origin or tp, type) and isinstance(value, origin or tp):
-        return value
-    raise TypeError
-
-
-def _hints(cls: type) -> dict[str, Any]:
-    return typing.get_type_hints(cls)
-
-
 def _set(exp: Experiment, cfg: Any, key: str, value: Any, shown: str) -> Any:
     """``cfg`` with option ``key`` set to ``value`` (type-checked), or OptionError."""
     fields = {f.name for f in dataclasses.fields(cfg)}
-    hints = _hints(type(cfg))
+    hints = typing.get_type_hints(type(cfg))
     if key in fields and key not in exp.fixed:
         try:
-            value = _coerce(value, hints[key])
-        except TypeError:
-            raise OptionError(exp.name, shown, f"expected {_type_name(hints[key])}, got "
-                              f"{value!r}") from None
+            value = coerce(value, hints[key])
+        except CoerceError as e:
+            raise OptionError(exp.name, shown, f"expected {e.expected}, got "
+                              f"{show_value(value)}") from None
         return dataclasses.replace(cfg, **{key: value})
     if key in exp.fixed:
         raise OptionError(exp.name, shown, "is set by the runner's own argument (--quick), "
@@ -280,12 +210,12 @@ def _set(exp: Experiment, cfg: Any, key: str, value: Any, shown: str) -> Any:
     for section in exp.sections:
         sub = getattr(cfg, section)
         if key in {f.name for f in dataclasses.fields(sub)}:
-            sub_hint = _hints(type(sub))[key]
+            sub_hint = typing.get_type_hints(type(sub))[key]
             try:
-                value = _coerce(value, sub_hint)
-            except TypeError:
-                raise OptionError(exp.name, shown, f"expected {_type_name(sub_hint)}, got "
-                                  f"{value!r}") from None
+                value = coerce(value, sub_hint)
+            except CoerceError as e:
+                raise OptionError(exp.name, shown, f"expected {e.expected}, got "
+                                  f"{show_value(value)}") from None
             try:
                 sub = dataclasses.replace(sub, **{key: value})
             except ValueError as e:  # the section's own __post_init__ checks

@@ -216,7 +216,7 @@ def posterior_stats_time_major(
     # c_{t+1}, zero unless steps t and t+1 are both valid, times A. A single
     # (K, N(T-1)) @ (N(T-1), K) product over all pairs has the same flops but makes XLA
     # transpose the whole (T-1, N, K) alpha array in memory every E-step, which cost more than
-    # the product (measured in issue 16). The summation order differs from that single
+    # the product (measured in docs/benchmarks.md). The summation order differs from that single
     # product, so the counts agree with it to float rounding, not bit for bit.
     def step(
         carry: tuple[Array, Array], xs: tuple[Array, Array, Array, Array]

@@ -34,7 +34,7 @@ Array = jax.Array
 ArrayLike = Any
 
 __all__ = ["StateSelection", "DEFAULT_CANDIDATES", "DEFAULT_BUCKETS", "choose_states",
-           "num_free_parameters", "select_states"]
+           "num_free_parameters", "select_states", "fits_impl", "fits_jit"]
 
 #: Default candidate numbers of hidden states.
 DEFAULT_CANDIDATES: tuple[int, ...] = (8, 16, 32, 64, 128, 256)
@@ -111,7 +111,7 @@ def choose_states(heldout_ll_folds: ArrayLike, rule: str = "one_se") -> tuple[Ar
     return jnp.argmax(mean >= mean[best] - se).astype(jnp.int32), se
 
 
-def _fits_impl(
+def fits_impl(
     batched: tuple[Array, Array, Array],
     obs: Array,
     mask: Array,
@@ -122,7 +122,8 @@ def _fits_impl(
     num_iters: int,
     num_restarts: int,
 ) -> Array:
-    """One vmapped batch of fits. batched: keys (B,), K (B,) int32, train masks (B, N, T).
+    """One vmapped batch of :func:`select_states`'s fits (its pure kernel, no checks).
+    batched: keys (B,), K (B,) int32, train masks (B, N, T).
 
     Returns (B, N) log-likelihoods of every recording (full mask) under each fit.
     """
@@ -135,7 +136,8 @@ def _fits_impl(
     return jax.vmap(one)(*batched)
 
 
-_fits_jit = jax.jit(_fits_impl, static_argnames=("padded_states", "num_iters", "num_restarts"))
+#: :func:`fits_impl` compiled; :func:`select_states` calls it through this module attribute.
+fits_jit = jax.jit(fits_impl, static_argnames=("padded_states", "num_iters", "num_restarts"))
 
 
 def _folds_impl(
@@ -309,9 +311,9 @@ def select_states(
         )
         static = dict(padded_states=size, num_iters=iters, num_restarts=r)
         if devices is None:
-            out = _fits_jit(batched, o, m, prior, tol_arr, **static)
+            out = fits_jit(batched, o, m, prior, tol_arr, **static)
         else:
-            fn = functools.partial(_fits_jit, **static)
+            fn = functools.partial(fits_jit, **static)
             out = shard_runs(fn, batched, o, m, prior, tol_arr, devices=devices)
         out = out.reshape(g, f + 1, n)
         for j, i in enumerate(idx):

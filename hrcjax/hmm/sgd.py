@@ -41,7 +41,8 @@ from hrcjax.hmm.core import FitResult
 Array = jax.Array
 ArrayLike = Any
 
-__all__ = ["HMMLogits", "DEFAULT_LEARNING_RATE", "fit_sgd", "to_logits", "from_logits"]
+__all__ = ["HMMLogits", "DEFAULT_LEARNING_RATE", "fit_sgd", "to_logits", "from_logits",
+           "fit_sgd_impl", "fit_sgd_jit"]
 
 #: Learning rate of the default optimizer (Adam). The loss is the negative objective *per valid
 #: step*, so this rate does not depend on the data size.
@@ -116,7 +117,7 @@ def _batch_log_likelihood(z: HMMLogits, obs: Array, mask: Array, unroll: int) ->
     return ll.sum()
 
 
-def _fit_sgd_impl(
+def fit_sgd_impl(
     z0: HMMLogits,
     keys: Array,
     obs: Array,
@@ -130,7 +131,9 @@ def _fit_sgd_impl(
     full_objective: bool,
     unroll: int,
 ) -> FitResult:
-    """z0: stacked logits (R, ...); keys (R,) shuffle keys; obs (N, T, D) float; mask (N, T)."""
+    """The pure kernel of :func:`fit_sgd` (no checks). z0: stacked logits (R, ...); keys (R,)
+    shuffle keys; obs (N, T, D) float; mask (N, T); prior: the four pseudo-count arrays;
+    the keyword arguments are static."""
     n = obs.shape[0]
     num_batches = math.ceil(n / batch_size)
     n_pad = num_batches * batch_size - n
@@ -209,8 +212,9 @@ def _fit_sgd_impl(
     return FitResult(best_params, params_all, curves, num_updates, final, best)
 
 
-_fit_sgd_jit = jax.jit(
-    _fit_sgd_impl,
+#: :func:`fit_sgd_impl` compiled; :func:`fit_sgd` calls it through this module attribute.
+fit_sgd_jit = jax.jit(
+    fit_sgd_impl,
     static_argnames=("optimizer", "batch_size", "num_epochs", "full_objective", "unroll"),
 )
 
@@ -346,7 +350,7 @@ def fit_sgd(
         checks.check_pseudocount(em_b, (k, d), "emission_pseudocount"),
     )
     lr = jnp.asarray(lr, checks.float_dtype())
-    return _fit_sgd_jit(
+    return fit_sgd_jit(
         z0, jax.random.split(k_shuffle, r), o, m, prior, lr, optimizer=optimizer,
         batch_size=bs, num_epochs=epochs, full_objective=bool(full_objective), unroll=unroll,
     )

@@ -1,37 +1,47 @@
-"""Files in and out: atomic writes, and (issue 14) the recording, label and model file formats.
+"""Files in and out: atomic writes, and the recording, label and leaf file formats.
 
 Nothing here is thesis-specific; it is how a researcher's own data enters the library and how
-results and fitted models leave it without half-written files.
+results and fitted models leave it without half-written files. This is the lowest layer: it
+imports nothing from the rest of hrcjax.
 
 * :mod:`hrcjax.io.atomic` -- ``atomic_open`` / ``atomic_write``: a complete file or the old one.
 * :mod:`hrcjax.io.recordings` -- observation sequences (NPZ, long CSV), labels (CSV) and leaf
   sequences (CSV) in and out, for the Ch 4 model (Secs 4.1.3, 4.2.3): readers that check
   everything and name the file, line / index and column of a problem (``docs/file_formats.md``).
+  It gathers :mod:`~hrcjax.io.recording_types`, :mod:`~hrcjax.io.observation_readers`,
+  :mod:`~hrcjax.io.step_readers` and :mod:`~hrcjax.io.writers`.
 
-The model file itself is :mod:`hrcjax.support.model_file`.
+Checking a leaves file against a task's structure is
+:func:`hrcjax.tasks.recorded_leaves.read_leaves`; the model file itself is
+:mod:`hrcjax.support.model_file`.
 """
 
 from typing import Any
 
 from hrcjax.io.atomic import atomic_open, atomic_write
 
-# The recording readers need JAX / flax; importing them on first use keeps
-# ``hrcjax.io.atomic`` (used by every result writer and the unit cache) a light import.
-_RECORDINGS = ("Labels", "Recordings", "RecordingsError", "check_features",
-               "default_feature_names", "read_labels", "read_leaves", "read_recordings",
+# The recording readers need flax; importing them on first use keeps ``import hrcjax.io`` (and
+# ``hrcjax.io.atomic``, used by every result writer and the unit cache) a light import.
+_RECORDINGS = ("Labels", "LeafTable", "Recordings", "RecordingsError", "check_features",
+               "default_feature_names", "read_labels", "read_leaf_table", "read_recordings",
                "write_labels", "write_leaves", "write_recordings")
 
 
 def __getattr__(name: str) -> Any:
     if name in _RECORDINGS:
-        from hrcjax.io import recordings
+        from hrcjax.io import recordings  # lazy: keeps ``import hrcjax.io`` light (see above)
 
         return getattr(recordings, name)
+    if name == "read_leaves":
+        raise AttributeError("hrcjax.io.read_leaves moved to hrcjax.tasks.recorded_leaves."
+                             "read_leaves (it checks each leaf against the task); "
+                             "hrcjax.io.read_leaf_table reads the file alone")
     raise AttributeError(f"module 'hrcjax.io' has no attribute {name!r}")
 
 
 __all__ = [
     "Labels",
+    "LeafTable",
     "Recordings",
     "RecordingsError",
     "atomic_open",
@@ -39,7 +49,7 @@ __all__ = [
     "check_features",
     "default_feature_names",
     "read_labels",
-    "read_leaves",
+    "read_leaf_table",
     "read_recordings",
     "write_labels",
     "write_leaves",

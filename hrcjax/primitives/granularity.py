@@ -50,7 +50,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Mapping, Sequence
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import jax
 import jax.numpy as jnp
@@ -58,13 +58,11 @@ import numpy as np
 
 from hrcjax.hmm import bphmm
 from hrcjax.hmm import gaussian as ghmm
+from hrcjax.io.units import UnitStore, run_units
 from hrcjax.primitives.dtw import dtw_distance_matrix
 from hrcjax.primitives.knn import default_k, knn_predict
 from hrcjax.primitives.metrics import classification_report
 from hrcjax.primitives.mocap import LEVELS, GranularityLevel, MocapDataset, level_labels
-
-if TYPE_CHECKING:
-    from hrcjax.experiments.units import UnitStore
 
 __all__ = [
     "GROUPS",
@@ -198,7 +196,7 @@ def learn_primitives(
             ``num_states`` ... ``tol`` are then unused, ``stride`` still applies).
         bphmm_options: overrides of :data:`BPHMM_DEFAULTS` (keyword arguments of
             :func:`hrcjax.hmm.bphmm.fit`).
-        store: BP-HMM only: a :class:`hrcjax.experiments.units.UnitStore` that keeps each
+        store: BP-HMM only: a :class:`hrcjax.io.units.UnitStore` that keeps each
             group's finished sampler run (unit ``bphmm-<group>``), so that an interrupted run
             resumes at the next group with the same results (None: nothing kept). The
             caller's digest must cover everything that determines the fits.
@@ -276,8 +274,6 @@ def _learn_bphmm(key: jax.Array, zs: np.ndarray, mask_s: np.ndarray, fmask: np.n
     if store is None:
         fits = {u: fit_group(u) for u in units}
     else:
-        from hrcjax.experiments.units import run_units
-
         fits = run_units(units, fit_group, store, desc="BP-HMM groups")
     params, objs, states_s, used, active, per_trial, overflows = [], [], [], [], [], [], []
     for i, unit in enumerate(units):

@@ -26,7 +26,19 @@ import numpy as np
 from hrcjax.primitives.dtw import Cost, dtw_distance_matrix, dtw_nearest_neighbours
 from hrcjax.tracing import is_concrete
 
-__all__ = ["default_k", "neighbour_order", "knn_predict", "knn_vote", "dtw_knn_classify"]
+__all__ = [
+    "default_k",
+    "neighbour_order",
+    "knn_predict",
+    "knn_vote",
+    "dtw_knn_classify",
+    "KNN_STATIC",
+    "VOTE_STATIC",
+    "knn_impl",
+    "knn_jit",
+    "vote_impl",
+    "vote_jit",
+]
 
 
 def default_k(n_classes: int) -> int:
@@ -62,20 +74,30 @@ def _vote_one(row: jax.Array, labels: jax.Array, n_classes: int, k: int):
     return _vote_sorted(labels[nearest], n_classes)
 
 
-def _knn_impl(distances: jax.Array, labels: jax.Array, n_classes: int, k: int):
+def knn_impl(distances: jax.Array, labels: jax.Array, n_classes: int, k: int):
+    """Predictions and k used (M,) int32 of each distance row (M, N) with train ``labels``
+    (N,) int32; ``n_classes`` and ``k`` static, inputs unchecked (:func:`knn_predict` checks
+    them and calls the jitted :data:`knn_jit`)."""
     return jax.vmap(_vote_one, in_axes=(0, None, None, None))(distances, labels, n_classes, k)
 
 
-def _vote_impl(nearest_labels: jax.Array, n_classes: int):
+def vote_impl(nearest_labels: jax.Array, n_classes: int):
+    """Predictions and k used (M,) int32 from the labels (M, k) int32 of each test item's k
+    nearest; ``n_classes`` static, inputs unchecked (:func:`knn_vote` checks them and calls
+    the jitted :data:`vote_jit`)."""
     return jax.vmap(_vote_sorted, in_axes=(0, None))(nearest_labels, n_classes)
 
 
-# Jitted kernels built from the pure ``_*_impl`` functions, so that a test can rebuild one
+# Jitted kernels built from the pure ``*_impl`` functions, so that a test can rebuild one
 # around ``chex.assert_max_traces`` with the same static arguments.
-_KNN_STATIC = ("n_classes", "k")
-_VOTE_STATIC = ("n_classes",)
-_knn_jit = jax.jit(_knn_impl, static_argnames=_KNN_STATIC)
-_vote_jit = jax.jit(_vote_impl, static_argnames=_VOTE_STATIC)
+#: The static arguments of :func:`knn_impl` (those of :data:`knn_jit`).
+KNN_STATIC = ("n_classes", "k")
+#: The static arguments of :func:`vote_impl` (those of :data:`vote_jit`).
+VOTE_STATIC = ("n_classes",)
+#: :func:`knn_impl`, jitted; :func:`knn_predict` calls it.
+knn_jit = jax.jit(knn_impl, static_argnames=KNN_STATIC)
+#: :func:`vote_impl`, jitted; :func:`knn_vote` calls it.
+vote_jit = jax.jit(vote_impl, static_argnames=VOTE_STATIC)
 
 
 def knn_vote(nearest_labels: jax.Array | np.ndarray, n_classes: int) -> tuple[jax.Array, jax.Array]:
@@ -87,7 +109,7 @@ def knn_vote(nearest_labels: jax.Array | np.ndarray, n_classes: int) -> tuple[ja
     lab = jnp.asarray(nearest_labels)
     if lab.ndim != 2 or lab.shape[1] < 1:
         raise ValueError(f"nearest_labels must have shape (M, k >= 1); got {lab.shape}")
-    return _vote_jit(lab.astype(jnp.int32), n_classes=int(n_classes))
+    return vote_jit(lab.astype(jnp.int32), n_classes=int(n_classes))
 
 
 def knn_predict(
@@ -143,7 +165,7 @@ def knn_predict(
         k = min(default_k(n_classes), dist.shape[1])
     if not 1 <= k <= dist.shape[1]:
         raise ValueError(f"k must be in [1, N={dist.shape[1]}]; got {k}")
-    pred, k_used = _knn_jit(dist, labels.astype(jnp.int32), n_classes=int(n_classes), k=int(k))
+    pred, k_used = knn_jit(dist, labels.astype(jnp.int32), n_classes=int(n_classes), k=int(k))
     return (pred, k_used) if return_k else pred
 
 

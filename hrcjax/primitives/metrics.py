@@ -27,6 +27,9 @@ __all__ = [
     "precision_recall_f1",
     "macro_average",
     "classification_report",
+    "CONFUSION_STATIC",
+    "confusion_impl",
+    "confusion_jit",
 ]
 
 
@@ -42,16 +45,21 @@ def _check_labels(y: jax.Array, name: str, n_classes: int) -> None:
         raise ValueError(f"{name} must lie in [0, {n_classes}); got [{a.min()}, {a.max()}]")
 
 
-def _confusion_impl(y_true: jax.Array, y_pred: jax.Array, n_classes: int) -> jax.Array:
+def confusion_impl(y_true: jax.Array, y_pred: jax.Array, n_classes: int) -> jax.Array:
+    """(n_classes, n_classes) int32 counts of the (M,) labels, ``n_classes`` static, labels
+    unchecked (:func:`confusion_matrix` checks them and calls the jitted :data:`confusion_jit`).
+    """
     idx = y_true.astype(jnp.int32) * n_classes + y_pred.astype(jnp.int32)
     counts = jnp.zeros(n_classes * n_classes, jnp.int32).at[idx].add(1)
     return counts.reshape(n_classes, n_classes)
 
 
-# built from the pure ``_confusion_impl`` so that a test can rebuild it around
+# built from the pure ``confusion_impl`` so that a test can rebuild it around
 # ``chex.assert_max_traces`` with the same static argument
-_CONFUSION_STATIC = ("n_classes",)
-_confusion_jit = jax.jit(_confusion_impl, static_argnames=_CONFUSION_STATIC)
+#: The static argument of :func:`confusion_impl` (that of :data:`confusion_jit`).
+CONFUSION_STATIC = ("n_classes",)
+#: :func:`confusion_impl`, jitted; :func:`confusion_matrix` calls it.
+confusion_jit = jax.jit(confusion_impl, static_argnames=CONFUSION_STATIC)
 
 
 def confusion_matrix(
@@ -68,7 +76,7 @@ def confusion_matrix(
     _check_labels(yp, "y_pred", n_classes)
     if yt.shape != yp.shape:
         raise ValueError(f"y_true and y_pred differ in shape: {yt.shape} vs {yp.shape}")
-    return _confusion_jit(yt, yp, n_classes=int(n_classes))
+    return confusion_jit(yt, yp, n_classes=int(n_classes))
 
 
 def _safe_div(num: jax.Array, den: jax.Array) -> jax.Array:

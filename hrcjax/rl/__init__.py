@@ -1,7 +1,7 @@
 """Model-free learning of supportive behaviours (thesis Ch 5), one idea per module:
 
 - :mod:`hrcjax.rl.env` -- the vectorised HTM environment's state types and its jittable,
-  gymnax-style ``reset`` / ``step`` (Secs 5.3-5.5, SPEC §5);
+  gymnax-style ``reset`` / ``step`` (Secs 5.3-5.5);
 - :mod:`hrcjax.rl.builder` -- :func:`build_env`: the reachable task states and dynamics
   tables, built once per task and preference set (Table 5.2);
 - :mod:`hrcjax.rl.options` -- the options of Tables 5.4-5.5 (HMAB-RL, Alg 5);
@@ -47,7 +47,8 @@ _GYMNAX_NAMES = ("GymnaxParams", "GymnaxState", "HTMGymnaxEnv", "make_gymnax_env
 
 
 def __getattr__(name: str):
-    # the gymnax adapter is imported on first use, so `import hrcjax` does not need gymnax
+    # In-function import: keeps `import hrcjax` free of gymnax, an optional extra
+    # (pip install 'hrcjax[gym]'); the adapter loads on first use of one of its names.
     if name in _GYMNAX_NAMES:
         from hrcjax.rl import gymnax_env
 

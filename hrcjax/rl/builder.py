@@ -1,4 +1,4 @@
-"""Build time of the Ch 5 HTM environment (thesis Ch 5, Secs 5.3-5.5; SPEC §5): enumerate the
+"""Build time of the Ch 5 HTM environment (thesis Ch 5, Secs 5.3-5.5): enumerate the
 reachable task states of a task under a preference set and tabulate the dynamics.
 
 :func:`build_env` runs once per task, preference set and scheme, in plain Python/NumPy, and

@@ -29,8 +29,8 @@ from hrcjax.tasks import TASK_NAMES, get_preferences, get_task
 from hrcjax.tasks.htm import Task, load_task
 
 __all__ = ["ALGORITHMS", "LABELS", "PROFILES", "DEFAULT_PROFILE", "DEFAULT_OBSERVATION",
-           "NO_OBJECTS_OBSERVATION", "AlgoConfig", "algorithm_config", "default_observation",
-           "make_env"]
+           "NO_OBJECTS_OBSERVATION", "REWARD_FIELDS", "AlgoConfig", "algorithm_config",
+           "default_observation", "make_env", "reward_defaults", "reward_values"]
 
 OPTION_TESTS = ("executed", "skip")
 FREQUENCIES = ("asked", "visits")
@@ -133,6 +133,23 @@ class AlgoConfig:
             raise ValueError("the communicative algorithm needs num_comm >= 1")
 
 
+REWARD_FIELDS = ("r_final", "r_invalid", "r_step", "r_pref", "r_option", "r_comm_uncertain",
+                 "r_comm_certain")
+"""The reward fields of :class:`AlgoConfig` (Algorithms 1-5), in their order there; the gymnax
+adapter's parameters (:class:`hrcjax.rl.gymnax_env.GymnaxParams`) hold the same fields."""
+
+
+def reward_defaults() -> dict[str, float]:
+    """``{field: default}`` of :data:`REWARD_FIELDS` as :class:`AlgoConfig` declares them."""
+    defaults = {f.name: f.default for f in dataclasses.fields(AlgoConfig)}
+    return {name: defaults[name] for name in REWARD_FIELDS}
+
+
+def reward_values(cfg: AlgoConfig) -> dict[str, float]:
+    """``{field: value}`` of :data:`REWARD_FIELDS` in ``cfg``."""
+    return {name: getattr(cfg, name) for name in REWARD_FIELDS}
+
+
 ALGORITHMS: dict[str, dict[str, Any]] = {
     # Alg 1: alpha = 1 (deterministic single agent), final 10, invalid -1, else 0.
     "single": dict(scheme="human_watch", alpha=1.0, r_final=10.0, r_invalid=-1.0, r_step=0.0,
@@ -169,7 +186,7 @@ PROFILES: dict[str, dict[str, Any]] = {
     # primitives in this case would go against the goal"; Sec 5.5.2 "For each state we visit,
     # we keep track of the frequency ... for the action the person is taking".
     "thesis": dict(start="path", option_test="skip", frequency="visits"),
-    # The readings before issue 13 (every episode from the start state, inner option states
+    # The earlier readings (every episode from the start state, inner option states
     # tested unless the greedy option matched, replies counted when asked); bit-identical to
     # the results of that time for the same seeds.
     "previous": dict(start="initial", option_test="executed", frequency="asked"),

@@ -1,4 +1,4 @@
-"""The vectorised HTM environment of model-free learning (thesis Ch 5, SPEC §5): its state
+"""The vectorised HTM environment of model-free learning (thesis Ch 5): its state
 types and its run time.
 
 :func:`hrcjax.rl.builder.build_env` (Python, once per task and preference set) enumerates
@@ -9,7 +9,7 @@ jittable and vmappable, in the style of gymnax. The exact semantics are in
 
 Leaf-level hypotheses
     ``(completed leaves D, current leaf c or -1 between leaves, index k within c's pair
-    list)`` (SPEC §5). Each leaf has a list of joint (robot, human) pairs, one per time step
+    list)``. Each leaf has a list of joint (robot, human) pairs, one per time step
     (Table 5.2); a label preference set (``SB``, single-agent baseline) becomes one
     (behaviour, "no action") pair per wanted behaviour, in the set's behaviour order, with
     position rules evaluated from ``D``.

@@ -1,4 +1,4 @@
-"""The Ch 5 HTM environment (thesis Secs 5.3-5.6, SPEC §5) as a gymnax ``Environment``, so that
+"""The Ch 5 HTM environment (thesis Secs 5.3-5.6) as a gymnax ``Environment``, so that
 any JAX RL agent written against gymnax (PureJaxRL-style ``train(rng)``) can learn on it.
 
 :class:`HTMGymnaxEnv` wraps a built :class:`hrcjax.rl.env.HTMEnv` (any task: built-in, a
@@ -59,7 +59,14 @@ except ImportError as _e:  # pragma: no cover - exercised only without the extra
         "hrcjax.rl.gymnax_env needs gymnax; install the extra: pip install 'hrcjax[gym]'"
     ) from _e
 
-from hrcjax.rl.configs import DEFAULT_PROFILE, AlgoConfig, algorithm_config, make_env
+from hrcjax.rl.configs import (
+    DEFAULT_PROFILE,
+    AlgoConfig,
+    algorithm_config,
+    make_env,
+    reward_defaults,
+    reward_values,
+)
 from hrcjax.rl.env import OBSERVATIONS, EnvState, HTMEnv
 from hrcjax.rl.env import step as env_step
 from hrcjax.rl.paths import STARTS, test_paths
@@ -77,7 +84,18 @@ OBS_TAG = 0x0B5E
 reset's key; the dynamics use the key itself."""
 
 
+def _with_reward_fields(cls: type) -> type:
+    """Declares the reward fields of :class:`~hrcjax.rl.configs.AlgoConfig`
+    (:data:`hrcjax.rl.configs.REWARD_FIELDS`) on ``cls``, after its own fields, as floats
+    with AlgoConfig's defaults: the rewards are declared once, in the config."""
+    for name, default in reward_defaults().items():
+        cls.__annotations__[name] = "float"
+        setattr(cls, name, default)
+    return cls
+
+
 @struct.dataclass
+@_with_reward_fields
 class GymnaxParams(gx_environment.EnvParams):
     """gymnax environment parameters (a flax struct; every field a pytree leaf).
 
@@ -87,18 +105,12 @@ class GymnaxParams(gx_environment.EnvParams):
         obs_table: ``(S, D0)`` float32: each state's observation vector (``"signatures"``:
             the Bernoulli probabilities).
         r_final, r_invalid, r_step, r_pref, r_option, r_comm_uncertain, r_comm_certain: the
-            algorithm's rewards (:class:`hrcjax.rl.configs.AlgoConfig`).
+            algorithm's rewards, the fields :data:`hrcjax.rl.configs.REWARD_FIELDS` of
+            :class:`~hrcjax.rl.configs.AlgoConfig` with its defaults (declared from it).
     """
 
     tables: Any = None
     obs_table: Any = None
-    r_final: float = 10.0
-    r_invalid: float = -1.0
-    r_step: float = 0.0
-    r_pref: float = 0.0
-    r_option: float = 0.0
-    r_comm_uncertain: float = 15.0
-    r_comm_certain: float = -0.002
 
 
 @struct.dataclass
@@ -183,10 +195,7 @@ class HTMGymnaxEnv(gx_environment.Environment):
         self._freq_shape = (X * (H + 1), H) if env.scheme == "communicative" else (1, 1)
         self._default = GymnaxParams(
             max_steps_in_episode=int(env.max_steps), tables=env.params(),
-            obs_table=jnp.asarray(self._obs_table), r_final=cfg.r_final,
-            r_invalid=cfg.r_invalid, r_step=cfg.r_step, r_pref=cfg.r_pref,
-            r_option=cfg.r_option, r_comm_uncertain=cfg.r_comm_uncertain,
-            r_comm_certain=cfg.r_comm_certain)
+            obs_table=jnp.asarray(self._obs_table), **reward_values(cfg))
 
     # ---------------------------------------------------------------------------------------
     # Metadata and spaces

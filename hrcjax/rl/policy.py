@@ -1,6 +1,6 @@
 """Learner state (Q tables) and the greedy / epsilon-greedy robot policy of Ch 5.
 
-Q tables are indexed by the observation (SPEC §5), not the true state:
+Q tables are indexed by the observation, not the true state:
 
 - ``q``: ``(Xq, A, H)`` over (observation row, robot action, human action). ``Xq = X`` except
   in the communicative scheme, where a row is ``(x, reply)``: ``x * (H + 1) + reply + 1``

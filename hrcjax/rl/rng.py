@@ -210,7 +210,7 @@ class RawRNG(NamedTuple):
         """``start="path"``, written-out threefry: the trajectory's draws ``(D,)`` and the
         position's uniform of the episode with raw key ``ek``."""
         k_traj, k_pos = self.split2(self.fold_in(ek, jnp.uint32(START_TAG)))
-        return (self.uniform(k_traj, max(1, htm._num_draws(env.task.root))),
+        return (self.uniform(k_traj, max(1, htm.num_draws(env.task.root))),
                 self.uniform(k_pos, 1)[0])
 
     def start_states(self, env: HTMEnv, params: EnvParams, eks: jax.Array,
@@ -251,7 +251,7 @@ def test_paths(key: jax.Array, env: HTMEnv, params: EnvParams, n: int):
     ``key``: a smaller compiled graph than ``sample_trajectories``' sort."""
     if not uses_threefry(key):
         return paths.test_paths(key, env, params, n)
-    nd = max(1, htm._num_draws(env.task.root))
+    nd = max(1, htm.num_draws(env.task.root))
     draws = RawRNG(None).uniform(jax.random.key_data(key), n * nd).reshape(n, nd)
     return jax.vmap(lambda d: trajectory_path(sample_leaves(d, env.task), env, params))(draws)
 

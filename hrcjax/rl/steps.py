@@ -39,7 +39,7 @@ from hrcjax.rl.policy import (
 )
 
 __all__ = ["select_action", "select_action_u", "update", "reference_step", "RowValues",
-           "init_row_values", "cached_step"]
+           "init_row_values", "cached_step", "row_max", "argmax_tie_rows"]
 
 
 # --------------------------------------------------------------------------------------------
@@ -224,16 +224,16 @@ def _action_value(env: HTMEnv, values: jax.Array) -> jax.Array:
     return robot_values(values)
 
 
-def _row_max(values: jax.Array) -> jax.Array:
+def row_max(values: jax.Array) -> jax.Array:
     """``max(values, axis=-1)`` of a short last axis as a chain of elementwise maxima (the
     same value): XLA's CPU backend sends a row reduction to a separate, slower kernel."""
     return functools.reduce(jnp.maximum, [values[..., i] for i in range(values.shape[-1])])
 
 
-def _argmax_tie_rows(values: jax.Array, u: jax.Array, tie_break: str) -> jax.Array:
+def argmax_tie_rows(values: jax.Array, u: jax.Array, tie_break: str) -> jax.Array:
     """:func:`hrcjax.rl.policy.argmax_tie` of every row of ``values (N, n)`` with the
     uniforms ``u (N,)``: the same index."""
-    best = values >= _row_max(values)[:, None]
+    best = values >= row_max(values)[:, None]
     if tie_break == "first":
         return jnp.argmax(best, axis=-1).astype(jnp.int32)
     noise = jax.vmap(lambda uu: _hash_noise(values.shape[-1], uu))(u)
@@ -264,7 +264,7 @@ def cached_step(
         # ``gathered``: materialise a gather from the Q tables first; fused into the
         # elementwise maxima it would be recomputed for every use (measured: 2x slower)
         v = jax.lax.optimization_barrier(v) if gathered else v
-        return _argmax_tie_rows(v, uu, cfg.tie_break)
+        return argmax_tie_rows(v, uu, cfg.tie_break)
     row = row_index(env, obs.x, obs.human)
     v_row = rv.v[n, row]  # (N, A)
     u_tie = u[:, 2]
@@ -284,8 +284,8 @@ def cached_step(
     obs2, st2, done, info = jax.vmap(lambda uu, s, a: step_u(uu, env, s, a, params))(
         u[:, 3:], st, action)
     row_next = row_index(env, obs2.x, obs2.human)
-    nash_prim = _row_max(rv.v[n, row_next])
-    nash_opt = _row_max(rv.vo[n, obs2.x]) if env.has_options else nash_prim
+    nash_prim = row_max(rv.v[n, row_next])
+    nash_opt = row_max(rv.vo[n, obs2.x]) if env.has_options else nash_prim
     # The written action's entries before the write (the indices of _update_entries): the
     # update's old value, and after the write the action's new cached value. Every
     # table write takes its old value from these gathers, so that XLA reads before it writes

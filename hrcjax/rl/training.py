@@ -15,7 +15,7 @@ Training is ``lax.scan`` over checkpoint budgets and, between checkpoints, eithe
 All give bit-identical results (same keys per episode and step, :mod:`hrcjax.rl.rng`; masked
 steps change nothing). Each episode starts where ``cfg.start`` says (Algs 1-5 "Start in state
 s ∈ S", :mod:`hrcjax.rl.paths`); the flat loop draws random start states for
-``_START_CHUNK`` episodes of every seed at a time. :func:`train_curves` vmaps over seeds and
+``START_CHUNK`` episodes of every seed at a time. :func:`train_curves` vmaps over seeds and
 shards them across devices, each device running the loop of its own seeds
 (:func:`hrcjax.sharding.per_device`).
 The Q tables are evaluated (:mod:`hrcjax.rl.evaluation`) at every budget of one long run;
@@ -51,8 +51,9 @@ from hrcjax.rl.rng import split as rng_split
 from hrcjax.rl.steps import cached_step, init_row_values, reference_step
 from hrcjax.sharding import make_mesh, per_device, shard_runs
 
-__all__ = ["EpisodeStats", "SMALL_SWEEP_EPISODES", "compile_curves", "run_episode",
-           "run_episodes", "train", "train_curves"]
+__all__ = ["START_CHUNK", "EpisodeStats", "SMALL_SWEEP_EPISODES", "batch_for", "compile_curves",
+           "per_device_batch", "run_episode", "run_episodes", "train", "train_batch",
+           "train_batch_small", "train_curves"]
 
 
 class EpisodeStats(NamedTuple):
@@ -162,7 +163,8 @@ def _check_budgets(budgets: Sequence[int]) -> np.ndarray:
 # --------------------------------------------------------------------------------------------
 # Training through the checkpoint budgets
 
-_START_CHUNK = 128
+#: Random start states are drawn this many episodes of a seed at a time (the flat loop).
+START_CHUNK = 128
 """Episodes per seed whose random start states the flat loop draws at a time (read when the
 loop is traced)."""
 
@@ -214,7 +216,7 @@ def _train_flat(env: HTMEnv, cfg: AlgoConfig, params: EnvParams, k_train: jax.Ar
         """Start states ``(N, C)`` and raw keys ``(N, C, 2)`` of episodes ``base .. base + C
         - 1`` of every seed."""
         eks = jax.vmap(lambda k, b0: jax.vmap(lambda c: rng.fold_in(k, b0 + c))(
-            jnp.arange(_START_CHUNK)))(kd_train, base)
+            jnp.arange(START_CHUNK)))(kd_train, base)
         return rng.start_states(env, params, eks, cfg.start), eks
 
     # Jitted so that its three uses (two shape queries and the loop body) trace the sampler
@@ -230,13 +232,13 @@ def _train_flat(env: HTMEnv, cfg: AlgoConfig, params: EnvParams, k_train: jax.Ar
         if not random_start:
             return jax.vmap(lambda k, e: rng.episode_start(env, params, k, e))(kd_train, ep), None
         buf, base = starts
-        need = jnp.any(reset & (ep - base >= _START_CHUNK))
+        need = jnp.any(reset & (ep - base >= START_CHUNK))
         buf, base = jax.lax.cond(need, lambda: (fill(ep), ep), lambda: (buf, base))
-        i = jnp.clip(ep - base, 0, _START_CHUNK - 1)
+        i = jnp.clip(ep - base, 0, START_CHUNK - 1)
         return jax.vmap(lambda k, s: rng.reset_episode(env, params, k, s))(
             buf[1][n, i], buf[0][n, i]), (buf, base)
 
-    # Random start states (and their episodes' keys) are drawn _START_CHUNK episodes at a
+    # Random start states (and their episodes' keys) are drawn START_CHUNK episodes at a
     # time (refilled when some seed has used its chunk), not once per decision epoch: the
     # start of episode e is that of rng.start_state(k, e) however it is batched.
     # The sampler, the reset and the uniforms each appear at one site, in the loop body (XLA
@@ -248,7 +250,7 @@ def _train_flat(env: HTMEnv, cfg: AlgoConfig, params: EnvParams, k_train: jax.Ar
 
     starts0 = None
     if random_start:
-        starts0 = (placeholder(jax.eval_shape(fill, zero)), zero - _START_CHUNK)
+        starts0 = (placeholder(jax.eval_shape(fill, zero)), zero - START_CHUNK)
     obs0, st0, sk0 = placeholder(
         jax.eval_shape(lambda: episode_starts(zero, zero > 0, starts0)[0]))
     # per seed: episode index in ep; the uniforms of the coming step are carried (computed at
@@ -319,32 +321,37 @@ def _train_impl(keys: jax.Array, budgets: jax.Array, env: HTMEnv, cfg: AlgoConfi
 
 
 _STATIC = ("env", "cfg", "n_test", "inner")
-_train_batch = jax.jit(_train_impl, static_argnames=_STATIC)
+train_batch = jax.jit(_train_impl, static_argnames=_STATIC)
+"""The jitted batch of seeds at XLA's default options: ``train_batch(keys (N,), budgets (K,),
+env, cfg, n_test, inner)`` -> ``(outs, learner)``, the ``(N, K, ...)`` curves and the learners
+after the last budget (``env``, ``cfg``, ``n_test``, ``inner`` static)."""
 # Small sweeps run for a fraction of a second, so their compilation is what a user waits for:
 # they compile at XLA backend optimisation level 1 with the elemental emitters
 # (hrcjax.compile_options; together about 45% less compile time; the same bits, checked for
 # every algorithm and profile in tests/rl/test_rl_compile.py), larger ones with XLA's
-# defaults, which run up to a third faster (docs/benchmarks.md, issue 16).
+# defaults, which run up to a third faster (docs/benchmarks.md).
 _SMALL_OPTIONS = brief_program(level=1)
-_train_batch_small = jax.jit(_train_impl, static_argnames=_STATIC,
-                             compiler_options=_SMALL_OPTIONS)
+train_batch_small = jax.jit(_train_impl, static_argnames=_STATIC,
+                            compiler_options=_SMALL_OPTIONS)
+""":data:`train_batch` compiled at XLA optimisation level 1 with the elemental emitters (the
+same bits), for small sweeps (:func:`batch_for`)."""
 
 SMALL_SWEEP_EPISODES = 100_000
-"""Seeds x largest budget up to which a sweep counts as small (:func:`_batch_for`)."""
+"""Seeds x largest budget up to which a sweep counts as small (:func:`batch_for`)."""
 
 
-def _batch_for(n_seeds: int, max_budget: int):
+def batch_for(n_seeds: int, max_budget: int) -> Callable[..., Any]:
     """The jitted batch a sweep of ``n_seeds`` seeds trained to ``max_budget`` episodes uses:
-    ``_train_batch_small`` up to :data:`SMALL_SWEEP_EPISODES` seed-episodes, else
-    ``_train_batch``."""
+    :data:`train_batch_small` up to :data:`SMALL_SWEEP_EPISODES` seed-episodes, else
+    :data:`train_batch`."""
     small = int(n_seeds) * max(int(max_budget), 1) <= SMALL_SWEEP_EPISODES
-    return _train_batch_small if small else _train_batch
+    return train_batch_small if small else train_batch
 
 
 @functools.lru_cache(maxsize=64)
-def _per_device_batch(mesh: Mesh, env: HTMEnv, cfg: AlgoConfig, n_test: int, inner: str,
-                      small: bool, learner: bool = True):
-    """The batch of :func:`_batch_for` (``small``: ``_train_batch_small``'s compile options)
+def per_device_batch(mesh: Mesh, env: HTMEnv, cfg: AlgoConfig, n_test: int, inner: str,
+                     small: bool, learner: bool = True) -> Callable[..., Any]:
+    """The batch of :func:`batch_for` (``small``: ``train_batch_small``'s compile options)
     for seeds sharded over ``mesh``, as each device's own program
     (:func:`hrcjax.sharding.per_device`): every device runs the flat loop of its own seeds
     until they are done. Jitted as a whole the loop's condition (some seed of any device
@@ -365,7 +372,7 @@ def train(key: jax.Array, env: HTMEnv, cfg: AlgoConfig, budgets: Sequence[int], 
           n_test: int = 5, inner: str = "while") -> tuple[dict, Learner]:
     """One seed: returns (curve dict of ``(K, ...)`` arrays, learner after the last budget)."""
     b = _check_budgets(budgets)
-    batch = _batch_for(1, b[-1])
+    batch = batch_for(1, b[-1])
     outs, learner = batch(key[None], jnp.asarray(b), env, cfg, int(n_test), inner)
     return jax.tree.map(lambda a: a[0], outs), jax.tree.map(lambda a: a[0], learner)
 
@@ -393,7 +400,7 @@ def train_curves(
         budgets: strictly increasing episode budgets ``(K,)``.
         n_seeds: number of independent training runs.
         n_test: random test trajectories per trained table (Sec 5.6: 5).
-        protocol: ``"checkpoint"`` (evaluate one long run at every budget, SPEC §5) or
+        protocol: ``"checkpoint"`` (evaluate one long run at every budget) or
             ``"independent"`` (a fresh run per budget, the thesis's protocol; seed ``i`` at
             budget ``B`` uses ``fold_in(fold_in(key, i), B)``).
         inner: ``"while"`` or ``"scan"`` (see :func:`run_episodes`).
@@ -423,13 +430,13 @@ def train_curves(
     keys = jax.vmap(lambda i: jax.random.fold_in(key, i))(
         jnp.arange(first_seed, first_seed + n_seeds))
 
-    batch = _batch_for(n_seeds, b[-1])
+    batch = batch_for(n_seeds, b[-1])
 
     def call(ks, bud):
         if devices is None:
             return batch(ks, jnp.asarray(bud), env, cfg, int(n_test), inner)
         mesh = make_mesh(devices)
-        fn = _per_device_batch(mesh, env, cfg, int(n_test), inner, batch is _train_batch_small,
+        fn = per_device_batch(mesh, env, cfg, int(n_test), inner, batch is train_batch_small,
                                return_learner)
         return shard_runs(fn, ks, np.asarray(bud, np.int32), devices=mesh,
                           runs_per_device=runs_per_device)
@@ -462,7 +469,7 @@ def compile_curves(env: HTMEnv, cfg: AlgoConfig, budgets: Sequence[int], n_seeds
     b = _check_budgets(budgets)
     keys = jax.ShapeDtypeStruct((int(n_seeds),), jax.random.key(0).dtype)
     shape = jax.ShapeDtypeStruct((len(b) if protocol == "checkpoint" else 1,), jnp.int32)
-    batch = _batch_for(n_seeds, b[-1])
+    batch = batch_for(n_seeds, b[-1])
     lowered = batch.trace(keys, shape, env, cfg, int(n_test), inner).lower()
     if pool is None:
         lowered.compile()

@@ -6,8 +6,13 @@
 * :mod:`hrcjax.support.model` -- a fitted model from a user's own recordings
   (:class:`~hrcjax.support.model.SupportModel`: HMM, Eq 4.1 sums, names, rule, ``dt``, fit
   settings; Secs 4.1.3-4.1.4): ``fit_model``, ``add_labelled``, ``model_predictions``.
+* :mod:`hrcjax.support.fit_inputs` -- the argument checks of ``fit_model`` and
+  ``add_labelled`` (names, decision rule, labels, the start row, the recorded fit settings).
 * :mod:`hrcjax.support.online` -- the pure, jitted step API of a robot loop: ``init_belief``,
   ``update`` (one normalised forward step), ``predict`` (Eqs 4.2-4.4), ``decide``, ``step``.
+* :mod:`hrcjax.support.kernels` -- the unvalidated kernels both the online API and
+  ``model_predictions`` run (the prepared ``OnlineModel``, one filtering step, the ``dt``-step
+  prediction, the decision rule, their scans over whole recordings).
 * :mod:`hrcjax.support.model_file` -- ``save_model`` / ``load_model``: one versioned NPZ + JSON
   file per model (``docs/model_file.md``).
 * :mod:`hrcjax.support.decisions` -- the decision rules of Secs 4.1 (single most probable
@@ -28,6 +33,8 @@ from hrcjax.support import (
     baseline,
     calibrated,
     decisions,
+    fit_inputs,
+    kernels,
     labelled,
     model,
     model_file,
@@ -53,7 +60,9 @@ __all__ = [
     "calibrated",
     "decisions",
     "fit_model",
+    "fit_inputs",
     "fit_preferences",
+    "kernels",
     "label_mask",
     "labelled",
     "load_model",

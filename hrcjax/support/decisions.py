@@ -7,25 +7,24 @@ Two rules turn predicted behaviour probabilities ``P(U_{t,j} = 1 | y_0..t-1)`` i
 
 - ``"single"`` (Sec 4.1): the robot takes the one most probable behaviour; the step is an
   error when that behaviour is not labelled 1. A step whose label set is empty is not scored
-  (the robot must name a behaviour, so it could never be right there; SPEC §4).
+  (the robot must name a behaviour, so it could never be right there).
 - ``"threshold"`` (Sec 4.2): the robot takes every behaviour with probability > 0.5; the step's
   errors are false positives plus false negatives.
 
-Two modes (SPEC §4):
+Error modes:
 
 - ``"strict"``: against the test trajectory's own labels;
 - ``"tolerant"`` (parallel-tolerant, Sec 4.2): at a step whose next leaf is not determined by
   the past (more than one leaf enabled by the HTM), a prediction counts as correct for any
   enabled leaf: the step's error is the smallest over the enabled leaves, each with the labels
-  it would carry there (:func:`hrcjax.tasks.preference_sets.candidate_labels`). At determined steps
-  it
-  equals strict.
+  it would carry there (:func:`hrcjax.tasks.preference_sets.candidate_labels`). At determined
+  steps it equals strict.
 - ``"lenient"`` (threshold rule only; a looser reading of Sec 4.2's "either choice the agent
   performs is correct"): at such a step a behaviour taken is a false positive only if no
   enabled leaf wants it, and one not taken is a false negative only if every enabled leaf
-  wants it, so hedging at an open choice costs nothing. Not the SPEC's count; reported beside
-  it because the thesis's Sec 4.2 numbers are below what any calibrated predictor reaches
-  under the tolerant count (:func:`hrcjax.support.calibrated.calibrated_errors`).
+  wants it, so hedging at an open choice costs nothing. Reported beside the tolerant count
+  because the thesis's Sec 4.2 numbers are below what any calibrated predictor reaches under
+  it (:func:`hrcjax.support.calibrated.calibrated_errors`).
 
 Alignment: observation rows are ``0..T`` (row 0 before the task); the behaviours of leaf row
 ``s`` (``1..T``) are predicted from the filtered posterior of row ``s - dt``. Rows ``s < dt``
@@ -51,7 +50,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from hrcjax.tasks.htm import Task, enabled_mask
+from hrcjax.tasks.htm import Task, enabled_mask, prefix_done
 from hrcjax.tracing import is_concrete
 
 __all__ = [
@@ -118,21 +117,6 @@ def align_predictions(predicted: jax.Array, mask: jax.Array, dt: int = 1,
     )[:, 1:rows]
     ok = mask[:, 1:] & (jnp.arange(1, rows) >= dt + first_row)[None, :]
     return shifted, ok
-
-
-def prefix_done(leaves: jax.Array, mask: jax.Array, num_leaves: int) -> jax.Array:
-    """``done[n, t, l]``: leaf ``l`` is among the first ``t`` leaves of trajectory ``n``.
-
-    Args: leaves int ``(N, T)``, mask bool ``(N, T)``, num_leaves ``L`` (static).
-    Returns: bool ``(N, T, L)``. Jittable.
-    """
-    if leaves.ndim != 2 or mask.shape != leaves.shape:
-        raise ValueError(
-            f"expected leaves (N, T) and mask (N, T); got {leaves.shape}, {mask.shape}"
-        )
-    onehot = jax.nn.one_hot(jnp.where(mask, leaves, -1), num_leaves, dtype=jnp.int32)
-    before = jnp.cumsum(onehot, axis=1) - onehot  # exclusive prefix sum
-    return before > 0
 
 
 def allowed_leaves(task: Task, leaves: jax.Array, mask: jax.Array) -> jax.Array:

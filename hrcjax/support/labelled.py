@@ -21,9 +21,9 @@ import jax.numpy as jnp
 from jax import lax
 
 from hrcjax.hmm import checks
-from hrcjax.hmm.bernoulli import _contexts_impl
+from hrcjax.hmm.bernoulli.starts import contexts_impl
 
-__all__ = ["Strategy", "select_labelled", "context_coverage"]
+__all__ = ["Strategy", "select_labelled", "select_indices", "context_coverage"]
 
 Strategy = Literal["random", "cover"]
 
@@ -33,14 +33,17 @@ def context_coverage(obs: jax.Array, mask: jax.Array, history: int = 1) -> jax.A
     contexts are False). Jittable; ``obs`` (N, T, D) binary, ``mask`` (N, T) bool, ``history``
     static (:func:`hrcjax.hmm.bernoulli.observation_contexts`)."""
     n, t, _ = obs.shape
-    gid, _, _ = _contexts_impl(obs, mask, history)
+    gid, _, _ = contexts_impl(obs, mask, history)
     rows = jnp.broadcast_to(jnp.arange(n)[:, None], gid.shape)
     cov = jnp.zeros((n, n * t + 1), bool).at[rows, jnp.where(gid >= 0, gid, n * t)].set(True)
     return cov[:, : n * t]
 
 
-def _select_impl(key: jax.Array, obs: jax.Array, mask: jax.Array, num: int,
-                 strategy: str, history: int = 1) -> jax.Array:
+def select_indices(key: jax.Array, obs: jax.Array, mask: jax.Array, num: int,
+                   strategy: str, history: int = 1) -> jax.Array:
+    """:func:`select_labelled`'s pure kernel, without its checks: ``(num,)`` indices of the
+    trajectories chosen from ``obs`` (N, T, D) 0/1 and ``mask`` (N, T) bool. ``num``,
+    ``strategy`` and ``history`` are static under ``jax.jit``."""
     n = obs.shape[0]
     if strategy == "random":
         return jax.random.permutation(key, n)[:num]
@@ -60,7 +63,7 @@ def _select_impl(key: jax.Array, obs: jax.Array, mask: jax.Array, num: int,
     return idx
 
 
-_select_jit = jax.jit(_select_impl, static_argnames=("num", "strategy", "history"))
+_select_jit = jax.jit(select_indices, static_argnames=("num", "strategy", "history"))
 
 
 def select_labelled(key: jax.Array, obs: jax.Array, mask: jax.Array | None, n: int,

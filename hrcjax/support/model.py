@@ -17,14 +17,14 @@ Conventions
   holds step ``t``); ``mask`` (N, T) is a prefix mask (None: all valid); ``labels`` (N, T, B)
   are aligned with ``obs`` (row ``t`` = behaviours wanted at step ``t``), like the library's
   ``Dataset`` labels without row 0.
-* ``start_row=True`` (default) fits as the library's datasets do (SPEC Sec 2): an all-zero
+* ``start_row=True`` (default) fits as the library's datasets do : an all-zero
   observation row "before the task" is put in front of every recording internally (valid), the
   HMM is fitted on the T+1 rows, and Eq 4.1 sums over the recorded steps (the start row is
   unlabelled). ``start_row=False`` uses the recordings as they are.
 * The online belief and its conventions (the empty belief, ``init_belief``, impossible
   observations) are documented in :mod:`hrcjax.support.online`; :func:`model_predictions` runs
-  exactly those kernels under ``lax.scan``, so the batch and the online path agree at every
-  step.
+  exactly its kernels (:mod:`hrcjax.support.kernels`) under ``lax.scan``, so the batch and the
+  online path agree at every step.
 * Predictions: ``model_predictions(..., aligned=True)`` (default) puts at row ``t`` the
   probabilities **for** step ``t``, made from the belief after step ``t - dt`` (the belief
   before the first step, :func:`~hrcjax.support.online.init_belief`, for ``t = dt``); rows
@@ -48,12 +48,22 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 from flax import struct
-from jax import lax
 
 import hrcjax
-from hrcjax.hmm import bernoulli, checks
+from hrcjax.hmm import bernoulli, checks, sgd
 from hrcjax.hmm.bernoulli import BernoulliHMMParams
-from hrcjax.support import online, preference_model
+from hrcjax.support import kernels, preference_model
+from hrcjax.support.fit_inputs import (
+    METHODS,
+    RULES,
+    check_labelled,
+    check_labels,
+    check_names,
+    check_rule,
+    freeze_setting,
+    key_setting,
+    with_start_row,
+)
 from hrcjax.tracing import is_concrete
 
 Array = jax.Array
@@ -68,10 +78,6 @@ __all__ = [
     "predicted_steps",
     "beliefs",
 ]
-
-RULES = ("single", "threshold")
-METHODS = ("em", "sgd")
-
 
 @struct.dataclass
 class SupportModel:
@@ -160,40 +166,6 @@ class SupportModel:
 # checks
 
 
-def _check_names(names: Any, n: int, what: str, arg: str) -> tuple[str, ...]:
-    if names is None:
-        return tuple(f"{what} {i}" for i in range(n))
-    if isinstance(names, str):
-        raise ValueError(f"{arg} must be a sequence of {n} names, got one string {names!r}")
-    out = tuple(names)
-    if len(out) != n:
-        raise ValueError(f"{arg} has {len(out)} names but the data have {n} {what}s")
-    for i, s in enumerate(out):
-        if not isinstance(s, str) or not s:
-            raise ValueError(f"{arg}[{i}] must be a non-empty string, got {s!r}")
-    if len(set(out)) != n:
-        dup = next(s for s in out if out.count(s) > 1)
-        raise ValueError(f"{arg} must be unique; {dup!r} appears more than once")
-    return out
-
-
-def _check_rule(rule: Any, threshold: Any, dt: Any, start_row: Any) -> tuple[str, float, int, bool]:
-    if rule not in RULES:
-        raise ValueError(f"rule must be 'single' or 'threshold', got {rule!r}")
-    try:
-        thr = float(threshold)
-    except (TypeError, ValueError):
-        raise ValueError(f"threshold must be a number in [0, 1], got {threshold!r}") from None
-    if not 0.0 <= thr <= 1.0:
-        raise ValueError(f"threshold must be a number in [0, 1], got {threshold!r}")
-    if isinstance(dt, bool):
-        raise ValueError(f"dt must be an integer >= 0, got {dt!r}")
-    dt = checks.check_int(dt, "dt", 0)
-    if not isinstance(start_row, bool | np.bool_):
-        raise ValueError(f"start_row must be True or False, got {start_row!r}")
-    return rule, thr, dt, bool(start_row)
-
-
 def check_model(model: Any) -> None:
     """Raises ``ValueError`` when ``model`` is not a consistent :class:`SupportModel`.
 
@@ -227,89 +199,6 @@ def check_model(model: Any) -> None:
         raise ValueError(f"model.rule must be 'single' or 'threshold', got {model.rule!r}")
 
 
-def _check_labels(
-    labels: ArrayLike, shape: tuple[int, int, int], mask: Array, name: str = "labels"
-) -> Array:
-    """Labels (N, T, B) 0/1 at the valid steps of ``mask``; returns floats (0 at masked)."""
-    n, t, _ = shape
-    got = tuple(np.shape(labels))
-    if len(got) != 3 or got[:2] != (n, t) or got[2] < 1:
-        raise ValueError(
-            f"{name} must have shape (N, T, B) = ({n}, {t}, B) with B >= 1 to match obs, got "
-            f"{got}"
-        )
-    f = checks.float_dtype()
-    if not is_concrete(labels, mask):
-        return jnp.where(mask[..., None], labels, 0).astype(f)
-    u = np.asarray(labels)
-    if not (np.issubdtype(u.dtype, np.number) or u.dtype == bool):
-        raise ValueError(f"{name} must be numeric, got dtype {u.dtype}")
-    valid = np.broadcast_to(np.asarray(mask)[..., None], u.shape)
-    bad = valid & (u != 0) & (u != 1)
-    if np.any(bad):
-        s, st, j = (int(i) for i in np.unravel_index(int(np.argmax(bad)), bad.shape))
-        raise ValueError(
-            f"{name} must be 0/1 at valid steps; sequence {s}, step {st}, behaviour {j} holds "
-            f"{u[s, st, j]!r}"
-        )
-    return np.where(valid, u, 0).astype(f)
-
-
-def _check_labelled(labelled: ArrayLike | None, mask: Array) -> Array:
-    """(N,) or (N, T) bool selector of labelled recordings / steps -> (N, T) mask."""
-    if labelled is None:
-        return mask
-    shape = tuple(np.shape(labelled))
-    n, t = mask.shape
-    if shape == (n,):
-        sel = labelled[:, None] if not is_concrete(labelled) else np.asarray(labelled)[:, None]
-    elif shape == (n, t):
-        sel = labelled
-    else:
-        raise ValueError(f"labelled must have shape (N,) = ({n},) or (N, T) = ({n}, {t}), got "
-                         f"{shape}")
-    if is_concrete(sel):
-        s = np.asarray(sel)
-        if s.dtype != bool and not np.all(np.isin(s, (0, 1))):
-            raise ValueError("labelled must be boolean (or 0/1)")
-        return np.asarray(mask) & s.astype(bool)
-    return mask & sel.astype(bool)
-
-
-def _with_start_row(obs: Array, mask: Array, start_row: bool) -> tuple[Array, Array]:
-    if not start_row:
-        return obs, mask
-    xp = np if is_concrete(obs, mask) else jnp
-    n, _, d = obs.shape
-    return (xp.concatenate([xp.zeros((n, 1, d), obs.dtype), obs], axis=1),
-            xp.concatenate([xp.ones((n, 1), bool), mask], axis=1))
-
-
-def _freeze(value: Any) -> Any:
-    """A hashable, JSON-like copy of a setting (module docstring)."""
-    if value is None or isinstance(value, bool | str):
-        return value
-    if isinstance(value, int | float):
-        return value
-    if isinstance(value, np.generic):
-        return value.item()
-    if isinstance(value, np.ndarray | jax.Array | list | tuple):
-        if isinstance(value, jax.Array) and not is_concrete(value):
-            return None
-        if isinstance(value, list | tuple):
-            return tuple(_freeze(v) for v in value)
-        return _freeze(np.asarray(value).tolist())
-    return repr(value)
-
-
-def _key_setting(key: Any) -> Any:
-    if not is_concrete(key):
-        return None
-    if jnp.issubdtype(jnp.result_type(key), jax.dtypes.prng_key):
-        key = jax.random.key_data(key)
-    return tuple(int(x) for x in np.asarray(key).ravel())
-
-
 # --------------------------------------------------------------------------------------------
 # statistics
 
@@ -318,7 +207,7 @@ def _statistics(
     params: BernoulliHMMParams, obs2: Array, mask2: Array, labels: Array, lab_mask: Array,
     start_row: bool,
 ) -> tuple[Array, Array]:
-    smoothed = bernoulli._forward_backward_jit(params, obs2, mask2, None).smoothed
+    smoothed = bernoulli.inference.forward_backward_jit(params, obs2, mask2, None).smoothed
     if start_row:
         smoothed = smoothed[:, 1:]
     return preference_model.preference_statistics(smoothed, jnp.asarray(labels),
@@ -396,11 +285,10 @@ def fit_model(
 
     Raises:
         ValueError: naming the argument on bad data, names, rule, threshold, dt, ...
-        NotImplementedError: ``method="sgd"`` when :mod:`hrcjax.hmm.sgd` is not available.
     """
     if method not in METHODS:
         raise ValueError(f"method must be 'em' or 'sgd', got {method!r}")
-    rule, threshold, dt, start_row = _check_rule(rule, threshold, dt, start_row)
+    rule, threshold, dt, start_row = check_rule(rule, threshold, dt, start_row)
     if "padded_states" in fit_kwargs:
         raise ValueError("padded_states is not supported by fit_model (a model has K states)")
     if not isinstance(task_name, str):
@@ -408,28 +296,28 @@ def fit_model(
     if not is_concrete(preference_pseudocount):
         raise ValueError("preference_pseudocount must be a concrete number (a static setting "
                          "of the model), got a traced value")
-    preference_model._check_pseudocount_fallback(preference_pseudocount, preference_fallback)
+    preference_model.check_pseudocount_fallback(preference_pseudocount, preference_fallback)
     k = checks.check_int(num_states, "num_states", 1)
     o, m = checks.check_obs(obs, mask, binary=True)
     n, t, d = o.shape
-    features = _check_names(feature_names, d, "feature", "feature_names")
+    features = check_names(feature_names, d, "feature", "feature_names")
     if labels is not None:
-        lab = _check_labels(labels, o.shape, m)
-        behaviours = _check_names(behaviour_names, lab.shape[-1], "behaviour", "behaviour_names")
-        lab_mask = _check_labelled(labelled, m)
+        lab = check_labels(labels, o.shape, m)
+        behaviours = check_names(behaviour_names, lab.shape[-1], "behaviour", "behaviour_names")
+        lab_mask = check_labelled(labelled, m)
     else:
         if labelled is not None:
             raise ValueError("labelled is given but labels is None")
-        behaviours = () if behaviour_names is None else _check_names(
+        behaviours = () if behaviour_names is None else check_names(
             behaviour_names, len(tuple(behaviour_names)), "behaviour", "behaviour_names")
-    o2, m2 = _with_start_row(o, m, start_row)
+    o2, m2 = with_start_row(o, m, start_row)
     settings: dict[str, Any] = {
         "method": method,
         "num_states": k,
         "num_restarts": checks.check_int(num_restarts, "num_restarts", 1),
         "num_iters": checks.check_int(num_iters, "num_iters", 0),
-        "tol": _freeze(None if tol is None else float(tol) if is_concrete(tol) else tol),
-        "key": _key_setting(key),
+        "tol": freeze_setting(None if tol is None else float(tol) if is_concrete(tol) else tol),
+        "key": key_setting(key),
         "num_recordings": n,
         "num_steps": t,
     }
@@ -437,16 +325,12 @@ def fit_model(
         fit = bernoulli.fit_em(key, o2, m2, k, num_iters=settings["num_iters"], tol=tol,
                                num_restarts=settings["num_restarts"], **fit_kwargs)
     else:
-        try:
-            from hrcjax.hmm import sgd
-        except ImportError as e:  # pragma: no cover - depends on the checkout
-            raise NotImplementedError("method='sgd' needs hrcjax.hmm.sgd.fit_sgd") from e
         kw = dict(fit_kwargs)
         kw.setdefault("num_epochs", settings["num_iters"])
         settings["tol"] = None
         fit = sgd.fit_sgd(key, o2, m2, k, num_restarts=settings["num_restarts"], **kw)
         fit_kwargs = kw
-    settings.update({name: _freeze(v) for name, v in sorted(fit_kwargs.items())})
+    settings.update({name: freeze_setting(v) for name, v in sorted(fit_kwargs.items())})
     settings["preference_pseudocount"] = float(preference_pseudocount)
     settings["preference_fallback"] = preference_fallback
     params = BernoulliHMMParams(*fit.params)
@@ -492,12 +376,12 @@ def add_labelled(
     """
     check_model(model)
     o, m = _check_model_obs(model, obs, mask)
-    lab = _check_labels(labels, o.shape, m)
+    lab = check_labels(labels, o.shape, m)
     b = lab.shape[-1]
     names = model.behaviour_names
     num, den = model.preference_num, model.preference_den
     if model.num_behaviours == 0:
-        names = _check_names(behaviour_names, b, "behaviour", "behaviour_names")
+        names = check_names(behaviour_names, b, "behaviour", "behaviour_names")
         num = jnp.zeros((model.num_states, b), num.dtype)
     elif b != model.num_behaviours:
         raise ValueError(
@@ -507,47 +391,15 @@ def add_labelled(
     elif behaviour_names is not None and tuple(behaviour_names) != names:
         raise ValueError(f"behaviour_names {tuple(behaviour_names)} differ from the model's "
                          f"{names}")
-    o2, m2 = _with_start_row(o, m, model.start_row)
-    dnum, dden = _statistics(model.hmm, o2, m2, lab, _check_labelled(labelled, m),
+    o2, m2 = with_start_row(o, m, model.start_row)
+    dnum, dden = _statistics(model.hmm, o2, m2, lab, check_labelled(labelled, m),
                              model.start_row)
     return model.replace(preference_num=num + dnum.astype(num.dtype),
                          preference_den=den + dden.astype(den.dtype), behaviour_names=names)
 
 
-def _beliefs_impl(model: SupportModel, obs: Array, mask: Array) -> tuple[Array, Array]:
-    """(belief before step 1 (N, K), beliefs after every step (N, T, K), 0 at masked)."""
-    n = obs.shape[0]
-    om = online._prepare_impl(model)
-    b0 = jnp.broadcast_to(online._init_belief_impl(om), (n, model.num_states))
-
-    def body(b: Array, xs: tuple[Array, Array]) -> tuple[Array, Array]:
-        o_t, m_t = xs
-        new = jnp.where(m_t[:, None], online._update_impl(om, b, o_t), b)
-        return new, jnp.where(m_t[:, None], new, 0.0)
-
-    _, out = lax.scan(body, b0, (jnp.swapaxes(obs, 0, 1), jnp.swapaxes(mask, 0, 1)))
-    return b0, jnp.swapaxes(out, 0, 1)
-
-
-def _predictions_impl(model: SupportModel, obs: Array, mask: Array, dt: Array,
-                      aligned: bool) -> Array:
-    b0, after = _beliefs_impl(model, obs, mask)
-    om = online._prepare_impl(model)
-    dt = jnp.asarray(dt, jnp.int32)
-    t = obs.shape[1]
-    if aligned:
-        full = jnp.concatenate([b0[:, None], after], axis=1)  # beliefs after steps 0..T
-        src = jnp.arange(1, t + 1) - dt
-        valid = mask & (src >= 0)[None, :]
-        probs = online._predict_impl(om, full[:, jnp.clip(src, 0, t)], dt)
-    else:
-        valid = mask
-        probs = online._predict_impl(om, after, dt)
-    return jnp.where(valid[..., None], probs, 0.0)
-
-
-_beliefs_jit = jax.jit(_beliefs_impl)
-_predictions_jit = jax.jit(_predictions_impl, static_argnames=("aligned",))
+_beliefs_jit = jax.jit(kernels.scan_beliefs)
+_predictions_jit = jax.jit(kernels.scan_predictions, static_argnames=("aligned",))
 
 
 def beliefs(model: SupportModel, obs: ArrayLike, mask: ArrayLike | None = None) -> Array:
@@ -589,7 +441,7 @@ def model_predictions(
     """
     check_model(model)
     o, m = _check_model_obs(model, obs, mask)
-    dt = online._check_dt(model, dt)
+    dt = kernels.check_dt(model, dt)
     if not isinstance(aligned, bool):
         raise ValueError(f"aligned must be True or False, got {aligned!r}")
     return _predictions_jit(model, o, m, dt, aligned)

@@ -1,4 +1,4 @@
-"""One file for a fitted supportive-behaviour model (thesis Secs 4.1.3-4.1.4; issue 14).
+"""One file for a fitted supportive-behaviour model (thesis Secs 4.1.3-4.1.4).
 
 :func:`save_model` writes a :class:`~hrcjax.support.model.SupportModel` (HMM, Eq 4.1 sums,
 names, task, decision rule, threshold, ``dt``, fit settings and objective trace, hrcjax

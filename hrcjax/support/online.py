@@ -21,7 +21,7 @@ Conventions (shared exactly by :func:`hrcjax.support.model.model_predictions`):
   so the first update gives the filter at step 1, ``P(H_1 | y_1)``; its :func:`predict` with
   ``dt >= 1`` is the prediction for step ``dt`` from no observation, ``initial @ A^(dt-1)``
   (with ``dt = 0``: zeros).
-* ``model.start_row = True`` (the library's datasets, SPEC Sec 2): the model was fitted with an
+* ``model.start_row = True`` (the library's datasets): the model was fitted with an
   all-zero observation row 0 "before the task" in front of every recording, so
   ``init_belief(model)`` is the filter after that row, ``update(model, empty, zeros(D))``, and
   ``predict(model, init_belief(model))`` predicts step 1 from it. ``start_row = False``:
@@ -38,8 +38,9 @@ Conventions (shared exactly by :func:`hrcjax.support.model.model_predictions`):
   the two agree.
 
 Compilation and latency: the public functions are thin validating wrappers around
-module-level ``jax.jit`` functions, so eager calls run compiled code, one compilation per
-model structure and shape, never one per step. The model's static fields (names, rule,
+module-level ``jax.jit`` functions of the pure kernels of :mod:`hrcjax.support.kernels`, so
+eager calls run compiled code, one compilation per model structure and shape, never one per
+step. The model's static fields (names, rule,
 threshold, ``dt``, ``start_row``; for a ``SupportModel`` also the task name, fit settings and
 version) are part of the jit cache key: a model with other static fields compiles again, a
 model with new array values (another user's preferences) does not. ``dt=None`` uses the
@@ -57,24 +58,18 @@ Shapes: K hidden states, D features, B behaviours.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import jax
 import jax.numpy as jnp
 import numpy as np
-from flax import struct
-from jax import lax
 
-from hrcjax.hmm import core as hmm_core
-from hrcjax.support import decisions
+from hrcjax.support import kernels
+from hrcjax.support.kernels import OnlineModel
+from hrcjax.support.model import SupportModel, check_model
 from hrcjax.tracing import is_concrete
 
-if TYPE_CHECKING:
-    from hrcjax.support.model import SupportModel
-
 Array = jax.Array
-
-_UNROLL_MAX = 16  # a static dt up to this is unrolled (no while loop in the compiled step)
 
 __all__ = [
     "OnlineModel",
@@ -88,187 +83,16 @@ __all__ = [
 ]
 
 
-# --------------------------------------------------------------------------------------------
-# the prepared model
-
-
-class OnlineModel(struct.PyTreeNode):
-    """What the robot loop needs of a :class:`~hrcjax.support.model.SupportModel`, with the
-    per-step constants computed once (:func:`prepare`). A pytree; the names, rule, threshold,
-    ``dt`` and ``start_row`` are static.
-
-    Attributes:
-        initial: (K,). transition: (K, K).
-        log_odds: (D, K) ``log p - log(1 - p)`` of the emissions (floored as
-            :func:`hrcjax.hmm.bernoulli.emission_log_likelihoods`), transposed.
-        log_off: (K,) ``sum_d log(1 - p_kd)``: ``log p(y | k) = y @ log_odds + log_off``.
-        preference_probs: (K, B) Eq 4.1.
-        ahead_probs: (K, B) ``A^dt @ preference_probs`` for the model's ``dt``, so that
-            ``predict(belief)`` is one (K,) @ (K, B) product.
-        empty_probs: (B,) the empty belief's prediction for step ``dt``.
-    """
-
-    initial: Array
-    transition: Array
-    log_odds: Array
-    log_off: Array
-    preference_probs: Array
-    ahead_probs: Array
-    empty_probs: Array
-    feature_names: tuple[str, ...] = struct.field(pytree_node=False)
-    behaviour_names: tuple[str, ...] = struct.field(pytree_node=False)
-    rule: str = struct.field(pytree_node=False)
-    threshold: float = struct.field(pytree_node=False)
-    dt: int = struct.field(pytree_node=False)
-    start_row: bool = struct.field(pytree_node=False)
-
-    @property
-    def num_states(self) -> int:
-        """K."""
-        return int(self.initial.shape[-1])
-
-    @property
-    def num_features(self) -> int:
-        """D."""
-        return len(self.feature_names)
-
-    @property
-    def num_behaviours(self) -> int:
-        """B."""
-        return len(self.behaviour_names)
-
-
-def _prepare_impl(model: SupportModel) -> OnlineModel:
-    em = model.hmm.emission
-    tiny = jnp.finfo(em.dtype).tiny
-    log_p = jnp.log(jnp.maximum(em, tiny))
-    log_q = jnp.log(jnp.maximum(1.0 - em, tiny))
-    a, prefs = model.hmm.transition, model.preference_probs.astype(em.dtype)
-    dt = model.dt
-    if dt == 0:
-        ahead, empty = prefs, jnp.zeros(prefs.shape[-1:], prefs.dtype)
-    else:  # A^(dt-1) P, then the empty belief's initial @ A^(dt-1) P and A^dt P
-        before = prefs
-        if dt - 1 <= _UNROLL_MAX:
-            for _ in range(dt - 1):
-                before = a @ before
-        else:
-            before = hmm_core.transition_power(a, dt - 1) @ before
-        ahead, empty = a @ before, model.hmm.initial @ before
-    return OnlineModel(
-        initial=model.hmm.initial, transition=a, log_odds=(log_p - log_q).T,
-        log_off=log_q.sum(-1), preference_probs=prefs, ahead_probs=ahead,
-        empty_probs=empty,
-        feature_names=model.feature_names, behaviour_names=model.behaviour_names,
-        rule=model.rule, threshold=model.threshold, dt=model.dt, start_row=model.start_row)
-
-
-def _as_online(model: SupportModel | OnlineModel) -> OnlineModel:
-    return model if isinstance(model, OnlineModel) else _prepare_impl(model)
-
-
-# --------------------------------------------------------------------------------------------
-# kernels (pure, on an OnlineModel; shared with hrcjax.support.model.model_predictions)
-
-
-def _is_empty(belief: Array) -> Array:
-    """(..., 1) True for the empty (all-zero) belief."""
-    return belief.sum(-1, keepdims=True) <= 0
-
-
-def _update_impl(om: OnlineModel, belief: Array, obs_t: Array) -> Array:
-    f = om.transition.dtype
-    log_lik = obs_t.astype(f) @ om.log_odds + om.log_off  # (..., K)
-    b = jnp.exp(log_lik - jnp.max(log_lik, axis=-1, keepdims=True))
-    prior = jnp.where(_is_empty(belief), om.initial, belief @ om.transition)
-    u = prior * b
-    c = u.sum(-1, keepdims=True)
-    ok = c > jnp.finfo(f).tiny
-    return jnp.where(ok, u / jnp.where(ok, c, 1.0), prior)
-
-
-def _init_belief_impl(om: OnlineModel) -> Array:
-    d, k = om.log_odds.shape
-    empty = jnp.zeros((k,), om.transition.dtype)
-    if not om.start_row:
-        return empty
-    return _update_impl(om, empty, jnp.zeros((d,), om.transition.dtype))
-
-
-def _ahead_impl(om: OnlineModel, belief: Array, dt: int | Array) -> Array:
-    """``P(H_{t+dt} | y_..t)`` (..., K) by ``dt`` vector-matrix products (Eqs 4.2-4.3).
-
-    Products with the vector, not a matrix power: ``dt`` K^2 flops instead of ``log dt`` K^3,
-    far cheaper for the small ``dt`` of a robot loop. A Python-int ``dt`` (the model's static
-    default) is unrolled; a traced one runs a ``fori_loop``."""
-    a = om.transition
-    empty = _is_empty(belief)
-    if isinstance(dt, int) and dt <= _UNROLL_MAX:
-        if dt == 0:
-            return jnp.where(empty, 0.0, belief)
-        v = jnp.where(empty, om.initial, belief @ a)  # the empty belief: initial first
-        for _ in range(dt - 1):
-            v = v @ a
-        return v
-    dt = jnp.asarray(dt, jnp.int32)
-    v0 = jnp.where(empty, om.initial, belief)
-    steps = jnp.where(empty, dt - 1, dt)
-
-    def body(i: Array, v: Array) -> Array:
-        return jnp.where(i < steps, v @ a, v)
-
-    v = lax.fori_loop(0, dt, body, v0)
-    return jnp.where(steps < 0, 0.0, v)
-
-
-def _predict_impl(om: OnlineModel, belief: Array, dt: int | Array) -> Array:
-    return _ahead_impl(om, belief, dt) @ om.preference_probs.astype(belief.dtype)
-
-
-def _predict_default_impl(model: SupportModel | OnlineModel, belief: Array) -> Array:
-    """``predict`` with the model's own dt: one product with the prepared ``A^dt P``."""
-    if not isinstance(model, OnlineModel):  # a SupportModel: vector products are cheaper
-        return _predict_impl(_prepare_impl(model), belief, model.dt)
-    dtype = belief.dtype
-    return jnp.where(_is_empty(belief), model.empty_probs.astype(dtype),
-                     belief @ model.ahead_probs.astype(dtype))
-
-
-def _decide_impl(om: OnlineModel, probs: Array) -> Array:
-    if probs.shape[-1] == 0:
-        return jnp.zeros(probs.shape, bool)
-    if om.rule == "single":
-        return decisions.decide(probs, "single") > 0
-    return probs > jnp.asarray(om.threshold, probs.dtype)
-
-
-def _step_impl(
-    om: OnlineModel, belief: Array, obs_t: Array, dt: int | Array
-) -> tuple[Array, Array, Array]:
-    belief = _update_impl(om, belief, obs_t)
-    probs = _predict_impl(om, belief, dt)
-    return belief, probs, _decide_impl(om, probs)
-
-
-def _step_default_impl(
-    model: SupportModel | OnlineModel, belief: Array, obs_t: Array
-) -> tuple[Array, Array, Array]:
-    om = _as_online(model)
-    belief = _update_impl(om, belief, obs_t)
-    probs = _predict_default_impl(model, belief)
-    return belief, probs, _decide_impl(om, probs)
-
-
-# Public entry points: any model kind (a SupportModel is prepared inside the compiled call);
+# Entry points: any model kind (a SupportModel is prepared inside the compiled call);
 # dt=None uses the model's static dt (already part of the cache key), a given dt is traced.
-_prepare_jit = jax.jit(_prepare_impl)
-_init_belief_jit = jax.jit(lambda m: _init_belief_impl(_as_online(m)))
-_update_jit = jax.jit(lambda m, b, o: _update_impl(_as_online(m), b, o))
-_predict_jit = jax.jit(lambda m, b, dt: _predict_impl(_as_online(m), b, dt))
-_predict_default_jit = jax.jit(_predict_default_impl)
-_decide_jit = jax.jit(lambda m, p: _decide_impl(_as_online(m), p))
-_step_jit = jax.jit(lambda m, b, o, dt: _step_impl(_as_online(m), b, o, dt))
-_step_default_jit = jax.jit(_step_default_impl)
+_prepare_jit = jax.jit(kernels.prepare)
+_init_belief_jit = jax.jit(lambda m: kernels.init_belief(kernels.as_online(m)))
+_update_jit = jax.jit(lambda m, b, o: kernels.update(kernels.as_online(m), b, o))
+_predict_jit = jax.jit(lambda m, b, dt: kernels.predict(kernels.as_online(m), b, dt))
+_predict_default_jit = jax.jit(kernels.predict_default)
+_decide_jit = jax.jit(lambda m, p: kernels.decide(kernels.as_online(m), p))
+_step_jit = jax.jit(lambda m, b, o, dt: kernels.step(kernels.as_online(m), b, o, dt))
+_step_default_jit = jax.jit(kernels.step_default)
 
 
 # --------------------------------------------------------------------------------------------
@@ -304,8 +128,6 @@ def _check_model(model: Any) -> None:
                 or model.ahead_probs.shape != (k[0], model.num_behaviours)):
             raise ValueError("model (an OnlineModel) has inconsistent shapes")
         return
-    from hrcjax.support.model import check_model
-
     check_model(model)
 
 
@@ -345,16 +167,6 @@ def _check_obs_t(model: SupportModel | OnlineModel, obs_t: Any) -> Any:
             f"obs_t must be binary (0/1); feature {idx[-1]} ({name!r}) holds {o[idx]!r}"
         )
     return o
-
-
-def _check_dt(model: SupportModel | OnlineModel, dt: Any) -> Any:
-    if dt is None:
-        return model.dt
-    if is_concrete(dt):
-        d = np.asarray(dt)
-        if d.ndim != 0 or not np.issubdtype(d.dtype, np.integer) or d < 0:
-            raise ValueError(f"dt must be an integer >= 0, got {dt!r}")
-    return dt
 
 
 def _check_probs(model: SupportModel | OnlineModel, probs: Any) -> Any:
@@ -450,7 +262,7 @@ def predict(
     _check_model(model)
     if dt is None:
         return _predict_default_jit(model, _check_belief(model, belief))
-    return _predict_jit(model, _check_belief(model, belief), _check_dt(model, dt))
+    return _predict_jit(model, _check_belief(model, belief), kernels.check_dt(model, dt))
 
 
 def decide(model: SupportModel | OnlineModel, probs: Array) -> Array:
@@ -490,4 +302,4 @@ def step(
     belief, obs_t = _check_belief(model, belief), _check_obs_t(model, obs_t)
     if dt is None:
         return _step_default_jit(model, belief, obs_t)
-    return _step_jit(model, belief, obs_t, _check_dt(model, dt))
+    return _step_jit(model, belief, obs_t, kernels.check_dt(model, dt))

@@ -42,6 +42,7 @@ __all__ = [
     "label_mask",
     "preference_statistics",
     "preferences_from_statistics",
+    "check_pseudocount_fallback",
 ]
 
 Fallback = Literal["marginal", "zero"]
@@ -138,7 +139,9 @@ def predict_behaviours(
     return ahead @ preference_probs.astype(filtered.dtype)
 
 
-def _check_pseudocount_fallback(pseudocount: float | jax.Array, fallback: str) -> None:
+def check_pseudocount_fallback(pseudocount: float | jax.Array, fallback: str) -> None:
+    """Raises ``ValueError`` unless ``fallback`` is ``"marginal"`` or ``"zero"`` and a concrete
+    ``pseudocount`` is a scalar >= 0 (a traced one passes), as Eq 4.1's settings need."""
     if fallback not in ("marginal", "zero"):
         raise ValueError(f"fallback must be 'marginal' or 'zero', got {fallback!r}")
     if is_concrete(pseudocount):
@@ -189,7 +192,7 @@ def preferences_from_statistics(
         ``m = num.sum(K) / den.sum()`` (0 with no labelled step at all); a state with
         ``den + a <= 1e-8`` gets the fallback, as in :func:`fit_preferences`.
     """
-    _check_pseudocount_fallback(pseudocount, fallback)
+    check_pseudocount_fallback(pseudocount, fallback)
     if num.ndim < 2 or den.shape != num.shape[:-1]:
         raise ValueError(f"expected num (K, B) and den (K,); got {num.shape}, {den.shape}")
     total = den.sum(-1, keepdims=True)

@@ -1,4 +1,4 @@
-"""The thesis's built-in tasks, behaviour sets and preference sets (SPEC §1-3).
+"""The thesis's built-in tasks, behaviour sets and preference sets.
 
 Tasks (by :func:`get_task`):
 
@@ -16,7 +16,7 @@ name                        thesis      structure                               
 In the 12-leaf tasks, leg ``k`` is Seq(gather parts leg k, assemble leg k), seat and back
 likewise. The 10-leaf ``chair`` carries the object model of Sec 4.2 (19 features). The thesis
 text calls the Fig 4.11 root "a sequence", but only a parallel root gives the 96 trajectories it
-reports (SPEC §1), so the root is parallel.
+reports, so the root is parallel.
 
 Preference sets (by :func:`get_preferences`): ``user1`` (Table 4.1), ``user2`` (Table 4.2),
 ``SB`` and ``SB'`` (Table 4.3, sets 1 and 2; ``SB`` is the main set of Sec 4.2 and Ch 5), and

@@ -1,6 +1,6 @@
 """Observation generators: noisy leaf signatures (Sec 4.1) and object presence (Sec 4.2).
 
-Every observation sequence of a trajectory with ``T`` leaves has ``T+1`` rows (SPEC §2): row 0
+Every observation sequence of a trajectory with ``T`` leaves has ``T+1`` rows: row 0
 is the all-zero "before the task" observation, row ``t`` is observed during leaf ``t``. Padded
 steps (mask False) are all zero.
 
@@ -15,7 +15,7 @@ An :class:`ObjectModel` lists the object inventory (name -> how many exist), wha
 brings, which leaves need the robot to hold, and which objects also get a "brought at this
 step" flag. Features, in order: for every object with ``c`` copies the ``c`` cumulative
 thresholds "more than ``k`` brought" (``k = 0..c-1``), then "hold active", then one "brought at
-this step" flag per flagged object. The chair's model (SPEC §2) gives 16 + 1 + 2 = 19 features.
+this step" flag per flagged object. The chair's model gives 16 + 1 + 2 = 19 features.
 In the chair no leaf *needs* the screwdriver (the robot brings it as a supportive behaviour),
 so that feature stays 0 there; it is kept so the layout is the thesis's 19 features.
 

@@ -189,5 +189,5 @@ def test_sweep_is_deterministic_and_validates():
     assert a["errors"].shape == (1, 2, 1)
     # Single-choice errors per 12-step trajectory lie in 0..10 (2 steps have no label).
     assert ((a["errors"] >= 0) & (a["errors"] <= 10)).all()
-    with pytest.raises(ValueError, match="label counts"):
+    with pytest.raises(ValueError, match="label_counts"):
         sweep(dataclasses.replace(cfg, label_counts=(50,)), show_progress=False)

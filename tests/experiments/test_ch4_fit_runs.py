@@ -14,6 +14,8 @@ import pytest
 
 from hrcjax import hmm
 from hrcjax.experiments import ch4
+from hrcjax.experiments.ch4 import engine
+from hrcjax.experiments.ch4.config import stage_config
 
 _K, _PADDED = 5, 8
 _CFG = dataclasses.replace(ch4.apply_profile(ch4.quick_config(ch4.EXPERIMENTS["fig4_12"]),
@@ -24,12 +26,12 @@ _CFG = dataclasses.replace(ch4.apply_profile(ch4.quick_config(ch4.EXPERIMENTS["f
 @pytest.fixture(scope="module")
 def stage_inputs():
     keys = jax.random.split(jax.random.key(3), _CFG.runs)
-    data = ch4._data(_CFG, keys)
+    data = engine.run_data(_CFG, keys)
     return keys, data["train_obs"], data["train_mask"], jnp.asarray(_K, jnp.int32)
 
 
 def _fit(mapped: bool):
-    return ch4._compiled_fit(ch4._stage_cfg(_CFG, ch4.FIT_FIELDS), _PADDED, mapped)
+    return engine.compiled_fit(stage_config(_CFG, ch4.FIT_FIELDS), _PADDED, mapped)
 
 
 @pytest.mark.parametrize("mapped", [False, True])
@@ -44,9 +46,12 @@ def test_each_run_is_the_direct_fit_of_its_data(stage_inputs, mapped):
                             initial_pseudocount=_CFG.em_pseudocounts[0],
                             transition_pseudocount=_CFG.em_pseudocounts[1],
                             emission_pseudocount=_CFG.em_pseudocounts[2])
+        # Six EM updates on noise-free object features amplify the float rounding of the
+        # batched vs unbatched products (up to about 3e-5 in a probability on 2 CPU cores); a
+        # wrong key or wrong data would differ by far more than 1e-4.
         for got, ref in zip(jax.tree.leaves(params), jax.tree.leaves(direct.params),
                             strict=True):
-            np.testing.assert_allclose(np.asarray(got[r]), np.asarray(ref), rtol=0, atol=2e-5)
+            np.testing.assert_allclose(np.asarray(got[r]), np.asarray(ref), rtol=0, atol=1e-4)
         np.testing.assert_allclose(float(log_lik[r]),
                                    float(direct.final_objective[direct.best_restart]),
                                    rtol=1e-5)

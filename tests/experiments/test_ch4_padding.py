@@ -14,6 +14,7 @@ import pytest
 
 from hrcjax import hmm
 from hrcjax.experiments import ch4
+from hrcjax.experiments.ch4 import engine
 from hrcjax.support import decisions
 from hrcjax.support.preference_model import fit_preferences, label_mask, predict_behaviours
 
@@ -28,7 +29,7 @@ def _data(n: int = 30, t: int = 10, d: int = 4):
 def test_padded_random_start_is_the_unpadded_draw():
     key = jax.random.key(7)
     start = hmm.random_params(key, 4, 3, num_restarts=2)
-    draw = jax.jit(hmm.bernoulli._padded_random_params, static_argnums=(2, 3, 4))
+    draw = jax.jit(hmm.bernoulli.padded_random_params, static_argnums=(2, 3, 4))
     p = draw(key, jnp.int32(4), 9, 3, 2)
     np.testing.assert_allclose(p.initial[:, :4], start.initial, rtol=1e-6)
     np.testing.assert_allclose(p.transition[:, :4, :4], start.transition, rtol=1e-6)
@@ -87,8 +88,11 @@ def test_padded_size():
     assert ch4.padded_size(5, ()) == 5 and ch4.padded_size(5, (8, 32)) == 8
 
 
-_CFG = dataclasses.replace(ch4.EXPERIMENTS["fig4_12"], num_train=24, label_counts=(2, 4),
-                           states=(5,), runs=2, num_test=3, em_iters=4)
+# The previous readings (random EM start, random labelled set, leaf 1 scored): the plain run
+# below writes exactly those.
+_CFG = dataclasses.replace(ch4.apply_profile(ch4.EXPERIMENTS["fig4_12"], "previous"),
+                           num_train=24, label_counts=(2, 4), states=(5,), runs=2, num_test=3,
+                           em_iters=4)
 
 
 def _reference_run(key: jax.Array, data: dict, cfg: ch4.Ch4Config, k: int):
@@ -124,7 +128,7 @@ def test_sweep_padded_equals_unpadded_and_a_plain_run():
     # rounding (padding changes the order of the sums over states): 2e-7 relative after one
     # update, about 3e-5 after four here. The thesis-size sweeps agree to < 1e-6.
     np.testing.assert_allclose(padded["log_likelihood"], plain["log_likelihood"], rtol=2e-4)
-    data = ch4._data(_CFG, keys)
+    data = engine.run_data(_CFG, keys)
     for r in range(_CFG.runs):
         run_data = jax.tree.map(lambda x, r=r: x[r], data)
         errors, loglik = _reference_run(keys[r], run_data, _CFG, 5)

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from hrcjax.experiments import ch4
+from hrcjax.experiments.ch4 import stages
 from hrcjax.support.labelled import select_labelled
 from hrcjax.tasks import get_preferences, get_task
 from hrcjax.tasks.datasets import make_dataset
@@ -26,11 +27,13 @@ def test_profiles_set_the_readings():
     assert (f12.init, f12.labelled, f12.first_row, f12.objects, f12.mode) == (
         "data", "cover", 1, "cumulative", "tolerant")
     assert (f5.init, f5.labelled, f5.first_row) == ("random", "random", 1)
+    assert figs == ch4.EXPERIMENTS  # the registry holds the default (thesis) readings
     prev = ch4.Ch4RunConfig(profile="previous").figures()
-    for name, cfg in ch4.EXPERIMENTS.items():  # the previous readings are the field defaults
-        assert prev[name] == cfg
+    for name, cfg in prev.items():
+        assert cfg == ch4.apply_profile(ch4.EXPERIMENTS[name], "previous")
         assert (cfg.init, cfg.labelled, cfg.first_row, cfg.objects) == (
             "random", "random", 0, "cumulative")
+        assert ch4.apply_profile(cfg, "thesis") == ch4.EXPERIMENTS[name]
     with pytest.raises(ValueError, match="profile"):
         ch4.apply_profile(f12, "mine")
     with pytest.raises(ValueError, match="objects"):
@@ -42,21 +45,22 @@ def test_covering_labelled_set_then_random_rest():
                               labelled="cover", cover_upto=5)
     ds = make_dataset(jax.random.key(0), get_task("chair"), "objects", 30, get_preferences("SB"))
     key = jax.random.key(5)
-    idx = np.asarray(ch4._labelled_indices(key, ds.obs, ds.mask, cfg))
+    idx = np.asarray(stages.labelled_indices(key, ds.obs, ds.mask, cfg))
     assert idx.shape == (8,) and len(set(idx.tolist())) == 8
     np.testing.assert_array_equal(idx[:5], select_labelled(key, ds.obs, ds.mask, 5, "cover"))
     perm = np.asarray(jax.random.permutation(key, 30))
     rest = [i for i in perm if i not in idx[:5]][:3]  # the random order, cover removed
     np.testing.assert_array_equal(idx[5:], rest)
     rnd = dataclasses.replace(cfg, labelled="random")
-    np.testing.assert_array_equal(ch4._labelled_indices(key, ds.obs, ds.mask, rnd), perm[:8])
+    np.testing.assert_array_equal(stages.labelled_indices(key, ds.obs, ds.mask, rnd), perm[:8])
 
 
 def test_scoring_from_leaf_two_only_drops_errors():
     """Same keys, same data, same fits: first_row = 1 scores a subset of the steps of
     first_row = 0, and every step's error is >= 0, so no run's count can grow; the random
     baseline drops by its (non-negative) leaf-1 errors."""
-    base = dataclasses.replace(ch4.EXPERIMENTS["fig4_12"], init="data", labelled="cover", **_TINY)
+    base = dataclasses.replace(ch4.EXPERIMENTS["fig4_12"], init="data", labelled="cover",
+                               first_row=0, **_TINY)
     keys = jax.random.split(jax.random.key(3), base.runs)
     a = ch4.sweep_states(base, 3, keys, buckets=())
     b = ch4.sweep_states(dataclasses.replace(base, first_row=1), 3, keys, buckets=())
@@ -71,7 +75,7 @@ def test_scoring_from_leaf_two_only_drops_errors():
 def test_calibrated_reference_under_each_reading():
     """Hand values: the exact predictor's one error per trajectory at leaf 1 (two equally
     likely blocks, no bracket above 0.5) goes when leaf 1 is not scored: 13/6 -> 7/6."""
-    f12 = ch4.EXPERIMENTS["fig4_12"]
+    f12 = ch4.apply_profile(ch4.EXPERIMENTS["fig4_12"], "previous")
     assert ch4.calibrated_reference(f12)["mean"] == pytest.approx(13 / 6)
     thesis = ch4.apply_profile(f12, "thesis")
     ref = ch4.calibrated_reference(thesis)

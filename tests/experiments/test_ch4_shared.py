@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from hrcjax.experiments import ch4
+from hrcjax.experiments.ch4 import engine, stages
 
 _SMALL = dict(num_train=12, runs=3, num_test=2, em_iters=4)
 
@@ -53,13 +54,13 @@ def test_shared_model_objects_with_baseline_and_lenient():
 
 def test_the_task_model_is_trained_once_per_group(monkeypatch):
     calls = []
-    real = ch4._fit_task_model
+    real = stages.fit_task_model
 
     def counting(*args, **kwargs):
         calls.append(kwargs["cfg"].name)
         return real(*args, **kwargs)
 
-    monkeypatch.setattr(ch4, "_fit_task_model", counting)
+    monkeypatch.setattr(engine, "fit_task_model", counting)
     # em_iters=3 is used by no other test: a fresh compiled fit stage, built on `counting`
     cfgs = [_cfg("fig4_5", label_counts=(2,), runs=2, em_iters=3),
             _cfg("fig4_6", label_counts=(2,), runs=2, em_iters=3)]
@@ -99,7 +100,7 @@ def test_figures_on_other_tasks_share_the_fit_and_score_compilations():
         got = ch4.sweep_states(b, 3, keys)
     finally:
         jax.monitoring.unregister_event_duration_listener(listener)
-    assert {"jit(_fit_task_model)", "jit(_score)"} <= set(first)
-    assert "jit(_fit_task_model)" not in compiled and "jit(_score)" not in compiled
-    assert {"jit(_train_data)", "jit(_test_data)"} <= set(compiled)  # another task's data
+    assert {"jit(fit_task_model)", "jit(score)"} <= set(first)
+    assert "jit(fit_task_model)" not in compiled and "jit(score)" not in compiled
+    assert {"jit(train_data)", "jit(test_data)"} <= set(compiled)  # another task's data
     assert got["errors"].shape == (3, 1)

@@ -15,6 +15,7 @@ from pathlib import Path
 import pytest
 
 from hrcjax import cli
+from hrcjax.cli import common as cli_common
 from hrcjax.experiments import runner
 
 MODULES = {"appA": "hrcjax.experiments.appa", "ch3": "hrcjax.experiments.ch3",
@@ -62,7 +63,7 @@ def calls(monkeypatch):
         monkeypatch.setattr(mod, "run_config", fake)
         if hasattr(mod, "warm_up"):  # no background compilation for work that never runs
             monkeypatch.setattr(mod, "warm_up", lambda cfg: None)
-    monkeypatch.setattr(cli, "_enable_compilation_cache", lambda: None)
+    monkeypatch.setattr(cli_common, "enable_compilation_cache", lambda: None)
     return done
 
 
@@ -73,7 +74,7 @@ def no_work(monkeypatch):
             raise Worked("work started before the options were refused")
 
         monkeypatch.setattr(importlib.import_module(module), "run_config", fail)
-    monkeypatch.setattr(cli, "_enable_compilation_cache", lambda: None)
+    monkeypatch.setattr(cli_common, "enable_compilation_cache", lambda: None)
 
 
 @pytest.mark.parametrize("name", sorted(MODULES))
@@ -95,7 +96,7 @@ def test_option_is_applied_or_refused_before_work(name, option, tmp_path, capsys
         done = []
         monkeypatch.setattr(importlib.import_module(MODULES[name]), "run_config",
                             lambda out, cfg, seed=0: done.append(cfg) or {})
-        monkeypatch.setattr(cli, "_enable_compilation_cache", lambda: None)
+        monkeypatch.setattr(cli_common, "enable_compilation_cache", lambda: None)
         assert cli.main(argv) == 0
         assert read(name, done[0]) == VALUE[option]
     else:
@@ -149,14 +150,14 @@ def test_ch5_quick_seeds_default_follows_runs():
 
 BAD = [
     ("appA", {"seeds": 3}, "seeds", "unknown option"),
-    ("appA", {"n_runs": "2"}, "n_runs", "expected int | None, got '2'"),
+    ("appA", {"n_runs": "2"}, "n_runs", "expected an integer or null, got a string ('2')"),
     ("appA", {"noise_sd": -1.0}, "noise_sd", "standard deviations must be >= 0"),
     ("appA", {"traces": "/no/such.csv"}, "traces", "no such file"),
     ("ch3", {"runs": 2}, "runs", "unknown option"),
-    ("ch3", {"em_iters": 2.5}, "em_iters", "expected int"),
+    ("ch3", {"em_iters": 2.5}, "em_iters", "expected an integer"),
     ("ch3", {"znorm": "trial"}, "znorm", "must be 'global' or 'window'"),
     ("ch4", {"em_iters": 3}, "em_iters", "unknown option"),
-    ("ch4", {"runs": True}, "runs", "expected int | None"),
+    ("ch4", {"runs": True}, "runs", "expected an integer or null"),
     ("ch4", {"runs": 0}, "runs", "must be >= 1"),
     ("ch5", {"table_budget": 50}, "table_budget", "unknown option"),
     ("ch5", {"budgets": (5, 1)}, "budgets", "strictly increasing"),

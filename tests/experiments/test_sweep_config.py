@@ -1,6 +1,6 @@
-"""Sweep config files (issue 15): parsing, validation errors, paths, digests, shipped configs.
+"""Sweep config files: parsing, validation errors, paths, digests, shipped configs.
 
-References are independent of :mod:`hrcjax.experiments.sweep_config`: the shipped Chapter 4
+References are independent of :mod:`hrcjax.experiments.sweeps`: the shipped Chapter 4
 configs are compared with :data:`hrcjax.experiments.ch4.EXPERIMENTS` under
 :func:`hrcjax.experiments.ch4.apply_profile`, the learners with
 :func:`hrcjax.rl.algorithm_config`, names and paths with values written out here. No JAX
@@ -21,8 +21,8 @@ from typing import Any
 import pytest
 import yaml
 
-from hrcjax.experiments import sweep_config as sc
-from hrcjax.experiments.sweep_config import SweepConfigError, load_sweep, parse_sweep
+from hrcjax.experiments import sweeps as sc
+from hrcjax.experiments.sweeps import SweepConfigError, load_sweep, parse_sweep
 from hrcjax.tasks import TASK_NAMES, Task, get_preferences, get_task, save_preferences, save_task
 
 SRC = "cfgs/my sweep.yaml"  # a source as a user might give it; it need not exist for parse_sweep
@@ -94,12 +94,12 @@ def test_minimal_supportive_sweep_has_the_documented_defaults():
         5, 20, (2, 4), 10, None)
     assert (s.em_iters, s.em_tol, s.em_restarts, s.em_init, s.em_pseudocounts) == (
         50, None, 1, "random", (0.0, 0.0, 0.0))
-    a, b = s.evaluations
+    a, b = s.evaluations  # Chapter 4 configs, the grid as their states by default
     assert (a.name, a.preferences, a.test_task, a.label_counts, a.states) == (
-        "a", "user1", "chair_simple", (3, 5), None)
+        "a", "user1", "chair_simple", (3, 5), (2, 4))
     assert (a.rule, a.mode, a.baseline, a.dt, a.first_row, a.pseudocount, a.labelled,
             a.cover_upto, a.cover_history, a.num_test, a.title) == (
-        "single", "strict", False, 1, 1, 0.0, "random", 5, 1, 1, "")
+        "single", "strict", False, 1, 1, 0.0, "random", 5, 1, 1, "a: user1, noisy signatures")
     assert b.preferences == "user2"
 
 
@@ -645,7 +645,7 @@ def test_unknown_example_kind():
 
 def test_shipped_configs():
     assert set(sc.SHIPPED) == {*sc.CH4_CONFIGS, "ch5_learning"}
-    folder = Path(sc.__file__).parent / "configs"
+    folder = Path(sc.__file__).parent.parent / "configs"
     for name, path in sc.SHIPPED.items():
         assert path == folder / f"{name}.yaml" and sc.shipped(name) == path
     assert sc.shipped("ch4_sec41.yaml") == folder / "ch4_sec41.yaml"

@@ -9,9 +9,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from scipy.special import logsumexp
 
 from hrcjax import hmm
-from hrcjax.hmm import bernoulli as hb
+from hrcjax.hmm.bernoulli import em as bernoulli_em
+from hrcjax.hmm.bernoulli import starts as bernoulli_starts
 
 # ------------------------------------------------------------------------------------------
 # independent references (NumPy, float64)
@@ -344,17 +346,18 @@ def test_no_recompile_on_new_data_and_key(monkeypatch):
     compiled code: the pure kernels may be traced once each."""
     chex.clear_trace_counter()
     monkeypatch.setattr(
-        hb,
-        "_fit_em_jit",
+        bernoulli_em,
+        "fit_em_jit",
         jax.jit(
-            chex.assert_max_traces(hb._fit_em_impl, n=1), static_argnames=("num_iters", "unroll")
+            chex.assert_max_traces(bernoulli_em.fit_em_impl, n=1),
+            static_argnames=("num_iters", "unroll"),
         ),
     )
     monkeypatch.setattr(
-        hb,
-        "_random_params_jit",
+        bernoulli_starts,
+        "random_params_jit",
         jax.jit(
-            chex.assert_max_traces(hb._random_params_impl, n=1),
+            chex.assert_max_traces(bernoulli_starts.random_params_impl, n=1),
             static_argnames=("num_states", "num_features", "num_restarts"),
         ),
     )
@@ -420,8 +423,6 @@ def test_sample_statistics():
 
 def np_log_forward(pi, a, log_b):
     """Log-space forward recursion in float64 (independent of the scaled one)."""
-    from scipy.special import logsumexp
-
     la = np.log(a)
     alpha = np.log(pi) + log_b[0]
     for t in range(1, log_b.shape[0]):

@@ -17,6 +17,20 @@ from scipy import special, stats
 from scipy.optimize import linear_sum_assignment
 
 from hrcjax.hmm import bphmm, core
+from hrcjax.hmm.bphmm.conjugate import log_gamma_draw
+from hrcjax.hmm.bphmm.ffbs import (
+    CHAIN_AXIS,
+    Passes,
+    batch_ffbs,
+    batch_logliks,
+    cap_ladder,
+    emission_logliks,
+    ffbs_one,
+    loglik_all,
+)
+from hrcjax.hmm.bphmm.model import check_prior
+from hrcjax.hmm.bphmm.moves import birth_death_ratio
+from hrcjax.hmm.bphmm.sampler import make_data
 
 PRIOR = bphmm.BPHMMPrior()
 
@@ -148,8 +162,8 @@ def test_unused_primitive_draws_come_from_the_prior():
 
 @pytest.mark.parametrize("shape", [0.03, 0.6, 3.0, 150.0])
 def test_gamma_draws_follow_the_gamma_law(shape):
-    g = np.asarray(bphmm._log_gamma_draw(jax.random.key(3), jnp.full((20000,), shape,
-                                                                       jnp.float32)), np.float64)
+    g = np.asarray(log_gamma_draw(jax.random.key(3), jnp.full((20000,), shape, jnp.float32)),
+                   np.float64)
     # log of a Gamma(a) variable: E = digamma(a), Var = trigamma(a)
     se = np.sqrt(special.polygamma(1, shape) / g.size)
     assert abs(g.mean() - special.digamma(shape)) < 5 * se
@@ -224,9 +238,9 @@ def test_ffbs_draws_match_smoothed_marginals():
     x = rng.normal(0, 1.5, (1, t, 1)).astype(np.float32)
     mask = np.arange(t)[None] < 5
     smoothed = np.asarray(bphmm.masked_posteriors(st, x, mask).smoothed[0])
-    ll = bphmm._emissions(st.means, st.variances, jnp.asarray(x[0]), jnp.ones(1, bool))
-    draws = jax.vmap(lambda kk: bphmm._ffbs_one(kk, ll, jnp.asarray(mask[0]), st.features[0],
-                                                st.eta[0])[1])(
+    ll = emission_logliks(st.means, st.variances, jnp.asarray(x[0]), jnp.ones(1, bool))
+    draws = jax.vmap(lambda kk: ffbs_one(kk, ll, jnp.asarray(mask[0]), st.features[0],
+                                         st.eta[0])[1])(
         jax.random.split(jax.random.key(7), 20000))
     draws = np.asarray(draws)
     assert np.all(draws[:, 5:] == -1)
@@ -315,15 +329,15 @@ def _in_chain(fn):
     """Runs ``fn`` as fit does (jitted), inside the vmapped chain axis (here of size 1)."""
     @jax.jit
     def run(*args):
-        out = jax.vmap(lambda _: fn(*args), axis_name=bphmm._CHAINS)(jnp.zeros(1))
+        out = jax.vmap(lambda _: fn(*args), axis_name=CHAIN_AXIS)(jnp.zeros(1))
         return jax.tree_util.tree_map(lambda a: a[0], out)
     return run
 
 
 def _data(x, mask=None):
     mask = np.ones(x.shape[:2], bool) if mask is None else mask
-    return bphmm._make_data(jnp.asarray(x), jnp.asarray(mask), jnp.ones(x.shape[-1], bool),
-                            bphmm._check_prior(PRIOR), 2)
+    return make_data(jnp.asarray(x), jnp.asarray(mask), jnp.ones(x.shape[-1], bool),
+                     check_prior(PRIOR), 2)
 
 
 def test_compact_marginal_likelihoods_equal_brute_force():
@@ -335,17 +349,17 @@ def test_compact_marginal_likelihoods_equal_brute_force():
     want = [_brute_loglik(x[i].astype(np.float64), feats[i], st, i) for i in range(n)]
     data = _data(x)
     for cap, overflow in ((3, False), (4, False), (2, True), (1, True)):
-        lik, over = _in_chain(lambda f, cap=cap: bphmm._batch_logliks(
-            data, f, st.eta, st.means, st.variances, bphmm._Passes(cap)))(st.features)
+        lik, over = _in_chain(lambda f, cap=cap: batch_logliks(
+            data, f, st.eta, st.means, st.variances, Passes(cap)))(st.features)
         assert bool(over) == overflow, cap
         np.testing.assert_allclose(lik, want, rtol=1e-5)
     # the ladder of pass sizes: with at most 2 primitives and A = 1 the middle size (2) runs
-    assert bphmm._cap_ladder(1, el) == (1, 2, el)
-    assert bphmm._cap_ladder(48, 100) == (48, 100)
-    assert bphmm._cap_ladder(48, 200) == (48, 96, 200)
+    assert cap_ladder(1, el) == (1, 2, el)
+    assert cap_ladder(48, 100) == (48, 100)
+    assert cap_ladder(48, 200) == (48, 96, 200)
     f_two = st.features.at[2, 0].set(False)
-    lik, over = _in_chain(lambda f: bphmm._batch_logliks(
-        data, f, st.eta, st.means, st.variances, bphmm._Passes(1)))(f_two)
+    lik, over = _in_chain(lambda f: batch_logliks(
+        data, f, st.eta, st.means, st.variances, Passes(1)))(f_two)
     assert bool(over)
     np.testing.assert_allclose(
         lik, [_brute_loglik(x[i].astype(np.float64), np.asarray(f_two[i]), st, i)
@@ -354,8 +368,7 @@ def test_compact_marginal_likelihoods_equal_brute_force():
     means = jnp.broadcast_to(st.means, (n, el, 1)).at[2, 3, 0].set(-0.7)
     var = jnp.broadcast_to(st.variances, (n, el, 1)).at[2, 3, 0].set(0.5)
     f2 = st.features.at[2, 3].set(True)
-    lik, over = _in_chain(lambda: bphmm._batch_logliks(data, f2, st.eta, means, var,
-                                                              bphmm._Passes(4)))()
+    lik, over = _in_chain(lambda: batch_logliks(data, f2, st.eta, means, var, Passes(4)))()
     born = st._replace(means=st.means.at[3, 0].set(-0.7), variances=st.variances.at[3, 0].set(0.5))
     want2 = _brute_loglik(x[2].astype(np.float64), np.asarray(f2[2]), born, 2)
     assert not bool(over)
@@ -368,8 +381,8 @@ def test_compact_marginal_likelihoods_equal_brute_force():
     want3 = [_brute_loglik(x[i, :lengths[i]].astype(np.float64), feats[i], st, i)
              for i in range(n)]
     for buckets in (1, 2, 3):
-        plan = bphmm._Passes(3, bphmm.length_buckets_of(lengths, buckets))
-        lik, _ = _in_chain(lambda plan=plan: bphmm._batch_logliks(
+        plan = Passes(3, bphmm.length_buckets_of(lengths, buckets))
+        lik, _ = _in_chain(lambda plan=plan: batch_logliks(
             data, st.features, st.eta, st.means, st.variances, plan))()
         np.testing.assert_allclose(lik, want3, rtol=1e-5)
 
@@ -383,7 +396,7 @@ def test_compact_ffbs_draws_match_smoothed_marginals():
     mask = np.arange(t)[None] < 5
     smoothed = np.asarray(bphmm.masked_posteriors(st, x, mask).smoothed[0])
     data = _data(x, mask)
-    draw = _in_chain(lambda k: bphmm._batch_ffbs(k[None], data, st, bphmm._Passes(3)))
+    draw = _in_chain(lambda k: batch_ffbs(k[None], data, st, Passes(3)))
     (lik, z), over = jax.vmap(draw)(jax.random.split(jax.random.key(7), 20000))
     z = np.asarray(z)[:, 0]
     assert not np.asarray(over).any()
@@ -408,13 +421,13 @@ def test_compact_birth_and_death_ratios_equal_the_full_ones():
     birth = jnp.asarray([True, False, False, False])
     mu_new = jnp.asarray(rng.normal(size=(n, 2)), jnp.float32)
     v_new = jnp.asarray(rng.uniform(0.5, 1.5, (n, 2)), jnp.float32)
-    ll = bphmm._emissions(st.means, st.variances, data.x, data.fmask)
-    lik = bphmm._loglik_all(ll, data.mask, st.features, st.eta)
-    pr = bphmm._check_prior(PRIOR)
-    full = bphmm._birth_death_ratio(st, ll, data, lik, picks, birth, mu_new, v_new, pr)
+    ll = emission_logliks(st.means, st.variances, data.x, data.fmask)
+    lik = loglik_all(ll, data.mask, st.features, st.eta)
+    pr = check_prior(PRIOR)
+    full = birth_death_ratio(st, ll, data, lik, picks, birth, mu_new, v_new, pr)
     for cap in (el - 1, 3):
-        got = _in_chain(lambda cap=cap: bphmm._birth_death_ratio(
-            st, None, data, lik, picks, birth, mu_new, v_new, pr, bphmm._Passes(cap)))()
+        got = _in_chain(lambda cap=cap: birth_death_ratio(
+            st, None, data, lik, picks, birth, mu_new, v_new, pr, Passes(cap)))()
         np.testing.assert_allclose(got[0], full[0], rtol=1e-5, atol=1e-4)  # the ratios
         np.testing.assert_allclose(got[1], full[1], rtol=1e-5)  # the new likelihoods
         assert bool(got[-1]) == (int(np.asarray(full[3]).sum(-1).max()) > cap)
@@ -608,7 +621,7 @@ def test_learn_primitives_with_the_bphmm():
 
 
 def test_learn_primitives_resumes_from_kept_group_fits(tmp_path, monkeypatch):
-    from hrcjax.experiments.units import UnitStore
+    from hrcjax.io.units import UnitStore
     from hrcjax.primitives import granularity as gr
     from hrcjax.primitives import mocap
 

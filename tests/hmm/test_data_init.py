@@ -8,10 +8,12 @@ import collections
 
 import chex
 import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
 from hrcjax.hmm import bernoulli as hb
+from hrcjax.hmm.bernoulli.starts import data_params_impl
 
 OBS = np.array([[[0, 0], [1, 0], [1, 1]],
                 [[0, 0], [1, 0], [0, 1]],
@@ -189,9 +191,8 @@ class DataParamsVariants(chex.TestCase):
 
     def test_vmap_over_keys_and_one_trace(self):
         chex.clear_trace_counter()
-        impl = chex.assert_max_traces(hb._data_params_impl, n=1)
+        impl = chex.assert_max_traces(data_params_impl, n=1)
         jitted = jax.jit(impl, static_argnames=("padded_states",))
-        import jax.numpy as jnp
         args = (jnp.asarray(OBS), jnp.asarray(MASK))
         for k in (2, 3, 5):  # K traced inside a padded shape: one trace
             jitted(jax.random.key(k), *args, jnp.int32(k), 6, jnp.float32(0.01), jnp.float32(0.1),

@@ -99,8 +99,8 @@ def test_recovers_planted_number_of_states_within_one_grid_step(monkeypatch):
     retraces (so the counter can fail)."""
     chex.clear_trace_counter()
     monkeypatch.setattr(
-        selection, "_fits_jit",
-        jax.jit(chex.assert_max_traces(selection._fits_impl, n=1),
+        selection, "fits_jit",
+        jax.jit(chex.assert_max_traces(selection.fits_impl, n=1),
                 static_argnames=("padded_states", "num_iters", "num_restarts")),
     )
     grid = (2, 4, 8, 16, 32)

@@ -74,8 +74,8 @@ def test_objective_equals_brute_force_and_compiles_once(monkeypatch):
     the compilation; a new shape retraces (so the counter can fail)."""
     chex.clear_trace_counter()
     monkeypatch.setattr(
-        sgd, "_fit_sgd_jit",
-        jax.jit(chex.assert_max_traces(sgd._fit_sgd_impl, n=1),
+        sgd, "fit_sgd_jit",
+        jax.jit(chex.assert_max_traces(sgd.fit_sgd_impl, n=1),
                 static_argnames=("optimizer", "batch_size", "num_epochs", "full_objective",
                                  "unroll")),
     )

@@ -1,5 +1,7 @@
 """hrcjax.io.recordings: the recordings / labels / leaves files against hand-written contents,
-and every bad input refused with the file, the line (or array index) and the column."""
+and every bad input refused with the file, the line (or array index) and the column. Leaves are
+read through :func:`hrcjax.tasks.recorded_leaves.read_leaves`, which also checks them against
+the task's HTM."""
 
 from __future__ import annotations
 
@@ -10,13 +12,14 @@ from hrcjax.io.recordings import (
     RecordingsError,
     check_features,
     read_labels,
-    read_leaves,
+    read_leaf_table,
     read_recordings,
     write_labels,
     write_leaves,
     write_recordings,
 )
 from hrcjax.tasks.htm import Leaf, Parallel, Sequential, Task
+from hrcjax.tasks.recorded_leaves import read_leaves
 
 # Two recordings, 3 and 2 steps, features a, b; rows out of order, a "1.0" and spaces.
 OBS_CSV = """recording,step,a,b
@@ -111,6 +114,17 @@ def test_read_leaves_by_hand(tmp_path):
     leaves = read_leaves(_write(tmp_path / "v.csv", "recording,step,leaf\n"
                                 "walk,1,q\nwalk,2,p\nwalk,3,r\nrun,2,q\nrun,1,p\n"), rec, TASK)
     np.testing.assert_array_equal(leaves, [[1, 0, 2], [0, 1, -1]])
+
+
+def test_read_leaf_table_keeps_the_lines_and_leaves_the_order_to_the_task(tmp_path):
+    rec = read_recordings(_write(tmp_path / "o.csv", OBS_CSV))
+    # 'r' before 'q' breaks the task's order, which only read_leaves checks.
+    path = _write(tmp_path / "v.csv", "recording,step,leaf\n"
+                  "walk,1,p\nwalk,2,r\nwalk,3,q\nrun,2,q\nrun,1,p\n")
+    table = read_leaf_table(path, rec, TASK.leaf_names, TASK.name)
+    np.testing.assert_array_equal(table.leaves, [[0, 2, 1], [0, 1, -1]])
+    np.testing.assert_array_equal(table.lines, [[2, 3, 4], [6, 5, -1]])
+    assert table.source == str(path)
 
 
 # ---------------------------------------------------------------------------------------------

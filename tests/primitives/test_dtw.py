@@ -10,14 +10,17 @@ import numpy as np
 import pytest
 from absl.testing import parameterized
 
-from hrcjax.primitives import dtw
 from hrcjax.primitives.dtw import (
     dtw_cells,
     dtw_distance,
     dtw_distance_matrix,
     dtw_nearest_neighbours,
     lb_keogh,
+    matrix,
+    plan,
+    pruning,
 )
+from hrcjax.primitives.dtw.kernels import select_min
 
 
 def in_band(i: int, j: int, L1: int, L2: int, radius: int | None) -> bool:
@@ -87,9 +90,9 @@ def test_no_band_kernels_match_reference_dp(monkeypatch, case, pipelined):
     """No band: the band-coordinate kernel (short series) and the pipelined kernel (long
     series; forced here with a zero byte budget), in both orientations and with tiling."""
     if pipelined:
-        monkeypatch.setattr(dtw, "_BAND_BYTES", 0)
+        monkeypatch.setattr(plan, "BAND_BYTES", 0)
     M, N, L1, L2, C, radius, cost = case
-    assert dtw._pipelined(L1, L2, radius, 8) == pipelined
+    assert plan.is_pipelined(L1, L2, radius, 8) == pipelined
     rng = np.random.default_rng(20 + CASES.index(case))
     shape_x = (M, L1) if C is None else (M, L1, C)
     shape_y = (N, L2) if C is None else (N, L2, C)
@@ -102,9 +105,9 @@ def test_no_band_kernels_match_reference_dp(monkeypatch, case, pipelined):
 
 
 def test_long_series_without_band_use_the_pipelined_kernel():
-    assert dtw._pipelined(1200, 1200, None, 8) and dtw._pipelined(1200, 1200, None, 4)
-    assert not dtw._pipelined(400, 400, None, 8) and not dtw._pipelined(400, 400, None, 4)
-    assert not dtw._pipelined(1200, 1200, 120, 8)
+    assert plan.is_pipelined(1200, 1200, None, 8) and plan.is_pipelined(1200, 1200, None, 4)
+    assert not plan.is_pipelined(400, 400, None, 8) and not plan.is_pipelined(400, 400, None, 4)
+    assert not plan.is_pipelined(1200, 1200, 120, 8)
 
 
 @pytest.mark.parametrize("radius", [None, 2])
@@ -124,17 +127,17 @@ def test_tiling_does_not_change_result(radius):
     [
         (13, 7, 2000),  # several test blocks, padded: bm = 2 for 13 test series
         (2, 40, 4000),  # every test series in one block: the train axis is widened
-        (9, 11, dtw._BAND_BYTES),  # the default budget: one block
+        (9, 11, plan.BAND_BYTES),  # the default budget: one block
     ],
 )
 def test_default_band_blocks_fit_budget_and_match_reference(monkeypatch, M, N, budget):
     """The banded kernel's default block keeps a wavefront within the byte budget."""
-    monkeypatch.setattr(dtw, "_BAND_BYTES", budget)
+    monkeypatch.setattr(plan, "BAND_BYTES", budget)
     rng = np.random.default_rng(M * 100 + N)
     L, radius = 40, 3
     x, y = rng.standard_normal((M, L, 2)), rng.standard_normal((N, L, 2))
-    swap, bm, bn = dtw._resolve_blocks(M, N, L, L, radius, None, 8, 3, 8)
-    width = max(w for _, _, w in dtw._band_plan(L, L, radius, 8, 3)["segs"])
+    swap, bm, bn = plan.resolve_blocks(M, N, L, L, radius, None, 8, 3, 8)
+    width = max(w for _, _, w in plan.band_plan(L, L, radius, 8, 3)["segs"])
     assert not swap and (width + 2) * bm * bn * 8 <= budget
     if budget == 2000:
         assert (bm, bn) == (2, 7)
@@ -149,10 +152,10 @@ def test_default_band_blocks_fit_budget_and_match_reference(monkeypatch, M, N, b
 
 
 def test_band_min_matches_jnp_minimum_with_ties_and_inf():
-    """``_min`` (compare-and-select) equals ``jnp.minimum`` on the DP's values."""
+    """``select_min`` (compare-and-select) equals ``jnp.minimum`` on the DP's values."""
     a = jnp.array([0.0, 1.0, jnp.inf, 2.0, jnp.inf, 3.0])
     b = jnp.array([0.0, 2.0, 1.0, jnp.inf, jnp.inf, 3.0])
-    np.testing.assert_array_equal(np.asarray(dtw._min(a, b)), np.asarray(jnp.minimum(a, b)))
+    np.testing.assert_array_equal(np.asarray(select_min(a, b)), np.asarray(jnp.minimum(a, b)))
 
 
 def test_symmetric_with_zero_self_distance():
@@ -295,16 +298,16 @@ class DtwVariantsTest(chex.TestCase):
                 assert (got <= ref_matrix(x, y, 2, cost) + 1e-12).all()
 
 
-def _traced_once(monkeypatch, name: str, impl, static) -> None:
-    """Replaces the module's jitted kernel ``name`` by one that fails on a second trace."""
-    monkeypatch.setattr(dtw, name, jax.jit(chex.assert_max_traces(impl, n=1),
-                                           static_argnames=static))
+def _traced_once(monkeypatch, module, name: str, impl, static) -> None:
+    """Replaces ``module``'s jitted kernel ``name`` by one that fails on a second trace."""
+    monkeypatch.setattr(module, name, jax.jit(chex.assert_max_traces(impl, n=1),
+                                              static_argnames=static))
 
 
 def test_kernels_compile_once_per_shape(monkeypatch):
     chex.clear_trace_counter()
-    _traced_once(monkeypatch, "_matrix_jit", dtw._matrix_impl, dtw._MATRIX_STATIC)
-    _traced_once(monkeypatch, "_lb_keogh_jit", dtw._lb_keogh_impl, dtw._LB_STATIC)
+    _traced_once(monkeypatch, matrix, "matrix_jit", matrix.matrix_impl, matrix.MATRIX_STATIC)
+    _traced_once(monkeypatch, pruning, "lb_keogh_jit", pruning.lb_keogh_impl, pruning.LB_STATIC)
     rng = np.random.default_rng(12)
     for _ in range(2):  # new values, same shapes and static arguments
         x, y = rng.standard_normal((3, 6)), rng.standard_normal((4, 6))
@@ -318,7 +321,7 @@ def test_kernels_compile_once_per_shape(monkeypatch):
 def test_pruned_search_compiles_one_paired_shape(monkeypatch):
     """Rounds of different sizes (30 then fewer active pairs) pad to one shape of 256 pairs."""
     chex.clear_trace_counter()
-    _traced_once(monkeypatch, "_paired_jit", dtw._paired_impl, dtw._PAIRED_STATIC)
+    _traced_once(monkeypatch, pruning, "paired_jit", pruning.paired_impl, pruning.PAIRED_STATIC)
     rng = np.random.default_rng(13)
     base = rng.standard_normal((2, 10)).cumsum(axis=1)
     y = base[rng.integers(0, 2, 20)] + 0.2 * rng.standard_normal((20, 10))

@@ -271,13 +271,13 @@ class KnnMetricsVariantsTest(chex.TestCase):
 
 def test_knn_and_confusion_compile_once_per_shape(monkeypatch):
     chex.clear_trace_counter()
-    monkeypatch.setattr(knn, "_knn_jit", jax.jit(chex.assert_max_traces(knn._knn_impl, n=1),
-                                                 static_argnames=knn._KNN_STATIC))
-    monkeypatch.setattr(knn, "_vote_jit", jax.jit(chex.assert_max_traces(knn._vote_impl, n=1),
-                                                  static_argnames=knn._VOTE_STATIC))
-    monkeypatch.setattr(metrics, "_confusion_jit",
-                        jax.jit(chex.assert_max_traces(metrics._confusion_impl, n=1),
-                                static_argnames=metrics._CONFUSION_STATIC))
+    monkeypatch.setattr(knn, "knn_jit", jax.jit(chex.assert_max_traces(knn.knn_impl, n=1),
+                                                static_argnames=knn.KNN_STATIC))
+    monkeypatch.setattr(knn, "vote_jit", jax.jit(chex.assert_max_traces(knn.vote_impl, n=1),
+                                                 static_argnames=knn.VOTE_STATIC))
+    monkeypatch.setattr(metrics, "confusion_jit",
+                        jax.jit(chex.assert_max_traces(metrics.confusion_impl, n=1),
+                                static_argnames=metrics.CONFUSION_STATIC))
     rng = np.random.default_rng(8)
     for _ in range(2):  # new values of the same shapes
         d, lab = rng.random((4, 6)).astype(np.float32), rng.integers(0, 3, 6)

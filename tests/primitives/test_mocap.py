@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from hrcjax.primitives import mocap
+from hrcjax.primitives.mocap.simulator import draw_scripts, host_rng, trial_counts
 
 SMALL = dict(num_participants=4, total_trials=None, min_trials=2, max_trials=3,
              time_scale=0.2)
@@ -52,12 +53,12 @@ def test_thesis_trial_counts():
     import jax
 
     cfg = mocap.MocapSimConfig()
-    counts = mocap._trial_counts(mocap._rng(jax.random.key(0)), cfg)
+    counts = trial_counts(host_rng(jax.random.key(0)), cfg)
     assert counts.size == 28 and counts.sum() == 158
     assert counts.min() >= 5 and counts.max() <= 10
     with pytest.raises(ValueError, match="impossible"):
-        mocap._trial_counts(np.random.default_rng(0),
-                            mocap.MocapSimConfig(num_participants=2, total_trials=50))
+        trial_counts(np.random.default_rng(0),
+                     mocap.MocapSimConfig(num_participants=2, total_trials=50))
 
 
 def test_task_script_consistency(data):
@@ -108,7 +109,7 @@ def test_default_size_matches_thesis():
     import jax
 
     # the segment scripts alone give the trial lengths (no rendering needed)
-    scr, _ = mocap._scripts(jax.random.key(0), mocap.MocapSimConfig())
+    scr, _ = draw_scripts(jax.random.key(0), mocap.MocapSimConfig())
     lengths = scr["steps"].sum(1)
     assert lengths.size == 158 and np.unique(scr["participant"]).size == 28
     sec = lengths / mocap.RATE_HZ

@@ -243,24 +243,31 @@ SHARD_SCRIPT = textwrap.dedent("""
     cfg = algorithm_config("human_watch")
     from hrcjax.rl import training
     from hrcjax.sharding import make_mesh
+    compiled = []  # the XLA compilations from here on (jax.monitoring events)
+    jax.monitoring.register_event_duration_secs_listener(
+        lambda event, duration, **kw: compiled.append(str(kw.get("fun_name")))
+        if event == "/jax/core/compile/backend_compile_duration" else None)
     one = train_curves(jax.random.key(0), env, cfg, [2, 6], n_seeds=5)
+    del compiled[:]
     sh = train_curves(jax.random.key(0), env, cfg, [2, 6], n_seeds=5, devices=jax.devices())
     for k in one:
         np.testing.assert_array_equal(one[k], sh[k])
     # the sharded call compiles its per-device program once ...
-    fn = training._per_device_batch(make_mesh(jax.devices()), env, cfg, 5, "while", True,
-                                    False)
-    assert fn._cache_size() == 1, fn._cache_size()
+    fn = training.per_device_batch(make_mesh(jax.devices()), env, cfg, 5, "while", True,
+                                   False)
+    program = "jit(" + fn.__wrapped__.__name__ + ")"
+    assert compiled.count(program) == 1, compiled
     # ... a repeat call with new keys reuses it
+    del compiled[:]
     again = train_curves(jax.random.key(1), env, cfg, [2, 6], n_seeds=5, devices=jax.devices())
-    assert fn._cache_size() == 1, "sharded repeat call recompiled"
+    assert compiled == [], "sharded repeat call recompiled: " + repr(compiled)
     assert again["errors"].shape == sh["errors"].shape
     # ... and each device runs its own loop: no collective in the program (a jit of the whole
     # batch reduces the loop condition across devices at every decision epoch)
     keys = jax.vmap(lambda i: jax.random.fold_in(jax.random.key(0), i))(jnp.arange(8))
     hlo = fn.lower(keys, np.array([2, 6], np.int32)).compile().as_text()
     assert "all-reduce" not in hlo and "all-gather" not in hlo
-    whole = training._batch_for(8, 6).lower(
+    whole = training.batch_for(8, 6).lower(
         jax.device_put(keys, jax.sharding.NamedSharding(make_mesh(jax.devices()),
                                                         jax.sharding.PartitionSpec("runs"))),
         jnp.asarray([2, 6]), env, cfg, 5, "while").compile().as_text()

@@ -18,10 +18,10 @@ from hrcjax.rl.builder import build_env
 from hrcjax.rl.configs import algorithm_config, make_env
 from hrcjax.rl.training import (
     SMALL_SWEEP_EPISODES,
-    _batch_for,
-    _train_batch,
-    _train_batch_small,
+    batch_for,
     compile_curves,
+    train_batch,
+    train_batch_small,
     train_curves,
 )
 from hrcjax.tasks.htm import Leaf, Parallel, Sequential, Task
@@ -51,17 +51,17 @@ def _both_levels(env, cfg, budgets, n_seeds, key):
     keys = jax.vmap(lambda i: jax.random.fold_in(key, i))(np.arange(n_seeds))
     b = np.asarray(budgets, np.int32)
     out = []
-    for batch in (_train_batch, _train_batch_small):
+    for batch in (train_batch, train_batch_small):
         outs, learner = batch(keys, b, env, cfg, 5, "while")
         out.append(jax.tree.leaves((outs, learner)))
     return out
 
 
 def test_small_sweeps_are_compiled_at_level_1_and_large_ones_at_the_default():
-    assert _batch_for(8, 50) is _train_batch_small
-    assert _batch_for(1, SMALL_SWEEP_EPISODES) is _train_batch_small
-    assert _batch_for(2, SMALL_SWEEP_EPISODES // 2 + 1) is _train_batch
-    assert _batch_for(1024, 400) is _train_batch
+    assert batch_for(8, 50) is train_batch_small
+    assert batch_for(1, SMALL_SWEEP_EPISODES) is train_batch_small
+    assert batch_for(2, SMALL_SWEEP_EPISODES // 2 + 1) is train_batch
+    assert batch_for(1024, 400) is train_batch
 
 
 @pytest.mark.parametrize("scheme", ["communicative"])
@@ -128,13 +128,14 @@ def test_ch5_warm_up_compiles_in_the_background_and_the_run_reuses_it():
     _COMPILES.clear()
     ch5.warm_up(cfg)
     ch5.warm_up(cfg)  # a second call starts nothing new
-    (key,) = [k for k in ch5._WARM if k[:2] == ("thesis", "human_watch") and k[3] == 2
+    pending = ch5.warm_up_futures()
+    (key,) = [k for k in pending if k[:2] == ("thesis", "human_watch") and k[3] == 2
               and k[6] == (("alpha", 0.29),)]
-    fut = ch5._WARM[key]
+    fut = pending[key]
     with ThreadPoolExecutor(1) as pool:
-        got = ch5._start_compiles(pool, cfg)
+        got = ch5.start_compiles(pool, cfg)
     assert got == {("thesis", "human_watch", "checkpoint"): fut}  # waited for, not redone
-    assert key not in ch5._WARM
+    assert key not in ch5.warm_up_futures()
     assert fut.result(timeout=120) is None
     assert _COMPILES.count("jit(_train_impl)") == 1
     acfg = algorithm_config("human_watch", profile="thesis", alpha=0.29)
@@ -147,12 +148,12 @@ def test_ch5_warm_up_compiles_in_the_background_and_the_run_reuses_it():
 def test_warm_up_threads_take_the_lowest_priority_and_leave_the_caller_alone():
     import threading
 
-    from hrcjax.experiments import ch5
+    from hrcjax.experiments.compiles import lowest_priority
 
     seen = {}
 
     def worker() -> None:
-        ch5._lowest_priority()
+        lowest_priority()
         seen["worker"] = os.getpriority(os.PRIO_PROCESS, threading.get_native_id())
 
     before = os.getpriority(os.PRIO_PROCESS, threading.get_native_id())

@@ -99,7 +99,7 @@ def test_random_starts_agree_between_the_flat_and_the_scanned_loop(monkeypatch):
     """The flat loop draws start states in chunks of episodes (4 here, traced afresh for
     this test's environment); the scanned loop one per episode. Budgets past several chunks
     give the same tables and curves."""
-    monkeypatch.setattr(training, "_START_CHUNK", 4)
+    monkeypatch.setattr(training, "START_CHUNK", 4)
     task = Task("t", Sequential((Parallel((Leaf("a"), Leaf("b"))), Leaf("c"))))
     prefs = JointPreferenceSet("p", ("x", "y", "no action"), ("u", "no action"),
                                {"a": (("x", "u"), ("y", "no action")), "b": (("y", "u"),),

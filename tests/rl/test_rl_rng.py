@@ -11,14 +11,14 @@ import pytest
 
 from hrcjax.rl import algorithm_config, build_env, make_env, paths, rng
 from hrcjax.rl.policy import argmax_tie
-from hrcjax.rl.steps import _argmax_tie_rows, _row_max
+from hrcjax.rl.steps import argmax_tie_rows, row_max
 from hrcjax.tasks.htm import (
     Alternative,
     Leaf,
     Parallel,
     Sequential,
     Task,
-    _num_draws,
+    num_draws,
     sample_leaves,
 )
 from hrcjax.tasks.preference_sets import JointPreferenceSet
@@ -73,7 +73,7 @@ def test_path_automaton_walks_as_trajectory_path(task, name):
     A = paths.path_automaton(env)
     assert A.step.shape == (A.state.shape[0], len(env.task.leaf_names) + 1)
     assert A.state.shape[0] <= env.num_states * params.hyp_cur.shape[0]
-    nd, T = max(1, _num_draws(env.task.root)), env.task.max_length
+    nd, T = max(1, num_draws(env.task.root)), env.task.max_length
     sampled = jax.vmap(lambda r: sample_leaves(r, env.task))(
         jax.random.uniform(jax.random.key(2), (400, nd)))
     arbitrary = jax.random.randint(jax.random.key(3), (400, T), -1, len(env.task.leaf_names))
@@ -155,7 +155,7 @@ def test_sample_leaves_equals_a_numpy_sampler(task):
     placed by comparisons, by a scatter in large nodes) against the NumPy reference, ties
     included (stable order)."""
     task = make_env(algorithm_config("human_watch")).task if task is None else task
-    nd = max(1, _num_draws(task.root))
+    nd = max(1, num_draws(task.root))
     u = jax.random.uniform(jax.random.key(1), (300, nd))
     for draws in (u, jnp.floor(u * 3) / 3):  # the second with many ties
         new = np.asarray(jax.jit(jax.vmap(lambda r: sample_leaves(r, task)))(draws))
@@ -179,5 +179,5 @@ def test_row_argmax_equals_argmax_tie(tie_break):
     v = jnp.floor(jax.random.uniform(jax.random.key(2), (500, 10)) * 4) - 1.0  # many ties
     u = jax.random.uniform(jax.random.key(3), (500,))
     ref = jax.vmap(lambda x, uu: argmax_tie(x, uu, tie_break))(v, u)
-    np.testing.assert_array_equal(np.asarray(ref), np.asarray(_argmax_tie_rows(v, u, tie_break)))
-    np.testing.assert_array_equal(np.asarray(jnp.max(v, axis=-1)), np.asarray(_row_max(v)))
+    np.testing.assert_array_equal(np.asarray(ref), np.asarray(argmax_tie_rows(v, u, tie_break)))
+    np.testing.assert_array_equal(np.asarray(jnp.max(v, axis=-1)), np.asarray(row_max(v)))

@@ -93,13 +93,13 @@ class SelectVariants(chex.TestCase):
         rng = np.random.default_rng(0)
         obs = (rng.random((12, 5, 3)) < 0.5).astype(np.float32)
         mask = np.ones((12, 5), bool)
-        fn = self.variant(lambda k, o, m: lab._select_impl(k, o, m, 3, "cover"))
+        fn = self.variant(lambda k, o, m: lab.select_indices(k, o, m, 3, "cover"))
         np.testing.assert_array_equal(fn(jax.random.key(0), obs, mask),
                                       select_labelled(jax.random.key(0), obs, mask, 3, "cover"))
 
     def test_one_trace_per_shape(self):
         chex.clear_trace_counter()
-        fn = jax.jit(chex.assert_max_traces(lab._select_impl, n=1),
+        fn = jax.jit(chex.assert_max_traces(lab.select_indices, n=1),
                      static_argnames=("num", "strategy"))
         rng = np.random.default_rng(1)
         for s in range(3):

@@ -12,6 +12,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from compile_events import compilations
 
 import hrcjax
 from hrcjax.hmm import bernoulli
@@ -170,11 +171,10 @@ def test_model_predictions_jit_and_compile_once():
     eager = model_predictions(m, obs, mask, 2)
     jitted = jax.jit(model_predictions)(m, obs, mask, 2)  # dt traced
     np.testing.assert_allclose(jitted, eager, rtol=1e-6)
-    from hrcjax.support import model as model_mod
-    size = model_mod._predictions_jit._cache_size()
-    for dt in (0, 1, 3):
-        model_predictions(m, obs[::-1], mask, dt)
-    assert model_mod._predictions_jit._cache_size() == size
+    with compilations() as compiled:
+        for dt in (0, 1, 3):
+            model_predictions(m, obs[::-1], mask, dt)
+    assert compiled == [], compiled
     first = online.predict(m, online.init_belief(m))  # for step 1 (dt = 1)
     np.testing.assert_allclose(model_predictions(m, obs, mask)[:, 0], np.tile(first, (3, 1)),
                                rtol=1e-6)

@@ -10,10 +10,11 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 from absl.testing import parameterized
+from compile_events import compilations
 
 from hrcjax.hmm import bernoulli
 from hrcjax.hmm.bernoulli import BernoulliHMMParams
-from hrcjax.support import decisions, online
+from hrcjax.support import decisions, kernels, online
 from hrcjax.support.model import SupportModel, model_predictions
 
 
@@ -111,7 +112,7 @@ class OnlineVariantsTest(chex.TestCase):
             want = probs > threshold
         np.testing.assert_array_equal(got, want)
         if threshold == 0.5:
-            np.testing.assert_array_equal(got, np.asarray(decisions._decide(probs, rule)) > 0)
+            np.testing.assert_array_equal(got, np.asarray(decisions.decide(probs, rule)) > 0)
 
     @chex.variants(with_jit=True, without_jit=True)
     def test_step_fuses_update_predict_decide(self):
@@ -133,7 +134,7 @@ def test_online_equals_batch_filter_on_a_long_recording_without_underflow():
     init, A, E, _ = np_params(model)
     obs, _ = bernoulli.sample(jax.random.key(0), model.hmm, 1, 10_000)
     obs = np.asarray(obs)
-    step = jax.jit(lambda b, o: online._update_impl(online.prepare(model), b, o))
+    step = jax.jit(lambda b, o: kernels.update(online.prepare(model), b, o))
     _, online_all = jax.lax.scan(lambda b, o: (step(b, o), step(b, o)),
                                  online.init_belief(model), jnp.asarray(obs[0]))
     online_all = np.asarray(online_all)
@@ -194,8 +195,6 @@ def test_each_step_function_compiles_once_per_shape():
     step; a longer stream never recompiles (unlike filtering a growing prefix)."""
     model = make_model(11)
     other = make_model(12)  # same static fields, other values
-    fns = (online._update_jit, online._predict_jit, online._predict_default_jit,
-           online._decide_jit, online._step_default_jit)
 
     def run(m, belief, t):
         belief = online.update(m, belief, np.array([t % 2, 1, 0, 1]))
@@ -205,10 +204,10 @@ def test_each_step_function_compiles_once_per_shape():
 
     for m in (model, online.prepare(model)):  # warm up both model kinds
         run(m, online.init_belief(m), 0)
-    before = [f._cache_size() for f in fns]
-    for t, m in enumerate((model, other, online.prepare(other), model, other)):
-        run(m, online.init_belief(m), t)
-    assert [f._cache_size() for f in fns] == before
+    with compilations() as compiled:
+        for t, m in enumerate((model, other, online.prepare(other), model, other)):
+            run(m, online.init_belief(m), t)
+    assert compiled == [], compiled
 
 
 def test_prepared_model_gives_the_same_results():

@@ -1,4 +1,4 @@
-"""Observation generators and the dataset builder, against the SPEC's definitions."""
+"""Observation generators and the dataset builder, against their definitions."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import pytest
 
 from hrcjax.tasks import get_preferences, get_task
 from hrcjax.tasks.datasets import make_dataset
-from hrcjax.tasks.htm import Leaf, Parallel, Task
+from hrcjax.tasks.htm import Alternative, Leaf, Parallel, Sequential, Task
 from hrcjax.tasks.observations import (
     ObjectModel,
     compile_objects,
@@ -18,8 +18,9 @@ from hrcjax.tasks.observations import (
     object_observations,
     signature_observations,
 )
+from hrcjax.tasks.preference_sets import PreferenceSet
 
-# SPEC §2, written out independently: what each leaf of the Fig 4.11 chair brings.
+# Written out independently: what each leaf of the Fig 4.11 chair brings.
 BRINGS = {
     "gather parts leg 1": {"dowel": 1, "front bracket": 1},
     "gather parts leg 2": {"dowel": 1, "front bracket": 1},
@@ -137,9 +138,6 @@ def test_dataset_shapes_labels_and_determinism():
 
 
 def test_dataset_with_alternatives_pads_and_masks():
-    from hrcjax.tasks.htm import Alternative, Sequential
-    from hrcjax.tasks.preference_sets import PreferenceSet
-
     task = Task("alt", Sequential((Leaf("a"), Alternative((Leaf("b"), Parallel((
         Leaf("c"), Leaf("d"))))))))
     prefs = PreferenceSet("p", ("x", "y"), {"a": ("x",), "c": ("y",), "d": ("x", "y")})

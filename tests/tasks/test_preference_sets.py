@@ -212,8 +212,6 @@ def test_preference_files_round_trip(tmp_path, suffix):
 
 
 def test_deeply_nested_preference_file_is_a_value_error_naming_the_file(tmp_path):
-    from hrcjax.tasks.preference_sets import load_preferences
-
     p = tmp_path / "deep.json"
     p.write_text('{"name": "x", "behaviours": ' + "[" * 5000 + "]" * 5000 + ', "labels": {}}')
     with pytest.raises(ValueError, match=r"deep\.json.*nested too deeply"):
@@ -225,9 +223,6 @@ def test_deeply_nested_preference_file_is_a_value_error_naming_the_file(tmp_path
 
 
 def test_save_preferences_round_trip_leaves_no_temporary(tmp_path):
-    from hrcjax.tasks.builtin import get_preferences
-    from hrcjax.tasks.preference_sets import load_preferences, save_preferences
-
     for name in ("u.json", "u.yaml"):
         save_preferences(get_preferences("user1"), tmp_path / name)
         assert load_preferences(tmp_path / name) == get_preferences("user1")
