@@ -68,6 +68,7 @@ def _ran(tmp_path: Path) -> dict[str, dict]:
     return {p.parent.name: json.loads(p.read_text()) for p in tmp_path.glob("*/ran.json")}
 
 
+@pytest.mark.integration
 def test_every_chapter_runs_once_in_a_worker_heaviest_first(tmp_path, capsys):
     names = sorted(runner.EXPERIMENTS)
     assert reproduce_in_processes(_plan(names), _args(tmp_path), 2,
@@ -89,6 +90,7 @@ def test_every_chapter_runs_once_in_a_worker_heaviest_first(tmp_path, capsys):
     assert set(starts[2:]) == set(heaviest[2:])
 
 
+@pytest.mark.integration
 def test_a_failing_chapter_starts_no_further_one(tmp_path, capfd):
     names = ["appA", "ch3", "ch4"]  # ch4 is the heaviest: it starts first and fails
     rc = reproduce_in_processes(_plan(names), _args(tmp_path), 1, work=fail_ch4)
@@ -101,6 +103,7 @@ def test_a_failing_chapter_starts_no_further_one(tmp_path, capfd):
     assert "== ch4 done" not in captured.out
 
 
+@pytest.mark.integration
 def test_sigterm_is_passed_on_and_gives_130(tmp_path, capsys):
     names = ["appA", "ch3", "ch4"]
     timer = threading.Timer(6.0, os.kill, (os.getpid(), signal.SIGTERM))
@@ -117,6 +120,7 @@ def test_sigterm_is_passed_on_and_gives_130(tmp_path, capsys):
     assert signal.getsignal(signal.SIGTERM) is not None  # the handler is given back
 
 
+@pytest.mark.integration
 def test_jobs_option(tmp_path, capsys):
     assert worker_count(None, 1) == 1
     assert 1 <= worker_count(None, 4) <= 4

@@ -309,6 +309,7 @@ def test_deep_task_file_is_an_error_not_a_crash(tmp_path):
     assert not out.exists()
 
 
+@pytest.mark.integration
 def test_subprocess_smoke(tmp_path):
     """The command as a user runs it, once, in its own process (a two-leaf task file,
     signature observations, CSV)."""

@@ -165,6 +165,7 @@ def _cpu_collectives_available() -> bool:
             and jax.config.jax_cpu_collectives_implementation is not None)
 
 
+@pytest.mark.integration
 @pytest.mark.parametrize(("ndev", "parts"), [(1, "toy,ch4,rl"), (2, "toy")])
 def test_two_processes_give_one_process_results(tmp_path, ndev, parts):
     """Two processes with ``ndev`` CPU devices each against one process with ``2 * ndev``."""

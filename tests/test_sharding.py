@@ -6,6 +6,7 @@ import textwrap
 
 import jax
 import numpy as np
+import pytest
 from host_devices import run_with_host_devices
 
 from hrcjax.experiments.results import summarise
@@ -85,11 +86,13 @@ STEPS_SCRIPT = textwrap.dedent("""
 """)
 
 
+@pytest.mark.integration
 def test_runs_per_device_is_independent_of_the_device_count_and_compiles_once():
     res = run_with_host_devices(STEPS_SCRIPT, 4, timeout=300)
     assert res.returncode == 0 and "OK" in res.stdout, res.stderr[-3000:]
 
 
+@pytest.mark.integration
 def test_sharded_equals_single_device_on_forced_host_devices():
     res = run_with_host_devices(SCRIPT, 4, timeout=300)
     assert res.returncode == 0 and "OK" in res.stdout, res.stderr[-3000:]

@@ -13,6 +13,9 @@
 * :mod:`hrcjax.support.kernels` -- the unvalidated kernels both the online API and
   ``model_predictions`` run (the prepared ``OnlineModel``, one filtering step, the ``dt``-step
   prediction, the decision rule, their scans over whole recordings).
+* :mod:`hrcjax.support.fitting` -- ``fit_from_recordings`` / ``score_recordings``: a model fitted
+  on, and scored against, recordings and labels as :mod:`hrcjax.io` reads them (what
+  ``hrcjax fit`` and ``hrcjax score`` run).
 * :mod:`hrcjax.support.model_file` -- ``save_model`` / ``load_model``: one versioned NPZ + JSON
   file per model (``docs/model_file.md``).
 * :mod:`hrcjax.support.decisions` -- the decision rules of Secs 4.1 (single most probable
@@ -34,6 +37,7 @@ from hrcjax.support import (
     calibrated,
     decisions,
     fit_inputs,
+    fitting,
     kernels,
     labelled,
     model,
@@ -41,6 +45,7 @@ from hrcjax.support import (
     online,
     preference_model,
 )
+from hrcjax.support.fitting import fit_from_recordings, score_recordings
 from hrcjax.support.labelled import select_labelled
 from hrcjax.support.model import SupportModel, add_labelled, fit_model, model_predictions
 from hrcjax.support.model_file import MODEL_FORMAT_VERSION, load_model, save_model
@@ -60,8 +65,10 @@ __all__ = [
     "calibrated",
     "decisions",
     "fit_model",
+    "fit_from_recordings",
     "fit_inputs",
     "fit_preferences",
+    "fitting",
     "kernels",
     "label_mask",
     "labelled",
@@ -73,6 +80,7 @@ __all__ = [
     "predict_behaviours",
     "preference_model",
     "preference_statistics",
+    "score_recordings",
     "select_labelled",
     "preferences_from_statistics",
     "save_model",

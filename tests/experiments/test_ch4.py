@@ -173,6 +173,7 @@ SHARD_SCRIPT = textwrap.dedent("""
 """)
 
 
+@pytest.mark.integration
 def test_sharded_sweep_equals_single_device():
     res = run_with_host_devices(SHARD_SCRIPT, 3)
     assert res.returncode == 0 and "OK (5, 2)" in res.stdout, res.stderr[-3000:]

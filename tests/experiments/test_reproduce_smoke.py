@@ -1,7 +1,8 @@
 """Smoke run of every reproduction at ``--quick`` size through the CLI (what the README's main
-command runs), with ``--runs 2 --seeds 4`` (issue 11: ``reproduce all`` applies each option where
-it applies and runs to the end). Values are checked in each piece's own tests; here: it runs,
+command runs), with ``--runs 2 --seeds 4`` (``reproduce all`` applies each option where it
+applies and runs to the end). Values are checked in each piece's own tests; here: it runs,
 the options reach every experiment they apply to, and it writes readable result files and plots.
+Part of the integration tier (``-m integration``).
 """
 
 from __future__ import annotations
@@ -9,9 +10,12 @@ from __future__ import annotations
 import json
 
 import numpy as np
+import pytest
 
 from hrcjax.cli import main
 from hrcjax.experiments import REPRODUCTIONS
+
+pytestmark = pytest.mark.integration
 
 
 def test_reproduce_all_quick(tmp_path, capsys):

@@ -136,6 +136,7 @@ def _wait_for_units(proc: subprocess.Popen, units: Path, n: int) -> None:
         time.sleep(0.01)
 
 
+@pytest.mark.integration
 def test_resume_after_sigkill_gives_identical_files(tmp_path):
     cfg, env = _slow_sweep(tmp_path)
     whole = tmp_path / "whole"
@@ -170,6 +171,7 @@ def _clean_env() -> dict[str, str]:
 
 # The learning variant is slow (about 50 s quiet): CI keeps the supportive one, and the learners
 # across processes stay covered by tests/test_distributed.py; run it with -m slow.
+@pytest.mark.integration
 @pytest.mark.parametrize("kind", ["supportive", pytest.param("learning", marks=pytest.mark.slow)])
 def test_two_processes_write_the_files_of_one(tmp_path, kind):
     """2 processes on 127.0.0.1 (jax.distributed, CPU collectives) against 1 process: the
@@ -202,6 +204,7 @@ def test_two_processes_write_the_files_of_one(tmp_path, kind):
     assert "mine.json" in files and _files(two) == files
 
 
+@pytest.mark.integration
 def test_ctrl_c_stops_after_the_current_unit_and_names_what_is_kept(tmp_path):
     cfg, env = _slow_sweep(tmp_path)
     out = tmp_path / "out"

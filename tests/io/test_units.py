@@ -509,6 +509,7 @@ def assert_same_as_reference(out: Path, reference: Path) -> None:
                 == (reference / UNITS_DIR / name).read_bytes()), name
 
 
+@pytest.mark.integration
 def test_reference_run_holds_the_expected_values(sweep):
     _, reference = sweep
     final = json.loads((reference / "final.json").read_text())
@@ -521,6 +522,7 @@ def test_reference_run_holds_the_expected_values(sweep):
     assert final[UNITS[3]]["mean"] == ["float64", [], np.float64(1.0).tobytes().hex()]
 
 
+@pytest.mark.integration
 def test_sigkill_then_rerun_resumes_to_identical_results(sweep, tmp_path):
     script, reference = sweep
     out = tmp_path / "out"
@@ -540,6 +542,7 @@ def test_sigkill_then_rerun_resumes_to_identical_results(sweep, tmp_path):
 
 @pytest.mark.parametrize("sig, catch", [(signal.SIGTERM, False), (signal.SIGINT, True)],
                          ids=["SIGTERM-uncaught", "SIGINT-caught-exit-130"])
+@pytest.mark.integration
 def test_signal_stops_after_the_unit_in_progress(sweep, tmp_path, sig, catch):
     script, reference = sweep
     out = tmp_path / "out"

@@ -276,6 +276,7 @@ SHARD_SCRIPT = textwrap.dedent("""
 """)
 
 
+@pytest.mark.integration
 def test_sharded_equals_unsharded_on_forced_host_devices():
     res = run_with_host_devices(SHARD_SCRIPT, 4, timeout=300)
     assert res.returncode == 0 and "OK" in res.stdout, res.stderr[-3000:]
