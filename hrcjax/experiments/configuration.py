@@ -63,6 +63,10 @@ class CoerceError(TypeError):
         self.expected = expected
         super().__init__(expected)
 
+    def problem(self, value: Any) -> str:
+        """The refusal of ``value`` in words: ``expected <type>, got <value>``."""
+        return f"expected {self.expected}, got {show_value(value)}"
+
 
 _WORDS = {bool: "true or false", int: "an integer", float: "a number", str: "a string",
           type(None): "null"}

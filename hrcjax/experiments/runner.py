@@ -41,7 +41,6 @@ from hrcjax.experiments.configuration import (
     InvalidField,
     check,
     coerce,
-    show_value,
 )
 
 __all__ = ["CLI_CHOICES", "CLI_OPTIONS", "CLI_TYPES", "EXPERIMENTS", "Experiment",
@@ -201,8 +200,7 @@ def _set(exp: Experiment, cfg: Any, key: str, value: Any, shown: str) -> Any:
         try:
             value = coerce(value, hints[key])
         except CoerceError as e:
-            raise OptionError(exp.name, shown, f"expected {e.expected}, got "
-                              f"{show_value(value)}") from None
+            raise OptionError(exp.name, shown, e.problem(value)) from None
         return dataclasses.replace(cfg, **{key: value})
     if key in exp.fixed:
         raise OptionError(exp.name, shown, "is set by the runner's own argument (--quick), "
@@ -214,8 +212,7 @@ def _set(exp: Experiment, cfg: Any, key: str, value: Any, shown: str) -> Any:
             try:
                 value = coerce(value, sub_hint)
             except CoerceError as e:
-                raise OptionError(exp.name, shown, f"expected {e.expected}, got "
-                                  f"{show_value(value)}") from None
+                raise OptionError(exp.name, shown, e.problem(value)) from None
             try:
                 sub = dataclasses.replace(sub, **{key: value})
             except ValueError as e:  # the section's own __post_init__ checks

@@ -32,10 +32,6 @@ def __getattr__(name: str) -> Any:
         from hrcjax.io import recordings  # lazy: keeps ``import hrcjax.io`` light (see above)
 
         return getattr(recordings, name)
-    if name == "read_leaves":
-        raise AttributeError("hrcjax.io.read_leaves moved to hrcjax.tasks.recorded_leaves."
-                             "read_leaves (it checks each leaf against the task); "
-                             "hrcjax.io.read_leaf_table reads the file alone")
     raise AttributeError(f"module 'hrcjax.io' has no attribute {name!r}")
 
 

@@ -54,7 +54,6 @@ leaf is one the task allows at that point (the tasks layer sits above this one).
 written atomically), :mod:`hrcjax.io.csv_tables` (the shared CSV parsing).
 """
 
-from typing import Any
 
 from hrcjax.io.observation_readers import check_features, read_recordings
 from hrcjax.io.recording_types import (
@@ -82,15 +81,3 @@ __all__ = [
     "write_labels",
     "write_leaves",
 ]
-
-# Names this module no longer has, and where they went (for the error message).
-_MOVED = {
-    "read_leaves": "hrcjax.tasks.recorded_leaves.read_leaves (it checks each leaf against the "
-                   "task, which this layer does not import; read_leaf_table reads the file alone)",
-}
-
-
-def __getattr__(name: str) -> Any:
-    if name in _MOVED:
-        raise AttributeError(f"hrcjax.io.recordings.{name} moved to {_MOVED[name]}")
-    raise AttributeError(f"module 'hrcjax.io.recordings' has no attribute {name!r}")

@@ -41,8 +41,8 @@ from hrcjax.experiments.results import (
 from hrcjax.io.units import UnitStore
 from hrcjax.sharding import default_devices
 
-__all__ = ["Curve", "best", "curves", "plot_curves", "rows", "run", "run_config",
-           "write_evaluation"]
+__all__ = ["Curve", "best", "curves", "log_best", "plot_curves", "rows", "run", "run_config",
+           "summary", "write_evaluation"]
 
 #: One plotted curve: (legend label, states, mean per state, s.d. per state).
 Curve = tuple[str, list[int], np.ndarray, np.ndarray]
@@ -131,6 +131,21 @@ def best(cfg: Ch4Config, res: Mapping[str, Any]) -> dict[str, Any]:
     return {"mean": float(mean[i, j]), "states": cfg.states[i], "labels": cfg.label_counts[j]}
 
 
+def summary(cfg: Ch4Config, res: Mapping[str, Any],
+            ref: Mapping[str, float] | None) -> dict[str, Any]:
+    """One configuration's summary: its grid, the mean error per (K, label count) and the
+    calibrated reference."""
+    return {"states": list(cfg.states), "label_counts": list(cfg.label_counts),
+            "mean": res["errors"].mean(axis=1).tolist(), "calibrated_reference": ref}
+
+
+def log_best(who: str, cfg: Ch4Config, res: Mapping[str, Any], extra: str = "") -> None:
+    """The progress line naming a configuration's :func:`best` point."""
+    b = best(cfg, res)
+    log(who, f"{cfg.name}: best mean {b['mean']:.2f} errors at K={b['states']}, "
+        f"{b['labels']} labelled{extra}")
+
+
 def write_evaluation(out_dir: Path, cfg: Ch4Config, res: Mapping[str, Any],
                      ref: Mapping[str, float] | None, seed: int,
                      meta: Mapping[str, Any] | None = None, plot: bool = True) -> list[Path]:
@@ -180,16 +195,12 @@ def run_config(out_dir: Path, run_cfg: Ch4RunConfig, seed: int = 0) -> dict[str,
         refs = pool.submit(lambda: {n: calibrated_reference(c) for n, c in figures.items()})
         swept = run_supportive_configs(list(figures.values()), seed, store, devices=devices)
         refs = refs.result()
-    summary: dict[str, Any] = {}
+    summaries: dict[str, Any] = {}
     for name, cfg in figures.items():
         res, ref = swept[name], refs[name]
         write_evaluation(out_dir, cfg, res, ref, seed, plot=False)
-        summary[name] = {"states": list(cfg.states), "label_counts": list(cfg.label_counts),
-                         "mean": res["errors"].mean(axis=1).tolist(),
-                         "calibrated_reference": ref}
-        b = best(cfg, res)
-        log("ch4", f"{name}: best mean {b['mean']:.2f} errors at K={b['states']}, "
-            f"{b['labels']} labelled")
+        summaries[name] = summary(cfg, res, ref)
+        log_best("ch4", cfg, res)
     log("ch4", f"all figures in {time.perf_counter() - t0:.1f} s (units already in "
         f"{store.root} are not recomputed)")
     for fig, members in FIGURES.items():
@@ -200,7 +211,7 @@ def run_config(out_dir: Path, run_cfg: Ch4RunConfig, seed: int = 0) -> dict[str,
         drawn += _calibrated_curve(first, refs[members[0][0]])
         plot_curves(out_dir / f"{fig}.png", first.title, drawn, _ylabel(first))
     _fig4_13(out_dir, figures, swept)
-    return summary
+    return summaries
 
 
 def _fig4_13(out_dir: Path, figures: Mapping[str, Ch4Config],

@@ -170,22 +170,24 @@ class Reader:
         try:
             return coerce(value, tp)
         except CoerceError as e:
-            self.fail(key, f"expected {e.expected}, got {show_value(value)}")
+            self.fail(key, e.problem(value))
 
     def integer(self, value: Any, key: str, lo: int | None = None,
                 hi: int | None = None) -> int:
-        value = self.typed(value, key, int)
+        return self._in_range(self.typed(value, key, int), key, lo, hi)
+
+    def optional_integer(self, value: Any, key: str, lo: int, hi: int | None = None
+                         ) -> int | None:
+        value = self.typed(value, key, int | None)
+        return None if value is None else self._in_range(value, key, lo, hi)
+
+    def _in_range(self, value: int, key: str, lo: int | None, hi: int | None) -> int:
         if lo is not None and value < lo:
             self.fail(key, f"must be >= {lo}" + (f" and <= {hi}" if hi is not None else "")
                       + f", got {value}")
         if hi is not None and value > hi:
             self.fail(key, f"must be <= {hi}, got {value}")
         return value
-
-    def optional_integer(self, value: Any, key: str, lo: int, hi: int | None = None
-                         ) -> int | None:
-        value = self.typed(value, key, int | None)
-        return None if value is None else self.integer(value, key, lo, hi)
 
     def number(self, value: Any, key: str, lo: float | None = None,
                positive: bool = False) -> float:

@@ -34,7 +34,8 @@ import numpy as np
 
 from hrcjax import __version__, distributed
 from hrcjax.experiments.ch4.config import Ch4Config
-from hrcjax.experiments.ch4.report import best, write_evaluation
+from hrcjax.experiments.ch4.report import best, log_best, write_evaluation
+from hrcjax.experiments.ch4.report import summary as report_summary
 from hrcjax.experiments.ch4.stages import calibrated_reference
 from hrcjax.experiments.ch4.units import run_supportive_configs
 from hrcjax.experiments.ch5 import HUMAN_LEVEL, plot_learning_curves
@@ -61,14 +62,10 @@ def _supportive_files(out_dir: Path, cfgs: Sequence[Ch4Config], results: Mapping
         res = results[c.name]
         ref = calibrated_reference(c)
         written += write_evaluation(out_dir, c, res, ref, seed, {"sweep": provenance})
-        b = best(c, res)
-        summary[c.name] = {"states": list(c.states), "label_counts": list(c.label_counts),
-                           "mean": res["errors"].mean(axis=1).tolist(),
-                           "calibrated_reference": ref, "best": b}
+        summary[c.name] = {**report_summary(c, res, ref), "best": best(c, res)}
         if "baseline" in res:
             summary[c.name]["baseline_mean"] = res["baseline"].mean(1).tolist()
-        log("sweep", f"{c.name}: best mean {b['mean']:.2f} errors at K={b['states']}, "
-            f"{b['labels']} labelled ({c.runs} runs)")
+        log_best("sweep", c, res, f" ({c.runs} runs)")
     write_json(out_dir / "summary.json", {"seed": seed, "sweep": provenance,
                                           "evaluations": summary})
     written.append(out_dir / "summary.json")
