@@ -19,7 +19,12 @@ alone (not tried on a GPU here). Infrastructure shared by the chapters; no thesi
 
 from __future__ import annotations
 
-__all__ = ["LEGACY_EMITTERS", "brief_program"]
+__all__ = ["LEGACY_EMITTERS", "XLA_CPU_DEFAULTS", "brief_program"]
+
+XLA_CPU_DEFAULTS: dict[str, int | bool] = {"xla_backend_optimization_level": 2,
+                                           "xla_cpu_use_fusion_emitters": True}
+"""XLA:CPU's defaults of the two options, as ``compiler_options``: they override ``XLA_FLAGS``
+(the test suite compiles with level 0 and the elemental emitters)."""
 
 LEGACY_EMITTERS: dict[str, bool] = {"xla_cpu_use_fusion_emitters": False}
 """XLA:CPU's elemental kernel emitters instead of the MLIR fusion emitters."""

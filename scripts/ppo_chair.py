@@ -4,7 +4,10 @@ beside hrcjax's tabular MAB-RL Human Watch (Alg 2).
 The whole PPO run is one jitted ``train(rng)`` (optax Adam, distrax categorical policy, a flax
 MLP actor-critic), vmapped over seeds; the environment is
 :class:`hrcjax.rl.gymnax_env.HTMGymnaxEnv` of MAB-RL Human Watch (its rewards: final 10,
-invalid -1, else 0; the thesis profile's start states) behind gymnax's ``LogWrapper``. After
+invalid -1, else 0; the thesis profile's start states, ``start="path"``) behind gymnax's
+``LogWrapper`` and ``LegacyStepAPIWrapper`` (the five-value ``step`` the learner is written
+for). :func:`make_train` takes any adapter (``scripts/ppo_algorithms.py`` runs it on every
+algorithm, on the chair and on a task file). After
 every PPO update the greedy policy (argmax of the logits) is scored with the Sec 5.6 metric
 (:func:`hrcjax.rl.gymnax_env.policy_errors`: errors per random HTM test trajectory), against
 the training episodes completed so far. The tabular curves come from
@@ -34,7 +37,7 @@ import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 import optax  # noqa: E402
-from gymnax.wrappers.purerl import LogWrapper  # noqa: E402
+from gymnax.wrappers import LegacyStepAPIWrapper, LogWrapper  # noqa: E402
 
 from hrcjax.experiments.results import new_figure, package_versions, save_figure, write_json  # noqa: E402
 from hrcjax.rl import algorithm_config, train_curves  # noqa: E402
@@ -74,16 +77,22 @@ class Transition(NamedTuple):
     reward: jax.Array
     log_prob: jax.Array
     obs: jax.Array
+    ended_return: jax.Array  # the return of the episode that ended at this step (else 0)
 
 
-def make_train(cfg: dict[str, Any]):
+def make_train(cfg: dict[str, Any], genv: Any = None, env_params: Any = None,
+               evaluate: bool = True):
     """``(init, chunk, env)``: ``init(rng)`` the PPO carry (network, optimiser, environments,
-    episode count) and ``chunk(carry, n)`` ``n`` PPO updates, returning the episodes completed
-    and the Sec 5.6 errors of the greedy policy after each. ``jit(vmap(...))`` over seeds,
-    ``train(rng)`` is ``init`` then ``chunk``s (run in chunks: one long call stalled XLA's CPU
-    runtime here)."""
-    genv, env_params = make_gymnax_env("human_watch")
-    env = LogWrapper(genv)
+    episode count) and ``chunk(carry, n)`` ``n`` PPO updates, returning per update the episodes
+    completed so far, the Sec 5.6 errors of the greedy policy after it (zeros unless
+    ``evaluate``), and the summed returns and count of the episodes that ended during it.
+    ``jit(vmap(...))`` over seeds, ``train(rng)`` is ``init`` then ``chunk``s (run in chunks:
+    one long call stalled XLA's CPU runtime here). ``genv``: the adapter (default: MAB-RL Human
+    Watch on the chair from the thesis profile's start states); stepped through
+    ``LegacyStepAPIWrapper(LogWrapper(genv))``, the five-value ``step``."""
+    if genv is None:
+        genv, env_params = make_gymnax_env("human_watch", start="path")
+    env = LegacyStepAPIWrapper(LogWrapper(genv))
     net = ActorCritic(genv.num_actions, cfg["hidden"])
     E, T = cfg["num_envs"], cfg["num_steps"]
     batch = E * T
@@ -105,10 +114,10 @@ def make_train(cfg: dict[str, Any]):
             rng, k_act, k_env = jax.random.split(rng, 3)
             pi, value = net.apply(params, obs)
             action = pi.sample(seed=k_act)
-            obs2, st2, reward, term, trunc, info = jax.vmap(env.step, (0, 0, 0, None))(
+            obs2, st2, reward, done, info = jax.vmap(env.step, (0, 0, 0, None))(
                 jax.random.split(k_env, E), st, action, env_params)
-            done = term | trunc
-            tr = Transition(done, action, value, reward, pi.log_prob(action), obs)
+            ended = jnp.where(done, info["returned_episode_returns"], 0.0)
+            tr = Transition(done, action, value, reward, pi.log_prob(action), obs, ended)
             return (params, obs2, st2, rng, n_ep + done.sum()), tr
 
         def gae(traj: Transition, last_value: jax.Array):
@@ -167,8 +176,12 @@ def make_train(cfg: dict[str, Any]):
             (params, opt, rng), _ = jax.lax.scan(epoch, (params, opt, rng), None,
                                                  cfg["update_epochs"])
             rng, k_eval = jax.random.split(rng)
-            errs = policy_errors(k_eval, genv, env_params, greedy(params), cfg["n_test"])
-            return (params, opt, obs, st, rng, n_ep), (n_ep, errs)
+            if evaluate:
+                errs = policy_errors(k_eval, genv, env_params, greedy(params), cfg["n_test"])
+            else:
+                errs = jnp.zeros(cfg["n_test"], jnp.int32)
+            returns = (traj.ended_return.sum(), traj.done.sum())
+            return (params, opt, obs, st, rng, n_ep), (n_ep, errs, returns)
 
         return (params, opt, obs, st, rng, jnp.int32(0)), update
 
@@ -176,7 +189,8 @@ def make_train(cfg: dict[str, Any]):
         return train(rng)[0]
 
     def chunk(carry, n: int):
-        """``n`` PPO updates from ``carry``: (carry', (episodes (n,), errors (n, n_test)))."""
+        """``n`` PPO updates from ``carry``: (carry', (episodes (n,), errors (n, n_test),
+        (summed returns (n,), episodes ended (n,)) of the episodes ending in each update))."""
         return jax.lax.scan(train(jax.random.key(0))[1], carry, jnp.arange(n))
 
     return init, chunk, genv

@@ -12,7 +12,7 @@ import jax
 import numpy as np
 import pytest
 
-from hrcjax.compile_options import LEGACY_EMITTERS, brief_program
+from hrcjax.compile_options import LEGACY_EMITTERS, XLA_CPU_DEFAULTS, brief_program
 from hrcjax.experiments import ch4
 from hrcjax.experiments.ch4 import engine
 
@@ -47,7 +47,7 @@ def test_ch4_data_and_score_stages_give_the_default_bits(monkeypatch):
     assert engine.DATA_COMPILER_OPTIONS["xla_cpu_use_fusion_emitters"] is False
     assert engine.SCORE_COMPILER_OPTIONS["xla_cpu_use_fusion_emitters"] is False
     for name in ("DATA_COMPILER_OPTIONS", "SCORE_COMPILER_OPTIONS"):
-        monkeypatch.setattr(engine, name, {})  # XLA's defaults
+        monkeypatch.setattr(engine, name, dict(XLA_CPU_DEFAULTS))  # whatever XLA_FLAGS says
     default = _ch4_stages(cfg, keys)
     monkeypatch.undo()
     for f in (engine.compiled_train_data, engine.compiled_test_data, engine.compiled_score):

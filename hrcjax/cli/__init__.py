@@ -40,18 +40,28 @@ the compilation cache). JAX and the engine are imported inside the commands, so 
 
 from __future__ import annotations
 
+import sys
 from collections.abc import Sequence
 
-from hrcjax.cli.common import USER_ERRORS, report_error
+from hrcjax.cli.common import USER_ERRORS, broken_pipe, report_error
 from hrcjax.cli.parser import build_parser
 
 __all__ = ["main"]
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``hrcjax`` console script."""
+    """Entry point of the ``hrcjax`` console script: the one error boundary of the commands.
+
+    A user error (:data:`hrcjax.cli.common.USER_ERRORS`: a refused file, option or name) is
+    one line ``hrcjax: error: ...`` naming the file (and line, key or array) or the option, and
+    exit status 2; a closed standard output ends quietly (status 141); any other exception is
+    a bug and keeps its traceback."""
     args = build_parser().parse_args(argv)
     try:
-        return int(args.func(args) or 0)
+        rc = int(args.func(args) or 0)
+        sys.stdout.flush()  # a closed pipe shows here, not at the interpreter's exit
+        return rc
+    except BrokenPipeError:
+        return broken_pipe()
     except USER_ERRORS as e:
         return report_error(e)

@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 
 from hrcjax import __version__
+from hrcjax.cli.common import count_arg, number_arg, seed_arg
 from hrcjax.cli.recordings import cmd_fit, cmd_predict, cmd_score, cmd_simulate
 from hrcjax.cli.reproduce import cmd_reproduce, jobs_arg
 from hrcjax.cli.sweep import cmd_sweep
@@ -24,12 +25,21 @@ from hrcjax.cli.tasks import (
     cmd_tasks_show,
 )
 
-__all__ = ["build_parser"]
+__all__ = ["OneLineParser", "build_parser"]
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """An ``ArgumentParser`` whose refusals are one line (``<prog>: error: <message> (see
+    <prog> --help)``, exit status 2) instead of the usage block and the error; its
+    subcommands' parsers are of the same class."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
 def build_parser() -> argparse.ArgumentParser:
     """The parser of the ``hrcjax`` command (``hrcjax --help``)."""
-    p = argparse.ArgumentParser(
+    p = OneLineParser(
         prog="hrcjax",
         description="Learning supportive robot behaviours for human-robot collaboration (JAX).",
     )
@@ -43,7 +53,8 @@ def build_parser() -> argparse.ArgumentParser:
     show.add_argument("name", help="a built-in task name or a task file")
     show.add_argument("--preferences", "-p", help="preference set for the labels "
                       "(default: the task's usual set)")
-    show.add_argument("--seed", type=int, default=0, help="seed of the sampled trajectory")
+    show.add_argument("--seed", type=seed_arg, default=0,
+                      help="seed of the sampled trajectory (0..2^32-1)")
     show.set_defaults(func=cmd_tasks_show)
     export = tsub.add_parser("export", help="write a task as JSON/YAML")
     export.add_argument("name")
@@ -70,7 +81,10 @@ def build_parser() -> argparse.ArgumentParser:
                      " or 'all'")
     rep.add_argument("--quick", action="store_true", help="small sizes (CI smoke run)")
     rep.add_argument("--out", default="results", help="output folder (default: results/)")
-    rep.add_argument("--seed", type=int, default=0, help="master seed (default 0)")
+    rep.add_argument("--seed", type=seed_arg, default=0, help="master seed, 0..2^32-1 "
+                     "(default 0)")
+    rep.add_argument("--wait", action="store_true", help="wait for another hrcjax process "
+                     "writing into the same output folder to finish, instead of refusing")
     rep.add_argument("--jobs", type=jobs_arg, default=None,
                      metavar="N", help="with 'all': chapters run in N processes at once, the "
                      "heaviest first (default: one per CPU core, at most 4); 1: one process, "
@@ -100,6 +114,8 @@ def build_parser() -> argparse.ArgumentParser:
     swp.add_argument("--out", help="output folder (default: sweeps/<config name>)")
     swp.add_argument("--example", choices=("supportive", "learning"),
                      help="print a commented starting config and exit")
+    swp.add_argument("--wait", action="store_true", help="wait for another hrcjax process "
+                     "writing into OUT to finish, instead of refusing")
     swp.add_argument("--fresh", action="store_true",
                      help="discard units cached in OUT by another configuration")
     swp.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -107,9 +123,10 @@ def build_parser() -> argparse.ArgumentParser:
                      help="jax.distributed coordinator (process 0's address) of a "
                      "multi-process run (docs/cluster.md); default: JAX's / SLURM's "
                      "environment variables, else one process")
-    swp.add_argument("--num-processes", type=int, metavar="P", help="processes in the run")
-    swp.add_argument("--process-id", type=int, metavar="I", help="this process, 0..P-1")
-    swp.add_argument("--runs-per-device", type=int, metavar="B",
+    swp.add_argument("--num-processes", type=count_arg(1), metavar="P",
+                     help="processes in the run")
+    swp.add_argument("--process-id", type=count_arg(0), metavar="I", help="this process, 0..P-1")
+    swp.add_argument("--runs-per-device", type=count_arg(1), metavar="B",
                      help="each device computes B runs (seeds) per call, so results are "
                      "bit-identical for any number of processes and devices (without it the "
                      "errors are too; a log-likelihood's last bits may not be)")
@@ -131,8 +148,9 @@ def build_parser() -> argparse.ArgumentParser:
                      help="recordings file format (default npz)")
     sim.add_argument("--features", type=int, default=5, metavar="n",
                      help="signature features (default 5)")
-    sim.add_argument("--seed", type=int, default=0, help="seed of trajectories and noise")
-    sim.add_argument("--signature-seed", type=int, default=0, metavar="S",
+    sim.add_argument("--seed", type=seed_arg, default=0,
+                     help="seed of trajectories and noise (0..2^32-1)")
+    sim.add_argument("--signature-seed", type=seed_arg, default=0, metavar="S",
                      help="seed of the leaf signatures, the 'task instance' (default 0): keep "
                      "it to simulate more recordings of the same instance")
     sim.set_defaults(func=cmd_simulate)
@@ -148,27 +166,33 @@ def build_parser() -> argparse.ArgumentParser:
                      "(hrcjax.hmm.selection; default 16)")
     fit.add_argument("--candidates", metavar="K1,K2,...",
                      help="candidates of --states auto (default 8,16,32,64,128,256)")
-    fit.add_argument("--folds", type=int, default=5, help="folds of --states auto (default 5)")
-    fit.add_argument("--restarts", type=int, default=1, help="random starts (default 1)")
+    fit.add_argument("--folds", type=count_arg(2), default=5,
+                     help="folds of --states auto (default 5)")
+    fit.add_argument("--restarts", type=count_arg(1), default=1,
+                     help="random starts (default 1)")
     fit.add_argument("--method", choices=("em", "sgd"), default="em",
                      help="Baum-Welch (default) or minibatch gradients")
-    fit.add_argument("--iters", type=int, default=100,
+    fit.add_argument("--iters", type=count_arg(1), default=100,
                      help="EM iterations / SGD epochs (default 100)")
-    fit.add_argument("--tol", type=float, default=1e-6,
+    fit.add_argument("--tol", type=number_arg(0.0), default=1e-6,
                      help="EM tolerance per step (default 1e-6)")
     fit.add_argument("--rule", choices=("threshold", "single"), default="threshold",
                      help="decision rule: every behaviour above --threshold (Sec 4.2, default) "
                      "or the single most probable one (Sec 4.1)")
-    fit.add_argument("--threshold", type=float, default=0.5, help="default 0.5")
-    fit.add_argument("--dt", type=int, default=1, help="anticipation in steps (default 1)")
-    fit.add_argument("--seed", type=int, default=0, help="seed of the random starts")
+    fit.add_argument("--threshold", type=number_arg(0.0, 1.0), default=0.5,
+                     help="default 0.5")
+    fit.add_argument("--dt", type=count_arg(0), default=1,
+                     help="anticipation in steps (default 1)")
+    fit.add_argument("--seed", type=seed_arg, default=0,
+                     help="seed of the random starts (0..2^32-1)")
     fit.add_argument("--out", required=True, help="model file to write (.npz)")
     fit.set_defaults(func=cmd_fit)
 
     pred = sub.add_parser("predict", help="predicted behaviours of every recorded step")
     pred.add_argument("--model", required=True, help="model file from hrcjax fit")
     pred.add_argument("--obs", required=True, help="recordings (.npz or .csv)")
-    pred.add_argument("--dt", type=int, default=None, help="anticipation (default: the model's)")
+    pred.add_argument("--dt", type=count_arg(0), default=None,
+                      help="anticipation (default: the model's)")
     pred.add_argument("--format", choices=("csv", "json"), default="csv")
     pred.add_argument("--out", help="write to this file instead of standard output")
     pred.set_defaults(func=cmd_predict)
@@ -183,7 +207,8 @@ def build_parser() -> argparse.ArgumentParser:
     score.add_argument("--task", help="task of --leaves (default: the model's, if built in)")
     score.add_argument("--preferences", "-p", help="preference set of --leaves (default: the "
                        "task's usual set)")
-    score.add_argument("--dt", type=int, default=None, help="anticipation (default: the model's)")
+    score.add_argument("--dt", type=count_arg(0), default=None,
+                       help="anticipation (default: the model's)")
     score.add_argument("--format", choices=("text", "json"), default="text")
     score.set_defaults(func=cmd_score)
     return p

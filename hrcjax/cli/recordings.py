@@ -14,6 +14,7 @@ import argparse
 import csv
 import io
 import json
+import re
 import sys
 from pathlib import Path
 from typing import Any
@@ -55,6 +56,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     import jax
     import numpy as np
 
+    from hrcjax.io.limits import check_size
     from hrcjax.io.recordings import write_labels, write_leaves, write_recordings
     from hrcjax.tasks import get_task
     from hrcjax.tasks.datasets import make_dataset
@@ -79,6 +81,11 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise ValueError(f"--out: {out} exists and is not a folder")
+    steps = task.max_length + 1
+    # obs, labels, leaves and mask of the dataset, and their host copies
+    check_size(2 * 4 * args.n * steps * (len(names) + prefs.num_behaviours + 2),
+               f"-n {args.n}: {args.n} recordings of up to {steps} steps x {len(names)} "
+               f"features and {prefs.num_behaviours} behaviours")
     ds = make_dataset(jax.random.key(args.seed), task, args.observation, args.n, prefs,
                       signature_key=jax.random.key(args.signature_seed),
                       num_features=args.features)
@@ -122,6 +129,8 @@ def cmd_fit(args: argparse.Namespace) -> int:
     import jax
     import numpy as np
 
+    from hrcjax.hmm.checks import check_fit_memory
+    from hrcjax.hmm.selection import DEFAULT_CANDIDATES
     from hrcjax.io.recordings import read_labels, read_recordings
     from hrcjax.support.fitting import fit_from_recordings
     from hrcjax.support.model_file import save_model
@@ -146,6 +155,13 @@ def cmd_fit(args: argparse.Namespace) -> int:
             candidates = _int_list(args.candidates, "--candidates")
     else:
         num_states = _positive_int(args.states, "--states")
+    # Refused before anything is allocated: the largest K tried, with its memory and the limit.
+    if num_states == "auto":
+        largest, option = max(candidates or DEFAULT_CANDIDATES), "--candidates (largest)"
+    else:
+        largest, option = num_states, "--states"
+    check_fit_memory(largest, rec.num_recordings, rec.obs.shape[1] + 1, rec.num_features,
+                     args.restarts, what=option)
     fit = fit_from_recordings(
         jax.random.key(args.seed), rec, num_states, labels=labels,
         behaviour_names=None if prefs is None else prefs.behaviours, task_name=task.name,
@@ -170,6 +186,8 @@ def cmd_fit(args: argparse.Namespace) -> int:
 
 
 def _positive_int(text: str, what: str) -> int:
+    if not re.fullmatch(r"-?[0-9]+", text.strip()):  # ASCII digits: int() reads '٣' as 3
+        raise ValueError(f"{what} must be a positive integer or 'auto', got {text!r}")
     try:
         v = int(text)
     except ValueError:
@@ -180,10 +198,12 @@ def _positive_int(text: str, what: str) -> int:
 
 
 def _int_list(text: str, what: str) -> tuple[int, ...]:
-    try:
-        vals = tuple(int(x) for x in text.split(","))
-    except ValueError:
-        raise ValueError(f"{what} must be comma-separated integers, got {text!r}") from None
+    parts = [x.strip() for x in text.split(",")]
+    if not all(re.fullmatch(r"[0-9]+", x) for x in parts):
+        raise ValueError(f"{what} must be comma-separated integers >= 1, got {text!r}")
+    vals = tuple(int(x) for x in parts)
+    if min(vals) < 1:
+        raise ValueError(f"{what} must be comma-separated integers >= 1, got {text!r}")
     return vals
 
 
@@ -196,10 +216,17 @@ def _model_and_recordings(args: argparse.Namespace) -> tuple[Any, Any]:
     return model, rec
 
 
-def _dt(args: argparse.Namespace, model: Any) -> int:
+def _dt(args: argparse.Namespace, model: Any, rec: Any) -> int:
+    """``--dt``, else the model's: at most the longest recording's number of steps (a larger
+    anticipation predicts nothing), naming the option or the model file it came from."""
     dt = model.dt if args.dt is None else args.dt
+    what = f"--dt {dt}" if args.dt is not None else f"{args.model}: the model's dt {dt}"
     if dt < 0:
-        raise ValueError(f"--dt must be >= 0, got {dt}")
+        raise ValueError(f"{what} must be >= 0")
+    longest = int(rec.obs.shape[1])
+    if dt > longest:
+        raise ValueError(f"{what} is beyond the longest recording of {args.obs} ({longest} "
+                         "steps): nothing would be predicted (give a smaller --dt)")
     return dt
 
 
@@ -217,7 +244,7 @@ def cmd_predict(args: argparse.Namespace) -> int:
     if not model.labelled:
         raise ValueError(f"{args.model}: the model has no labelled recordings, so it predicts "
                          "no behaviours (fit it with --labels)")
-    dt = _dt(args, model)
+    dt = _dt(args, model, rec)
     probs = np.asarray(model_predictions(model, rec.obs, rec.mask, dt))
     chosen = np.asarray(online.decide(model, probs))
     rows = np.asarray(predicted_steps(rec.mask, dt))
@@ -282,7 +309,7 @@ def cmd_score(args: argparse.Namespace) -> int:
             raise ValueError(f"--preferences {prefs.name!r} has behaviours "
                              f"{list(prefs.behaviours)}, the model {list(model.behaviour_names)}")
         leaves = read_leaves(args.leaves, rec, task)
-    dt = _dt(args, model)
+    dt = _dt(args, model, rec)
     score = score_recordings(model, rec, labels, dt=dt, leaves=leaves, task=task,
                              preferences=prefs)
     result: dict[str, Any] = {"model": str(args.model), "obs": str(args.obs),

@@ -56,7 +56,7 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
             _say_started(name, out, args.quick)
             start = time.perf_counter()
             rc = resumable(lambda name=name, cfg=cfg, out=out: runner.run_resolved(
-                name, cfg, out, seed=args.seed))
+                name, cfg, out, seed=args.seed, wait=args.wait))
             if rc:
                 return rc
             _say_done(name, time.perf_counter() - start)
@@ -121,7 +121,8 @@ def reproduce_in_processes(plan: Any, args: argparse.Namespace, jobs: int,
     for name in todo:
         tasks.put((name, plan.configs[name], str(Path(args.out) / name)))
     workers = [ctx.Process(target=reproduce_worker, name=f"hrcjax-reproduce-{i}",
-                           args=(tasks, results, stop, int(args.seed), work))
+                           args=(tasks, results, stop, int(args.seed), work,
+                                 bool(getattr(args, "wait", False))))
                for i in range(jobs)]
     for _ in workers:
         tasks.put(None)  # one end marker per worker
@@ -184,18 +185,20 @@ def reproduce_in_processes(plan: Any, args: argparse.Namespace, jobs: int,
     return rc
 
 
-def reproduce_worker(tasks: Any, results: Any, stop: Any, seed: int, work: Any = None) -> None:
+def reproduce_worker(tasks: Any, results: Any, stop: Any, seed: int, work: Any = None,
+                     wait: bool = False) -> None:
     """A worker process of :func:`reproduce_in_processes`: runs chapters ``(name, config,
     out)`` from ``tasks`` until an end marker (None) or ``stop``, reporting ``("start", name,
     pid)`` and ``("end", name, exit status, seconds)`` on ``results``; the exit status is the
-    one ``hrcjax reproduce NAME`` would return."""
+    one ``hrcjax reproduce NAME`` would return. ``wait``: the default ``work`` waits for
+    another writer of a chapter's folder instead of refusing."""
     from hrcjax.sharding import use_cpu_cores  # here: keeps --help fast
 
     use_cpu_cores()
     from hrcjax.experiments import runner  # after use_cpu_cores
 
     common.enable_compilation_cache()  # looked up here: tests replace it
-    work = runner.run_resolved if work is None else work
+    work = functools.partial(runner.run_resolved, wait=wait) if work is None else work
     try:
         while not stop.is_set():
             item = tasks.get()

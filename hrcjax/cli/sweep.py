@@ -51,4 +51,5 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
         devices = jax.devices()
     return resumable(lambda: run_sweep(sweep, out, fresh=args.fresh, quiet=args.quiet,
-                                       devices=devices, runs_per_device=args.runs_per_device))
+                                       devices=devices, runs_per_device=args.runs_per_device,
+                                       wait=args.wait))

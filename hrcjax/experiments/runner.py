@@ -21,8 +21,10 @@ apply to some experiments is ignored there, with a note printed once at the star
 ``--seed`` and ``--out`` apply to every experiment (the config's ``quick`` field, the master
 seed, the output folder).
 
-This module imports only the standard library, so that ``hrcjax reproduce --help`` and option
-errors cost no JAX import; experiment modules are imported when their options are resolved.
+This module imports only the standard library (and :mod:`hrcjax.io.lock` and
+:mod:`hrcjax.io.limits`, themselves standard library only), so that ``hrcjax reproduce
+--help`` and option errors cost no JAX import; experiment modules are imported when their
+options are resolved.
 """
 
 from __future__ import annotations
@@ -42,10 +44,12 @@ from hrcjax.experiments.configuration import (
     check,
     coerce,
 )
+from hrcjax.io.limits import MAX_SEED, check_seed
+from hrcjax.io.lock import lock_folder
 
-__all__ = ["CLI_CHOICES", "CLI_OPTIONS", "CLI_TYPES", "EXPERIMENTS", "Experiment",
-           "InvalidField", "OptionError", "Plan", "check", "describe_options", "names", "plan",
-           "resolve", "run", "run_resolved"]
+__all__ = ["CLI_CHOICES", "CLI_OPTIONS", "CLI_TYPES", "EXPERIMENTS", "MAX_SEED", "Experiment",
+           "InvalidField", "OptionError", "Plan", "check", "check_seed", "describe_options",
+           "names", "plan", "resolve", "run", "run_resolved"]
 
 #: The per-experiment options of ``hrcjax reproduce`` (besides ``--quick``, ``--seed`` and
 #: ``--out``, which apply to every experiment): option -> help text.
@@ -53,8 +57,8 @@ CLI_OPTIONS: dict[str, str] = {
     "runs": "independent runs per configuration",
     "seeds": "seeds of the checkpointed (one long run per seed) protocol",
     "primitives": "primitive learner: gaussian (finite Gaussian HMM) or bphmm (beta-process HMM)",
-    "profile": "the readings of the thesis: thesis (argued from the text, default) or previous "
-               "(the earlier readings)",
+    "profile": "the readings of the thesis: thesis (argued from the text, default), data-start "
+               "(ch4: hrcjax's own EM starts) or previous (the earlier readings)",
     "fresh": "discard the unit cache (--out/.units) of a run with other options instead of "
              "refusing it",
 }
@@ -63,7 +67,7 @@ CLI_OPTIONS: dict[str, str] = {
 CLI_TYPES: dict[str, type] = {"runs": int, "seeds": int, "primitives": str, "profile": str,
                               "fresh": bool}
 CLI_CHOICES: dict[str, tuple[str, ...]] = {"primitives": ("gaussian", "bphmm"),
-                                           "profile": ("thesis", "previous")}
+                                           "profile": ("thesis", "data-start", "previous")}
 
 
 class OptionError(ConfigError):
@@ -141,8 +145,10 @@ EXPERIMENTS: dict[str, Experiment] = {
         "ch4", "Chapter 4: error vs hidden states, transfer, random baseline (Figs 4.5-4.13)",
         "hrcjax.experiments.ch4", "Ch4RunConfig",
         cli={"runs": ("runs", "runs per (K, label count) of every figure (10; quick 3)"),
-             "profile": ("profile", "Sec 4.2 scored from leaf 2, data-driven EM start, covering "
-                                    "labelled set (thesis, default) or the previous readings"),
+             "profile": ("profile", "hmmlearn's EM at its defaults, scored from leaf 2, Sec 4.2 "
+                                    "covering labelled set (thesis, default), the same with 50 "
+                                    "EM updates from hrcjax's starts (data-start) or the "
+                                    "previous readings"),
              "fresh": ("fresh", "discard units cached by a run with other options")},
         refuses={"seeds": "every run has its own seed; the number of runs is --runs",
                  "primitives": "no motion primitives here (Ch 3 only)"},
@@ -301,14 +307,27 @@ def plan(name: str, quick: bool = False, cli: Mapping[str, Any] | None = None) -
     return Plan(configs, tuple(notes))
 
 
-def run_resolved(name: str, cfg: Any, out_dir: str | Path, seed: int = 0) -> dict:
-    """Runs experiment ``name`` with an already resolved config (:func:`resolve`)."""
+def run_resolved(name: str, cfg: Any, out_dir: str | Path, seed: int = 0,
+                 wait: bool = False) -> dict:
+    """Runs experiment ``name`` with an already resolved config (:func:`resolve`), holding
+    the lock of ``out_dir`` (:func:`hrcjax.io.lock.lock_folder`: a second writer on the same
+    folder is refused, naming the process that holds it).
+
+    Raises:
+        ValueError: a seed outside ``0 .. MAX_SEED`` (:func:`check_seed`).
+        FolderLockedError: another process writes into ``out_dir`` (``wait``: wait for it
+            instead).
+    """
+    seed = check_seed(seed)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    return EXPERIMENTS[name].load().run_config(out, cfg, int(seed))
+    with lock_folder(out, f"hrcjax reproduce {name}", wait=wait):
+        return EXPERIMENTS[name].load().run_config(out, cfg, seed)
 
 
 def run(name: str, out_dir: str | Path, quick: bool = False, seed: int = 0,
         **options: Any) -> dict:
-    """Resolves ``options`` (config-field names) for experiment ``name``, then runs it."""
+    """Resolves ``options`` (config-field names) for experiment ``name``, then runs it (the
+    seed is checked first, :func:`check_seed`)."""
+    seed = check_seed(seed)
     return run_resolved(name, resolve(name, quick, options), out_dir, seed)

@@ -24,6 +24,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from hrcjax.io.limits import check_size
 from hrcjax.tracing import is_concrete
 
 Array = jax.Array
@@ -39,6 +40,8 @@ __all__ = [
     "check_markov",
     "check_matrix",
     "check_sample_sizes",
+    "check_fit_memory",
+    "fit_memory_bytes",
 ]
 
 
@@ -67,6 +70,33 @@ def check_int(value: Any, name: str, minimum: int = 0) -> int:
 def check_sample_sizes(num_sequences: Any, num_steps: Any) -> tuple[int, int]:
     """``(N, T)`` for ``sample``: static integers, both >= 1 (the same rule for every model)."""
     return check_int(num_sequences, "num_sequences", 1), check_int(num_steps, "num_steps", 1)
+
+
+def fit_memory_bytes(num_states: int, num_sequences: int, num_steps: int, num_features: int,
+                     num_restarts: int = 1, itemsize: int | None = None) -> int:
+    """The working set of an EM fit (Sec 4.1.3) in bytes, counted from its largest arrays:
+    per restart the forward, backward and posterior messages ``3 N T K``, the emission terms
+    ``N T K``, and the ``(K, K)`` transition matrix with its expected counts, ``(K, D)``
+    emissions, times ``num_restarts`` (restarts run side by side)."""
+    size = float_dtype().itemsize if itemsize is None else itemsize
+    k, n, t, d = num_states, num_sequences, num_steps, num_features
+    return int(size * num_restarts * (4 * n * t * k + 3 * k * k + 2 * k * d))
+
+
+def check_fit_memory(num_states: int, num_sequences: int, num_steps: int, num_features: int,
+                     num_restarts: int = 1, what: str = "num_states") -> None:
+    """Refuses a fit whose arrays (:func:`fit_memory_bytes`) would exceed the memory limit
+    (:func:`hrcjax.io.limits.memory_limit`, ``$HRCJAX_MEMORY_LIMIT``), before any is allocated.
+
+    Raises:
+        hrcjax.io.limits.SizeLimitError: (a ``ValueError``) naming ``what`` (the argument or
+            option), the sizes, the memory needed and the limit.
+    """
+    check_size(fit_memory_bytes(num_states, num_sequences, num_steps, num_features,
+                                num_restarts),
+               f"{what} {num_states}: the fit of K = {num_states} states to N = "
+               f"{num_sequences} recordings x T = {num_steps} steps x D = {num_features} "
+               f"features ({num_restarts} restart{'s' if num_restarts != 1 else ''})")
 
 
 def _first_index(bad: np.ndarray) -> tuple[int, ...]:

@@ -11,6 +11,12 @@ imports nothing from the rest of hrcjax.
   It gathers :mod:`~hrcjax.io.recording_types`, :mod:`~hrcjax.io.observation_readers`,
   :mod:`~hrcjax.io.step_readers` and :mod:`~hrcjax.io.writers`.
 
+* :mod:`hrcjax.io.documents` -- strict JSON / YAML reading of user files (UTF-8, no duplicate
+  keys, no YAML anchors or aliases, finite numbers, a nesting limit).
+* :mod:`hrcjax.io.npz` -- NPZ members read header first (dtype, shape, size checked before
+  anything is inflated); :mod:`hrcjax.io.limits` -- the memory limit (``HRCJAX_MEMORY_LIMIT``).
+* :mod:`hrcjax.io.lock` -- one writer per output folder (``fcntl.flock``).
+
 Checking a leaves file against a task's structure is
 :func:`hrcjax.tasks.recorded_leaves.read_leaves`; the model file itself is
 :mod:`hrcjax.support.model_file`.

@@ -90,7 +90,9 @@ def _check_header(path: PathLike, header: Sequence[str], required: Sequence[str]
 def _steps(path: PathLike, cells: np.ndarray, lines: np.ndarray, col: int) -> np.ndarray:
     """The ``step`` column as int64, checked to be integers >= 1."""
     s = cells[:, col]
-    ok = np.char.isdigit(s)
+    # ASCII digits only: str.isdigit also accepts '²' and '٣', which int() refuses or reads.
+    ascii_only = np.char.str_len(np.char.encode(s, "utf-8")) == np.char.str_len(s)
+    ok = np.char.isdigit(s) & ascii_only
     if not ok.all():
         i = int(np.argmin(ok))
         raise _fail(path, f"line {lines[i]}, column 'step'",

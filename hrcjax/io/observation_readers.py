@@ -7,7 +7,6 @@
 
 from __future__ import annotations
 
-import zipfile
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -23,6 +22,7 @@ from hrcjax.io.csv_tables import (
     _read_csv,
     _steps,
 )
+from hrcjax.io.npz import open_archive, read_member_array
 from hrcjax.io.recording_types import (
     PathLike,
     Recordings,
@@ -66,28 +66,30 @@ def read_recordings(path: PathLike, *, feature_names: Sequence[str] | None = Non
     return rec
 
 
+def _npz_dtype(dtype: np.dtype) -> bool:
+    """The dtypes a recordings NPZ may hold: bool, integers, floats, strings (no objects)."""
+    return dtype.kind in "biufU"
+
+
 def _read_npz(path: Path) -> Recordings:
     if not path.is_file():
         raise FileNotFoundError(f"no such file: {path}")
-    try:
-        with np.load(path, allow_pickle=False) as z:
-            names = list(z.files)
-            unknown = [k for k in names if k not in _NPZ_KEYS]
-            if unknown:
-                raise RecordingsError(f"{path}: unexpected array {unknown[0]!r}; an NPZ "
-                                      f"recordings file holds {', '.join(_NPZ_KEYS)}")
-            if "obs" not in names:
-                raise RecordingsError(f"{path}: no array 'obs' (arrays: {', '.join(names)})")
-            arrays = {}
-            for k in names:
-                try:
-                    arrays[k] = z[k]
-                except ValueError as e:  # pickled object arrays
-                    raise RecordingsError(f"{path}: array {k!r} cannot be read ({e})") from None
-    except RecordingsError:
-        raise
-    except (zipfile.BadZipFile, OSError, EOFError, ValueError) as e:
-        raise RecordingsError(f"{path}: not an NPZ file ({e})") from None
+
+    def fail(msg: str) -> RecordingsError:
+        return RecordingsError(f"{path}: {msg}")
+
+    with open_archive(path, fail) as z:
+        members = z.namelist()
+        odd = [m for m in members if not m.endswith(".npy")]
+        names = [m[:-4] for m in members if m.endswith(".npy")]
+        unknown = [k for k in names if k not in _NPZ_KEYS] + odd
+        if unknown:
+            raise RecordingsError(f"{path}: unexpected array {unknown[0]!r}; an NPZ "
+                                  f"recordings file holds {', '.join(_NPZ_KEYS)}")
+        if "obs" not in names:
+            raise RecordingsError(f"{path}: no array 'obs' (arrays: {', '.join(names)})")
+        arrays = {k: read_member_array(z, f"{k}.npy", f"array {k!r}", fail, _npz_dtype)
+                  for k in names}
     obs = arrays["obs"]
     if obs.ndim != 3:
         raise RecordingsError(f"{path}: array 'obs' must be (N, T, D), got shape {obs.shape}")

@@ -40,6 +40,7 @@ from hrcjax.tasks.preference_sets import (
     joint_pair_table,
     label_matrix,
 )
+from hrcjax.tasks.resolve import PreferencesLike, TaskLike, resolve_preferences, resolve_task
 
 __all__ = ["build_env"]
 
@@ -50,8 +51,8 @@ PairFn = Callable[[frozenset[int], int], tuple[tuple[int, int], ...]]
 
 
 def build_env(
-    task: Task,
-    prefs: JointPreferenceSet | PreferenceSet,
+    task: TaskLike,
+    prefs: PreferencesLike,
     scheme: str = "human_watch",
     *,
     observation: str = "objects+last",
@@ -64,9 +65,12 @@ def build_env(
     dynamics (see :mod:`hrcjax.rl.env`).
 
     Args:
-        task: the HTM.
+        task: the HTM: a :class:`Task`, a built-in task name or a task file's path
+            (:func:`hrcjax.tasks.resolve.resolve_task`).
         prefs: a :class:`JointPreferenceSet` (Table 5.2) or a label :class:`PreferenceSet`
-            (single-agent baseline: the human always does "no action").
+            (single-agent baseline: the human always does "no action"), or a built-in
+            preference-set name or a preference file's path
+            (:func:`hrcjax.tasks.resolve.resolve_preferences`).
         scheme: ``"human_watch"``, ``"robot_watch"`` or ``"communicative"``.
         observation: ``"objects+last"`` (default: the object-presence features plus the last
             joint action), ``"objects"`` (the object-presence features only; needs the task's
@@ -79,6 +83,7 @@ def build_env(
         max_steps: decision epochs per episode (default ``20 * max_path``).
     """
     _check_arguments(scheme, observation, num_comm)
+    task, prefs = resolve_task(task), resolve_preferences(prefs)
     robot_actions, human_actions, pair_fn = _action_space(task, prefs)
     order_block = _order_block(task, order_preference)
     hyps = _leaf_hypotheses(task, pair_fn)

@@ -22,11 +22,12 @@ from typing import Any
 
 from hrcjax.rl.builder import build_env
 from hrcjax.rl.env import HTMEnv
-from hrcjax.rl.options import OptionSet, chair_options
+from hrcjax.rl.options import OptionSet, default_options
 from hrcjax.rl.paths import STARTS
 from hrcjax.rl.policy import check_unvisited
-from hrcjax.tasks import TASK_NAMES, get_preferences, get_task
-from hrcjax.tasks.htm import Task, load_task
+from hrcjax.tasks import get_preferences, get_task
+from hrcjax.tasks.htm import Task
+from hrcjax.tasks.resolve import PreferencesLike, TaskLike, resolve_preferences, resolve_task
 
 __all__ = ["ALGORITHMS", "LABELS", "PROFILES", "DEFAULT_PROFILE", "DEFAULT_OBSERVATION",
            "NO_OBJECTS_OBSERVATION", "REWARD_FIELDS", "AlgoConfig", "algorithm_config",
@@ -233,53 +234,45 @@ def default_observation(task: Task) -> str:
 @functools.lru_cache(maxsize=32)
 def _cached_env(cfg: AlgoConfig, task_name: str, max_steps: int | None,
                 observation: str) -> HTMEnv:
+    task, prefs = get_task(task_name), get_preferences(cfg.preferences)
     return build_env(
-        get_task(task_name), get_preferences(cfg.preferences), cfg.scheme,
-        observation=observation, num_comm=cfg.num_comm,
-        options=chair_options() if cfg.options else None,
+        task, prefs, cfg.scheme, observation=observation, num_comm=cfg.num_comm,
+        options=default_options(task, prefs) if cfg.options else None,
         order_preference=cfg.order_preference, max_steps=max_steps,
     )
 
 
-def _resolve_task(task: Task | str | os.PathLike) -> Task:
-    """A :class:`Task` from a task, a built-in task name or a task file's path."""
-    if isinstance(task, Task):
-        return task
-    if isinstance(task, os.PathLike):
-        task = os.fspath(task)
-    if not isinstance(task, str):
-        raise TypeError("task must be a Task, a built-in task name or a task file's path, got "
-                        f"{type(task).__name__}")
-    if os.path.isfile(task):
-        return load_task(task)
-    try:
-        return get_task(task)
-    except KeyError:
-        raise ValueError(f"task {task!r} is neither a built-in task ({', '.join(TASK_NAMES)}) "
-                         "nor an existing task file") from None
-
-
-def make_env(cfg: AlgoConfig, task: Task | str | os.PathLike = "chair", prefs: Any = None, *,
-             options: OptionSet | None = None, max_steps: int | None = None,
+def make_env(cfg: AlgoConfig, task: TaskLike = "chair", prefs: PreferencesLike | None = None,
+             *, options: OptionSet | None = None, max_steps: int | None = None,
              observation: str | None = None) -> HTMEnv:
     """The environment of algorithm ``cfg``: its scheme, preference set (``cfg.preferences``
-    unless ``prefs``), options (Tables 5.4-5.5 when ``cfg.options``, unless ``options``),
-    communicative actions and ordering preference, on ``task``: a :class:`Task`, a built-in
-    task by name (the chair by default; cached by name) or a task file's path (``.json``,
-    ``.yaml``, ``.yml``; read on every call).
+    unless ``prefs``), options (when ``cfg.options``, unless ``options``:
+    :func:`hrcjax.rl.options.default_options`, the task's sequential sub-tasks, which on the
+    chair are Tables 5.4-5.5), communicative actions and ordering preference, on ``task``: a
+    :class:`Task`, a built-in task by name (the chair by default; cached by name) or a task
+    file's path (``.json``, ``.yaml``, ``.yml``; read on every call). ``prefs``: a
+    (joint) preference set, a built-in name or a preference file's path
+    (:func:`hrcjax.tasks.resolve.resolve_preferences`).
 
     ``observation`` is one of :data:`hrcjax.rl.env.OBSERVATIONS`; by default
     :func:`default_observation`: ``"objects+last"`` for a task with an object model
     (``metadata["objects"]``), ``"state"`` (every task state observed exactly) for a task
     without one. A task without an object model has no object features, so it needs
-    ``prefs`` of its own leaves unless they are the chair's."""
+    ``prefs`` of its own leaves unless they are the chair's.
+
+    Raises:
+        ValueError: an unknown task or preference-set name, a missing file, or HMAB-RL
+            (``cfg.options``) on a task whose options cannot be derived (a label preference
+            set, no sequential sub-task of two or more steps): the message says to pass
+            ``options=``."""
     if (isinstance(task, str) and not os.path.isfile(task) and prefs is None
             and options is None):
-        obs = default_observation(_resolve_task(task)) if observation is None else observation
+        t = resolve_task(task)  # a built-in name: the environment is cached by it
+        obs = default_observation(t) if observation is None else observation
         return _cached_env(cfg, task, max_steps, obs)
-    t = _resolve_task(task)
+    t = resolve_task(task)
     obs = default_observation(t) if observation is None else observation
-    p = get_preferences(cfg.preferences) if prefs is None else prefs
-    opts = options if options is not None else (chair_options() if cfg.options else None)
+    p = get_preferences(cfg.preferences) if prefs is None else resolve_preferences(prefs)
+    opts = options if options is not None else (default_options(t, p) if cfg.options else None)
     return build_env(t, p, cfg.scheme, observation=obs, num_comm=cfg.num_comm, options=opts,
                      order_preference=cfg.order_preference, max_steps=max_steps)

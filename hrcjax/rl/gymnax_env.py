@@ -2,26 +2,40 @@
 any JAX RL agent written against gymnax (PureJaxRL-style ``train(rng)``) can learn on it.
 
 :class:`HTMGymnaxEnv` wraps a built :class:`hrcjax.rl.env.HTMEnv` (any task: built-in, a
-:class:`~hrcjax.tasks.htm.Task` or a task file; a label preference set or joint pairs) and an
-:class:`~hrcjax.rl.configs.AlgoConfig` whose rewards it pays; :func:`make_gymnax_env` builds
-both from names, as ``gymnax.make`` does (it returns ``(env, env_params)``).
+:class:`~hrcjax.tasks.htm.Task` or a task file; a label preference set or joint pairs, as
+objects, built-in names or files) and an :class:`~hrcjax.rl.configs.AlgoConfig` whose rewards
+it pays; :func:`make_gymnax_env` builds both from names, as ``gymnax.make`` does (it returns
+``(env, env_params)``).
 
 - ``reset_env(key, params)`` is the training loop's episode reset
-  (:func:`hrcjax.rl.rng.episode_reset` of ``key``: the start state of ``cfg.start`` unless
-  ``start`` overrides it); ``step_env(key, state, action, params)`` is
+  (:func:`hrcjax.rl.rng.episode_reset` of ``key``) from the start state of ``start``:
+  ``"initial"`` by default (whole-task episodes, what an outside learner is evaluated on);
+  ``start="path"`` is the thesis's Ch 5 training start (part-way through a random HTM
+  trajectory, the ``"thesis"`` profile's ``AlgoConfig.start``), ``start=None`` the
+  algorithm's own ``cfg.start``. ``step_env(key, state, action, params)`` is
   :func:`hrcjax.rl.env.step` with the same ``key``, so trajectories equal hrcjax's own
-  environment step for step. gymnax's ``step`` splits its key into (step, reset) keys and
-  auto-resets; ``terminated`` is the task's end, ``truncated`` the episode cap
-  (``params.max_steps_in_episode``, default ``env.max_steps``): together hrcjax's ``done``.
+  environment step for step. ``step`` (gymnax 1.x, six values) splits its key into (step,
+  reset) keys and auto-resets; ``terminated`` is the task's end, ``truncated`` the episode
+  cap (``params.max_steps_in_episode``, default ``env.max_steps``): together hrcjax's
+  ``done``. Learners written for the five-value ``step`` of gymnax 0.x use gymnax's
+  ``gymnax.wrappers.LegacyStepAPIWrapper`` (``done = terminated | truncated``).
 - Rewards are those of :func:`hrcjax.rl.steps.update` for the algorithm (Algorithms 1-5:
   final, invalid, step, option, ordering-preference bonus, and Alg 4's communicative reward
-  from the human-action counts of the Q row). They sit in :class:`GymnaxParams` (so they can
-  be changed or vmapped); Alg 4's counts sit in the state and carry over auto-resets, as the
-  learner's table does over episodes.
+  from the human-action counts of the Q row), times ``params.reward_scale`` (1: the thesis's
+  values). They sit in :class:`GymnaxParams` (so they can be changed or vmapped); Alg 4's
+  counts sit in the state (``GymnaxState.freq``) and carry over auto-resets, as the learner's
+  table does over episodes.
+- ``info`` holds only scalars a learner logs per step (the :class:`hrcjax.rl.env.StepInfo`
+  fields and ``x``, plus gymnax's ``terminated``, ``truncated`` and ``final_observation``):
+  under 1 KB a step for every algorithm, whatever the state holds.
 - Actions (``actions``, static): ``"robot"``: ``Discrete(R + num_comm + OR)`` (primitives,
   communicative actions, robot options, as :func:`hrcjax.rl.env.step`); ``"joint"``:
   ``Discrete(R * H)``, the agent picks the joint action ``(r, h) = divmod(a, H)`` (no human
-  draw; schemes human watch and robot watch without options).
+  draw; schemes human watch and robot watch without options). An action outside
+  ``[0, num_actions)`` is refused (``ValueError``) when it is concrete; traced (under
+  ``jit``, ``vmap``, inside a learner) it is an invalid step: the task state and the human's
+  pending action stay, the decision epoch counts (so the cap still truncates),
+  ``info["valid"]`` is False, the reward is ``r_invalid`` and Alg 4's counts are not touched.
 - Observations (``view``, static): a float32 0/1 (or probability) vector in ``Box(0, 1)``:
   ``"env"`` the built environment's own features (``env.observation``: object presence,
   ``+`` the last joint action, or the one-hot task state), ``"state"`` the one-hot task
@@ -69,19 +83,24 @@ from hrcjax.rl.configs import (
 )
 from hrcjax.rl.env import OBSERVATIONS, EnvState, HTMEnv
 from hrcjax.rl.env import step as env_step
+from hrcjax.rl.options import OptionSet
 from hrcjax.rl.paths import STARTS, test_paths
 from hrcjax.rl.rng import episode_reset
 from hrcjax.tasks.observations import draw_signatures
+from hrcjax.tasks.resolve import PreferencesLike, TaskLike
 from hrcjax.tracing import is_concrete
 
-__all__ = ["VIEWS", "ACTIONS", "OBS_TAG", "GymnaxParams", "GymnaxState", "HTMGymnaxEnv",
-           "make_gymnax_env", "policy_errors"]
+__all__ = ["VIEWS", "ACTIONS", "OBS_TAG", "DEFAULT_START", "GymnaxParams", "GymnaxState",
+           "HTMGymnaxEnv", "make_gymnax_env", "policy_errors"]
 
 VIEWS = ("env", "state", "leaves", "signatures")
 ACTIONS = ("robot", "joint")
 OBS_TAG = 0x0B5E
 """``fold_in`` data of the observation-noise key (``"signatures"``) derived from a step's or
 reset's key; the dynamics use the key itself."""
+DEFAULT_START = "initial"
+"""Where the adapter's episodes start unless told: the task's start state (whole-task
+episodes). The thesis's Ch 5 training start is ``start="path"``."""
 
 
 def _with_reward_fields(cls: type) -> type:
@@ -104,6 +123,8 @@ class GymnaxParams(gx_environment.EnvParams):
         tables: the dynamics tables :class:`hrcjax.rl.env.EnvParams`.
         obs_table: ``(S, D0)`` float32: each state's observation vector (``"signatures"``:
             the Bernoulli probabilities).
+        reward_scale: every paid reward is multiplied by it (default 1: the thesis's values,
+            e.g. Human Watch -1..10, Communicative and HMAB-RL -100 for an invalid step).
         r_final, r_invalid, r_step, r_pref, r_option, r_comm_uncertain, r_comm_certain: the
             algorithm's rewards, the fields :data:`hrcjax.rl.configs.REWARD_FIELDS` of
             :class:`~hrcjax.rl.configs.AlgoConfig` with its defaults (declared from it).
@@ -111,6 +132,7 @@ class GymnaxParams(gx_environment.EnvParams):
 
     tables: Any = None
     obs_table: Any = None
+    reward_scale: float = 1.0
 
 
 @struct.dataclass
@@ -153,17 +175,26 @@ class HTMGymnaxEnv(gx_environment.Environment):
     Args:
         env: the built environment (:func:`hrcjax.rl.configs.make_env` or
             :func:`hrcjax.rl.builder.build_env`).
-        cfg: the algorithm whose rewards (and, by default, start states) the adapter uses; its
-            ``scheme`` must be ``env.scheme``.
+        cfg: the algorithm whose rewards the adapter pays; its ``scheme`` must be
+            ``env.scheme``.
         view: the observation (static): one of :data:`VIEWS` (default ``"env"``).
         actions: ``"robot"`` (default) or ``"joint"`` (static).
-        start: where episodes start (:data:`hrcjax.rl.paths.STARTS`); default ``cfg.start``.
+        start: where episodes start (:data:`hrcjax.rl.paths.STARTS`). Default
+            ``"initial"`` (:data:`DEFAULT_START`): every episode is the whole task from its
+            start state, which is what a learned policy is used on and what a learner
+            written for gymnax expects. ``"path"`` is the thesis's Ch 5 training start (a
+            uniform position of a random HTM trajectory, so an episode is often only the
+            rest of the task: 7.6 steps on average on the chair); ``None`` takes
+            ``cfg.start``, the algorithm's profile reading (``"path"`` in the ``"thesis"``
+            profile, ``"initial"`` in ``"previous"``).
+        reward_scale: the default ``params.reward_scale`` (1: the thesis's rewards).
         signature_seed: the signature key's seed (``"signatures"``; static).
         num_signature_features: signature length ``n`` (``"signatures"``; static).
     """
 
     def __init__(self, env: HTMEnv, cfg: AlgoConfig, *, view: str = "env",
-                 actions: str = "robot", start: str | None = None, signature_seed: int = 0,
+                 actions: str = "robot", start: str | None = DEFAULT_START,
+                 reward_scale: float = 1.0, signature_seed: int = 0,
                  num_signature_features: int = 5) -> None:
         if not isinstance(env, HTMEnv):
             raise TypeError(f"env must be an HTMEnv, got {type(env).__name__}")
@@ -193,9 +224,12 @@ class HTMGymnaxEnv(gx_environment.Environment):
         self._obs_table = _view_table(env, view, self.signatures)
         X, H = env.num_obs, env.H
         self._freq_shape = (X * (H + 1), H) if env.scheme == "communicative" else (1, 1)
+        # device_put: the tables as env.params() gives them, without the one small program
+        # per table shape that jnp.asarray of a NumPy array compiles
         self._default = GymnaxParams(
-            max_steps_in_episode=int(env.max_steps), tables=env.params(),
-            obs_table=jnp.asarray(self._obs_table), **reward_values(cfg))
+            max_steps_in_episode=int(env.max_steps), tables=jax.device_put(env.tables),
+            obs_table=jax.device_put(self._obs_table), reward_scale=float(reward_scale),
+            **reward_values(cfg))
 
     # ---------------------------------------------------------------------------------------
     # Metadata and spaces
@@ -272,10 +306,11 @@ class HTMGymnaxEnv(gx_environment.Environment):
             return x * (self.env.H + 1) + st.reply + 1
         return x
 
-    def _reward(self, params: GymnaxParams, freq: jax.Array, row: jax.Array, info: Any
-                ) -> tuple[jax.Array, jax.Array]:
-        """The reward of :func:`hrcjax.rl.steps.update` from the step's info, and the counts
-        after it (Alg 4)."""
+    def _reward(self, params: GymnaxParams, freq: jax.Array, row: jax.Array, info: Any,
+                in_range: jax.Array) -> tuple[jax.Array, jax.Array]:
+        """The reward of :func:`hrcjax.rl.steps.update` from the step's info (times
+        ``params.reward_scale``), and the counts after it (Alg 4; an out-of-range action
+        counts nothing)."""
         reward = jnp.where(
             ~info.valid, params.r_invalid,
             jnp.where(info.final, params.r_final,
@@ -285,14 +320,23 @@ class HTMGymnaxEnv(gx_environment.Environment):
         if self.env.scheme == "communicative":
             h = jnp.clip(info.h, 0, self.env.H - 1)
             counts = info.communicated if self.cfg.frequency == "asked" else jnp.bool_(True)
-            inc = counts.astype(jnp.float32)
+            inc = (counts & in_range).astype(jnp.float32)
             f_row = freq[row]
             f_new = f_row[h] + inc
             certainty = f_new / jnp.maximum(f_row.sum() + inc, 1.0)
             r_comm = jnp.where(certainty < 1.0, params.r_comm_uncertain, params.r_comm_certain)
             reward = jnp.where(info.communicated, r_comm, reward).astype(jnp.float32)
             freq = freq.at[row, h].set(f_new)
-        return reward, freq
+        return (reward * params.reward_scale).astype(jnp.float32), freq
+
+    def _check_action(self, action: Any) -> None:
+        """Refuses a concrete action outside ``[0, num_actions)`` (a traced one is an invalid
+        step, :meth:`step_env`)."""
+        if is_concrete(action):
+            a = np.asarray(action)
+            if a.shape != () or not 0 <= int(a) < self.num_actions:
+                raise ValueError(f"action must be a scalar in [0, {self.num_actions}), got "
+                                 f"{action!r}")
 
     def step_env(self, key: jax.Array, state: GymnaxState, action: int | jax.Array,
                  params: GymnaxParams) -> tuple[jax.Array, GymnaxState, jax.Array, jax.Array,
@@ -300,50 +344,75 @@ class HTMGymnaxEnv(gx_environment.Environment):
         """One decision epoch, :func:`hrcjax.rl.env.step` with ``key`` (no reset, no cap).
 
         Returns ``(obs (D,), state', reward (), terminated (), info)``; ``info`` holds the
-        :class:`hrcjax.rl.env.StepInfo` fields, ``x`` (the next Q row's observation index)
-        and, communicative scheme, ``freq`` (the counts after the step)."""
-        if is_concrete(action):
-            a = np.asarray(action)
-            if a.shape != () or not 0 <= int(a) < self.num_actions:
-                raise ValueError(f"action must be a scalar in [0, {self.num_actions}), got "
-                                 f"{action!r}")
+        :class:`hrcjax.rl.env.StepInfo` fields and ``x`` (the next Q row's observation
+        index), all scalars. A traced action outside ``[0, num_actions)`` is an invalid step
+        (module docstring); a concrete one raises ``ValueError``."""
+        self._check_action(action)
         action = jnp.asarray(action, jnp.int32)
+        in_range = (action >= 0) & (action < self.num_actions)
+        action = jnp.where(in_range, action, 0)
         st = state.env_state
         if self.actions == "joint":
             r, h = action // self.env.H, action % self.env.H
             _, st2, _, info = env_step(key, self._step_env, st.replace(h=h), r, params.tables)
         else:
             _, st2, _, info = env_step(key, self.env, st, action, params.tables)
-        reward, freq = self._reward(params, state.freq, self._row(st, params), info)
+        # out of range: nothing executed, the epoch counted (the cap still applies)
+        st2 = _where(in_range, st2, st.replace(reply=jnp.int32(-1), t=st.t + 1))
+        info = _where(in_range, info, info._replace(
+            s_next=st.s, h=st.h, valid=jnp.bool_(False), final=jnp.bool_(False),
+            communicated=jnp.bool_(False), option=jnp.bool_(False),
+            primitive_steps=jnp.int32(1), bonus=jnp.float32(0.0)))
+        reward, freq = self._reward(params, state.freq, self._row(st, params), info, in_range)
         terminated = params.tables.terminal[st2.s]
         out = dict(info._asdict())
         out["x"] = params.tables.obs[st2.s]
-        if self.env.scheme == "communicative":
-            out["freq"] = freq
         new = GymnaxState(time=st2.t, env_state=st2, freq=freq)
         return self.observe_state(key, st2, params), new, reward, terminated, out
 
-    @partial(jax.jit, static_argnames=("self",))
     def step(self, key: jax.Array, state: GymnaxState, action: int | jax.Array,
              params: GymnaxParams | None = None):
-        """gymnax's auto-resetting ``step`` (``(obs, state, reward, terminated, truncated,
-        info)``); Alg 4's counts carry over the reset."""
-        obs, new, reward, terminated, truncated, info = super().step(key, state, action, params)
-        if self.env.scheme == "communicative":
-            new = new.replace(freq=info["freq"])
+        """gymnax's auto-resetting ``step``: ``(obs, state, reward, terminated, truncated,
+        info)`` (jitted); Alg 4's counts carry over the reset. A concrete action outside
+        ``[0, num_actions)`` raises ``ValueError``; a traced one is an invalid step."""
+        self._check_action(action)
+        return self._auto_reset_step(key, state, action,
+                                     self.default_params if params is None else params)
+
+    @partial(jax.jit, static_argnames=("self",))
+    def _auto_reset_step(self, key: jax.Array, state: GymnaxState, action: jax.Array,
+                         params: GymnaxParams):
+        """gymnax 1.x's ``Environment.step`` (split key, step, cap, reset, select), with the
+        reset state's counts replaced by the stepped state's."""
+        key_step, key_reset = jax.random.split(key)
+        obs_st, state_st, reward, terminated, info = self.step_env(key_step, state, action,
+                                                                   params)
+        truncated = self.is_truncated(state_st, params)
+        done = terminated | truncated
+        obs_re, state_re = self.reset_env(key_reset, params)
+        state_re = state_re.replace(freq=state_st.freq)
+        new = jax.tree.map(lambda x, y: jax.lax.select(done, x, y), state_re, state_st)
+        obs = jax.lax.select(done, obs_re, obs_st)
+        info = {**info, "terminated": terminated, "truncated": truncated,
+                "final_observation": obs_st}
         return obs, new, reward, terminated, truncated, info
+
+
+def _where(c: jax.Array, a: Any, b: Any) -> Any:
+    return jax.tree.map(lambda x, y: jnp.where(c, x, y), a, b)
 
 
 def make_gymnax_env(
     algorithm: str | AlgoConfig = "human_watch",
-    task: Any = "chair",
-    prefs: Any = None,
+    task: TaskLike = "chair",
+    prefs: PreferencesLike | None = None,
     *,
     observation: str | None = None,
     actions: str = "robot",
     profile: str = DEFAULT_PROFILE,
-    start: str | None = None,
-    options: Any = None,
+    start: str | None = DEFAULT_START,
+    reward_scale: float = 1.0,
+    options: OptionSet | None = None,
     max_steps: int | None = None,
     signature_seed: int = 0,
     num_signature_features: int = 5,
@@ -353,15 +422,19 @@ def make_gymnax_env(
     Args:
         algorithm: a name of :data:`hrcjax.rl.configs.ALGORITHMS` (under ``profile``) or an
             :class:`AlgoConfig`; gives the scheme, the preference set (unless ``prefs``), the
-            options, the rewards and the start states.
+            options (HMAB-RL: derived from the task's sequential sub-tasks unless ``options``,
+            :func:`hrcjax.rl.options.default_options`) and the rewards.
         task: a built-in task name, a :class:`~hrcjax.tasks.htm.Task` or a task file's path.
-        prefs: a preference set or joint pairs (default: the algorithm's).
+        prefs: a preference set or joint pairs, a built-in preference-set name or a
+            preference file's path (default: the algorithm's).
         observation: ``"objects+last"``, ``"objects"``, ``"state"`` (the environment is
             built with it and observed as built), ``"leaves"`` or ``"signatures"`` (built with
             :func:`hrcjax.rl.configs.default_observation`); default: the built environment's
             default observation (object features plus last joint action with an object model,
             the one-hot task state without).
-        actions, start, signature_seed, num_signature_features: see :class:`HTMGymnaxEnv`.
+        actions, start, reward_scale, signature_seed, num_signature_features: see
+            :class:`HTMGymnaxEnv` (``start``: ``"initial"``, whole-task episodes, by default;
+            ``"path"`` for the thesis's Ch 5 training start).
         options, max_steps: see :func:`hrcjax.rl.configs.make_env`.
     """
     cfg = (algorithm if isinstance(algorithm, AlgoConfig)
@@ -373,7 +446,7 @@ def make_gymnax_env(
     env = make_env(cfg, task, prefs, options=options, max_steps=max_steps, observation=built)
     view = observation if observation in ("leaves", "signatures") else "env"
     genv = HTMGymnaxEnv(env, cfg, view=view, actions=actions, start=start,
-                        signature_seed=signature_seed,
+                        reward_scale=reward_scale, signature_seed=signature_seed,
                         num_signature_features=num_signature_features)
     return genv, genv.default_params
 

@@ -15,6 +15,18 @@ here (documented in ``docs/rl_environment.md``):
   joint option executable, choosing among the possible leaf paths with the human's usual
   probabilities; if none exists the human option is uniform and the joint option is invalid
   (one invalid primitive step, state unchanged).
+
+Options of any task (:func:`derive_options`, what :func:`hrcjax.rl.make_env` gives HMAB-RL on
+a task unless ``options=`` is passed): every sequential sub-task of the HTM under a joint
+preference set is one joint option, split into its robot and its human option: each maximal
+run of two or more consecutive leaf children of a sequential node (their pair lists one after
+the other), and each leaf whose own pair list has two or more steps. Equal robot (human)
+sequences are one robot (human) option. On the chair with the Table 5.2 pairs this gives the
+four robot and three human options of Tables 5.4-5.5, in their order (legs 3 and 4: "gather
+parts leg back type 1 / 2"; gather parts seat + assemble seat: "assemble seat"; gather parts
+back top + assemble back: "assemble back"; the human's "do nothing" is leg 4's and the seat's
+(no action, no action)), and :func:`default_options` then returns :func:`chair_options` with
+the thesis's names.
 """
 
 from __future__ import annotations
@@ -24,7 +36,11 @@ from collections.abc import Sequence
 
 import numpy as np
 
-__all__ = ["OptionSet", "chair_options", "tabulate_options"]
+from hrcjax.tasks.htm import Leaf, Node, Sequential, Task
+from hrcjax.tasks.preference_sets import JointPreferenceSet, PreferenceSet
+
+__all__ = ["OptionSet", "chair_options", "default_options", "derive_options", "same_options",
+           "tabulate_options"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -58,6 +74,89 @@ def chair_options() -> OptionSet:
             ("assemble back", ("bring back", "no action")),
         ),
     )
+
+
+def _leaf_runs(node: Node) -> list[tuple[Leaf, ...]]:
+    """The sequential sub-tasks of ``node`` in tree order: each maximal run of >= 2
+    consecutive leaf children of a sequential node, then those of its leaves (and every other
+    leaf) on their own."""
+    if isinstance(node, Leaf):
+        return [(node,)]
+    out: list[tuple[Leaf, ...]] = []
+    if not isinstance(node, Sequential):
+        for c in node.children:
+            out += _leaf_runs(c)
+        return out
+    run: list[Leaf] = []
+
+    def flush() -> None:
+        if len(run) >= 2:
+            out.append(tuple(run))
+        out.extend((lf,) for lf in run)
+        run.clear()
+
+    for c in node.children:
+        if isinstance(c, Leaf):
+            run.append(c)
+        else:
+            flush()
+            out.extend(_leaf_runs(c))
+    flush()
+    return out
+
+
+def derive_options(task: Task, prefs: JointPreferenceSet | PreferenceSet) -> OptionSet:
+    """HMAB-RL options of ``task`` under the joint preference set ``prefs`` (thesis Sec 5.5.3,
+    Tables 5.4-5.5 generalised): every sequential sub-task of two or more pair steps is a
+    joint option (module docstring). Robot options first met first, named after their
+    sub-task (``"leaf a + leaf b"``); human options likewise.
+
+    Raises:
+        ValueError: ``prefs`` is a label preference set (its pairs depend on the leaves done
+            before, so a sub-task has no one pair sequence), names leaves ``task`` lacks, or
+            no sub-task has two or more steps; the message says to pass ``options=``.
+    """
+    hint = ("pass options=OptionSet(robot=..., human=...) (hrcjax.rl.options) to make_env / "
+            "make_gymnax_env / build_env")
+    if not isinstance(prefs, JointPreferenceSet):
+        raise ValueError(
+            f"HMAB-RL options are derived from a joint preference set's (robot, human) pairs; "
+            f"preference set {getattr(prefs, 'name', prefs)!r} is a label set: {hint}")
+    unknown = sorted(set(prefs.pairs) - set(task.leaf_names))
+    if unknown:
+        raise ValueError(f"joint preference set {prefs.name!r} names leaves that task "
+                         f"{task.name!r} does not have: {unknown}")
+    default = ((prefs.no_action_robot, prefs.no_action_human),)
+    robot: dict[tuple[str, ...], str] = {}
+    human: dict[tuple[str, ...], str] = {}
+    for run in _leaf_runs(task.root):
+        seq = [pair for lf in run for pair in prefs.pairs.get(lf.name, default)]
+        if len(seq) < 2:
+            continue
+        name = " + ".join(lf.name for lf in run)
+        robot.setdefault(tuple(r for r, _ in seq), name)
+        human.setdefault(tuple(h for _, h in seq), name)
+    if not robot:
+        raise ValueError(f"task {task.name!r} has no sequential sub-task of two or more steps "
+                         f"under preference set {prefs.name!r}, so it has no options: {hint}")
+    return OptionSet(robot=tuple((n, s) for s, n in robot.items()),
+                     human=tuple((n, s) for s, n in human.items()))
+
+
+def same_options(a: OptionSet, b: OptionSet) -> bool:
+    """Whether two option sets hold the same primitive sequences in the same order (names
+    aside): they give the same option tables."""
+    return ([p for _, p in a.robot] == [p for _, p in b.robot]
+            and [p for _, p in a.human] == [p for _, p in b.human])
+
+
+def default_options(task: Task, prefs: JointPreferenceSet | PreferenceSet) -> OptionSet:
+    """The options HMAB-RL uses on ``task`` unless told: :func:`derive_options`, named as
+    Tables 5.4-5.5 (:func:`chair_options`) where they are the thesis's options (the chair
+    with the Table 5.2 pairs). Raises as :func:`derive_options`."""
+    derived = derive_options(task, prefs)
+    thesis = chair_options()
+    return thesis if same_options(derived, thesis) else derived
 
 
 def _paths(s: int, seq: Sequence[tuple[int, int]], conts, nexts) -> list[tuple[int, float]]:

@@ -26,12 +26,14 @@ import jax.numpy as jnp
 import numpy as np
 
 from hrcjax import hmm
+from hrcjax.hmm.checks import check_fit_memory
 from hrcjax.hmm.selection import DEFAULT_CANDIDATES, StateSelection, select_states
 from hrcjax.io.recordings import Labels, Recordings, default_feature_names
 from hrcjax.support import decisions, online
 from hrcjax.support.fit_inputs import with_start_row
 from hrcjax.support.model import SupportModel, fit_model, model_predictions, predicted_steps
 from hrcjax.tasks.preference_sets import candidate_labels, compile_preferences
+from hrcjax.tasks.resolve import resolve_preferences, resolve_task
 
 __all__ = [
     "RecordingsFit",
@@ -185,6 +187,15 @@ def fit_from_recordings(
     features = recordings.feature_names or default_feature_names(recordings.num_features)
     if behaviour_names is None and labels is not None:
         behaviour_names = labels.behaviour_names
+    # refused before anything is allocated: the largest K tried, with its memory and the limit
+    if num_states == "auto":
+        largest = max(DEFAULT_CANDIDATES if candidates is None else candidates)
+        what = "candidates (largest)"
+    else:
+        largest, what = num_states, "num_states"
+    if isinstance(largest, (int, np.integer)) and not isinstance(largest, bool):
+        check_fit_memory(int(largest), recordings.num_recordings, recordings.obs.shape[1] + 1,
+                         recordings.num_features, num_restarts, what=what)
     k_select, k_fit = jax.random.split(key)
     selection = None
     if num_states == "auto":
@@ -231,10 +242,11 @@ def score_recordings(
         dt: anticipation in steps (default: the model's).
         leaves: int (N, T) leaf of every recorded step (:func:`~hrcjax.io.recordings.
             read_leaves`), or None (strict errors only).
-        task: the :class:`~hrcjax.tasks.htm.Task` of ``leaves``.
+        task: the :class:`~hrcjax.tasks.htm.Task` of ``leaves`` (or a built-in task name or
+            a task file's path).
         preferences: the label :class:`~hrcjax.tasks.preference_sets.PreferenceSet` of
             ``leaves`` (the labels of the other leaves the task allows), with the model's
-            behaviours.
+            behaviours (or a built-in name or a preference file's path).
 
     Returns:
         :class:`RecordingsScore`.
@@ -255,6 +267,8 @@ def score_recordings(
     if leaves is not None:
         if task is None or preferences is None:
             raise ValueError("leaves need the task and the preference set")
+        task = resolve_task(task)
+        preferences = resolve_preferences(preferences, argument="preferences")
         if tuple(preferences.behaviours) != tuple(model.behaviour_names):
             raise ValueError(f"preferences {preferences.name!r} have behaviours "
                              f"{list(preferences.behaviours)}, the model "

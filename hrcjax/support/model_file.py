@@ -20,6 +20,7 @@ import io
 import json
 import os
 import zipfile
+import zlib
 from pathlib import Path
 from typing import Any
 
@@ -28,7 +29,9 @@ import numpy as np
 
 from hrcjax.hmm import checks
 from hrcjax.hmm.bernoulli import BernoulliHMMParams
+from hrcjax.io import npz
 from hrcjax.io.atomic import atomic_write
+from hrcjax.io.documents import DocumentError, parse_json
 from hrcjax.support.model import RULES, SupportModel, check_model
 
 __all__ = ["MODEL_FORMAT_VERSION", "FORMAT_NAME", "ModelFileError", "save_model", "load_model"]
@@ -48,6 +51,10 @@ _ARRAYS = {
     "preference_den": "preference_den.npy",
     "log_likelihood_trace": "log_likelihood_trace.npy",
 }
+#: The dtypes of the array members (docs/model_file.md): little-endian float32 or float64.
+DTYPES = ("<f4", "<f8")
+_META_BYTES = 16 * 2**20  # metadata.json: names and settings, far below this
+_META_DEPTH = 16  # metadata.json's nesting: fit_settings values are (nested) lists
 _KEYS = ("format", "format_version", "hrcjax_version", "task_name", "feature_names",
          "behaviour_names", "rule", "threshold", "dt", "start_row", "fit_settings", "arrays")
 
@@ -78,8 +85,8 @@ def _model_arrays(model: SupportModel) -> dict[str, np.ndarray]:
     out = {}
     for name, x in raw.items():
         a = np.asarray(x)
-        if not np.issubdtype(a.dtype, np.floating):
-            raise ValueError(f"model array {name} must be floating point, got {a.dtype}")
+        if a.dtype not in (np.float32, np.float64):
+            raise ValueError(f"model array {name} must be float32 or float64, got {a.dtype}")
         out[name] = a.astype(a.dtype.newbyteorder("<"), copy=False)
     return out
 
@@ -137,16 +144,25 @@ def _fail(path: Path, msg: str) -> ModelFileError:
 
 def _read_meta(path: Path, z: zipfile.ZipFile) -> dict[str, Any]:
     try:
-        raw = z.read(_META)
+        info = z.getinfo(_META)
     except KeyError:
         raise _fail(path, f"not an hrcjax model file: no {_META} member") from None
+    if info.file_size > _META_BYTES:
+        raise _fail(path, f"{_META} declares {info.file_size} bytes, more than the "
+                          f"{_META_BYTES} a model's metadata may have")
     try:
-        meta = json.loads(raw.decode("utf-8"))
+        raw = z.read(info)
+    except (zipfile.BadZipFile, OSError, EOFError, ValueError, zlib.error,
+            NotImplementedError) as e:
+        raise _fail(path, f"{_META} is corrupt ({e})") from None
+    try:
+        text = raw.decode("utf-8")
     except UnicodeDecodeError:
         raise _fail(path, f"{_META} is not UTF-8 text (corrupt file)") from None
-    except json.JSONDecodeError as e:
-        raise _fail(path, f"{_META} is not valid JSON (line {e.lineno}, column {e.colno}: "
-                          f"{e.msg}; corrupt file)") from None
+    try:
+        meta = parse_json(text, f"{path}: {_META}", max_depth=_META_DEPTH)
+    except DocumentError as e:
+        raise ModelFileError(str(e)) from None
     if not isinstance(meta, dict) or meta.get("format") != FORMAT_NAME:
         raise _fail(path, f"not an hrcjax model file ({_META} has no format "
                           f"{FORMAT_NAME!r})")
@@ -194,20 +210,25 @@ def _check_meta_types(path: Path, meta: dict[str, Any]) -> None:
 def _read_arrays(path: Path, z: zipfile.ZipFile, meta: dict[str, Any]) -> dict[str, np.ndarray]:
     names = set(z.namelist())
     out = {}
+
+    def fail(msg: str) -> ModelFileError:
+        return _fail(path, msg)
+
     for name, member in _ARRAYS.items():
         if member not in names:
             raise _fail(path, f"missing array {name!r} (member {member})")
-        try:
-            with z.open(member) as f:
-                a = np.lib.format.read_array(io.BytesIO(f.read()), allow_pickle=False)
-        except (zipfile.BadZipFile, ValueError, OSError, EOFError) as e:
-            raise _fail(path, f"array {name!r} is corrupt ({e})") from None
-        if not np.issubdtype(a.dtype, np.floating):
-            raise _fail(path, f"array {name!r} must be floating point, got {a.dtype}")
         declared = meta["arrays"].get(name)
         shape = declared.get("shape") if isinstance(declared, dict) else None
-        if list(a.shape) != shape:
-            raise _fail(path, f"array {name!r} has shape {a.shape} but {_META} declares {shape}")
+        label = f"array {name!r}"
+        # The header first: dtype and shape are checked before the member is inflated.
+        head, dtype, _ = npz.member_header(z, z.getinfo(member), label, fail, DTYPES)
+        if list(head) != shape:
+            raise _fail(path, f"array {name!r} has shape {head} but {_META} declares {shape}")
+        kind = declared.get("dtype") if isinstance(declared, dict) else None
+        if kind != dtype.str:
+            raise _fail(path, f"array {name!r} has dtype {dtype.str} but {_META} declares "
+                              f"{kind!r}")
+        a = npz.read_member_array(z, member, label, fail, DTYPES)
         out[name] = a.astype(a.dtype.newbyteorder("="), copy=False)
     return out
 
@@ -236,6 +257,15 @@ def _check_shapes(path: Path, a: dict[str, np.ndarray], d: int, b: int) -> None:
         x = a[name]
         if not np.all(np.isfinite(x)) or np.any(x < 0):
             raise _fail(path, f"array {name!r} must hold finite sums >= 0")
+    num, den = a["preference_num"], a["preference_den"]
+    # Eq 4.1: num[k, j] sums P(H = k) over the labelled steps where behaviour j is on, den[k]
+    # over all labelled steps, so num <= den (up to float rounding).
+    over = num > den[:, None] * (1 + 1e-5) + 1e-6
+    if over.any():
+        k, j = (int(i) for i in np.argwhere(over)[0])
+        raise _fail(path, f"array 'preference_num' index [{k}, {j}] is {float(num[k, j]):.6g}, "
+                          f"more than preference_den[{k}] = {float(den[k]):.6g}; the Eq 4.1 "
+                          "sums need num <= den (a probability above 1 otherwise)")
 
 
 def load_model(path: str | os.PathLike[str]) -> SupportModel:
@@ -262,8 +292,10 @@ def load_model(path: str | os.PathLike[str]) -> SupportModel:
             meta = _read_meta(p, z)
             _check_meta_types(p, meta)
             arrays = _read_arrays(p, z, meta)
-    except zipfile.BadZipFile as e:
+    except (zipfile.BadZipFile, zipfile.LargeZipFile, EOFError, zlib.error) as e:
         raise _fail(p, f"not an hrcjax model file, or truncated / corrupt ({e})") from None
+    except IsADirectoryError:
+        raise _fail(p, "is a folder, expected a model file") from None
     features, behaviours = tuple(meta["feature_names"]), tuple(meta["behaviour_names"])
     _check_shapes(p, arrays, len(features), len(behaviours))
     j = {k: jnp.asarray(v) for k, v in arrays.items()}

@@ -11,12 +11,22 @@
 * :mod:`hrcjax.tasks.observations` -- noisy leaf signatures (Sec 4.1) and object presence (Sec 4.2).
 * :mod:`hrcjax.tasks.datasets` -- trajectories, observations, labels and mask in one jitted call.
 * :mod:`hrcjax.tasks.recorded_leaves` -- a recorded leaves file, checked against its task's HTM.
+* :mod:`hrcjax.tasks.resolve` -- a task or preference set from the object, a built-in name or a
+  file's path (what every public function taking one accepts).
 
 The built-in look-ups and the file readers are re-exported here: ``from hrcjax.tasks import
 get_task, get_preferences``.
 """
 
-from hrcjax.tasks import builtin, datasets, htm, observations, preference_sets, recorded_leaves
+from hrcjax.tasks import (
+    builtin,
+    datasets,
+    htm,
+    observations,
+    preference_sets,
+    recorded_leaves,
+    resolve,
+)
 from hrcjax.tasks.builtin import (
     BEHAVIOURS_SEC41,
     BEHAVIOURS_SEC42,
@@ -31,6 +41,7 @@ from hrcjax.tasks.builtin import (
 from hrcjax.tasks.htm import Task, load_task, save_task
 from hrcjax.tasks.preference_sets import load_preferences, save_preferences
 from hrcjax.tasks.recorded_leaves import read_leaves
+from hrcjax.tasks.resolve import resolve_preferences, resolve_task
 
 __all__ = [
     "BEHAVIOURS_SEC41",
@@ -52,6 +63,9 @@ __all__ = [
     "preference_sets",
     "read_leaves",
     "recorded_leaves",
+    "resolve",
+    "resolve_preferences",
+    "resolve_task",
     "save_preferences",
     "save_task",
 ]

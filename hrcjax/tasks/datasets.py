@@ -28,10 +28,10 @@ from hrcjax.tasks.observations import (
 )
 from hrcjax.tasks.preference_sets import (
     PreferenceArrays,
-    PreferenceSet,
     compile_preferences,
     label_matrix,
 )
+from hrcjax.tasks.resolve import PreferencesLike, TaskLike, resolve_preferences, resolve_task
 
 __all__ = ["Dataset", "ObservationKind", "make_dataset", "generate_dataset"]
 
@@ -90,10 +90,10 @@ def generate_dataset(
 
 def make_dataset(
     key: jax.Array,
-    task: Task,
+    task: TaskLike,
     observation: ObservationKind,
     num_trajectories: int,
-    preferences: PreferenceSet,
+    preferences: PreferencesLike,
     *,
     signature_key: jax.Array | None = None,
     num_features: int = 5,
@@ -102,11 +102,14 @@ def make_dataset(
 
     Args:
         key: a ``jax.random`` key (trajectories and observation noise).
-        task: the task (static: one compilation per task, size and observation kind).
+        task: the task (static: one compilation per task, size and observation kind): a
+            :class:`Task`, a built-in name or a task file's path
+            (:func:`hrcjax.tasks.resolve.resolve_task`).
         observation: ``"signature"`` (Sec 4.1, ``num_features`` noisy features) or
             ``"objects"`` (Sec 4.2, the task's object model).
         num_trajectories: ``N`` (static).
-        preferences: the preference set giving the labels.
+        preferences: the label preference set giving the labels, or its built-in name or
+            file's path (:func:`hrcjax.tasks.resolve.resolve_preferences`).
         signature_key: key of the task instance's leaf signatures; pass the same key to
             datasets of different tasks to give shared leaves the same signature (transfer).
             Defaults to one derived from ``key``.
@@ -121,7 +124,8 @@ def make_dataset(
         raise ValueError(f"num_trajectories must be a positive integer, got {num_trajectories!r}")
     if num_features < 1:
         raise ValueError(f"num_features must be >= 1, got {num_features}")
-    prefs = compile_preferences(preferences, task)
+    task = resolve_task(task)
+    prefs = compile_preferences(resolve_preferences(preferences, argument="preferences"), task)
     objects = compile_objects(object_model(task), task) if observation == "objects" else None
     if signature_key is None:
         signature_key = jax.random.fold_in(key, 0x5167)

@@ -18,8 +18,10 @@ from hrcjax.experiments.ch4 import engine
 from hrcjax.experiments.ch4.config import stage_config
 
 _K, _PADDED = 5, 8
+# The data-driven start: the rounding bound below was measured for it (hmmlearn's uniform
+# start moves the batched and unbatched log-likelihoods apart by about 2e-5 relative).
 _CFG = dataclasses.replace(ch4.apply_profile(ch4.quick_config(ch4.EXPERIMENTS["fig4_12"]),
-                                             "thesis"),
+                                             "data-start"),
                            num_train=24, em_iters=6, runs=3, states=(_K,))
 
 
@@ -42,7 +44,8 @@ def test_each_run_is_the_direct_fit_of_its_data(stage_inputs, mapped):
         # the stage's key use, written out: the fit key is the third of six from the run key
         direct = hmm.fit_em(jax.random.split(keys[r], 6)[2], obs[r], mask[r], _K,
                             num_iters=_CFG.em_iters, tol=_CFG.em_tol,
-                            num_restarts=_CFG.restarts, padded_states=_PADDED, init=_CFG.init,
+                            tol_scale=_CFG.em_tol_scale, num_restarts=_CFG.restarts,
+                            padded_states=_PADDED, init=_CFG.init,
                             initial_pseudocount=_CFG.em_pseudocounts[0],
                             transition_pseudocount=_CFG.em_pseudocounts[1],
                             emission_pseudocount=_CFG.em_pseudocounts[2])

@@ -1,6 +1,7 @@
-"""Chapter 4 readings (docs/reproduction.md, Chapter 4): the ``thesis`` / ``previous``
-profiles, the covering labelled set inside the protocol, scoring from leaf 2 (it can only
-drop errors of the same fitted models), and the calibrated reference under each reading."""
+"""Chapter 4 readings (docs/reproduction.md, Chapter 4): the ``thesis`` / ``data-start`` /
+``previous`` profiles, the covering labelled set inside the protocol, scoring from leaf 2 (it
+can only drop errors of the same fitted models), and the calibrated reference under each
+reading."""
 
 from __future__ import annotations
 
@@ -25,9 +26,18 @@ def test_profiles_set_the_readings():
     figs = run.figures()
     f12, f5 = figs["fig4_12"], figs["fig4_5"]
     assert (f12.init, f12.labelled, f12.first_row, f12.objects, f12.mode) == (
-        "data", "cover", 1, "cumulative", "tolerant")
-    assert (f5.init, f5.labelled, f5.first_row) == ("random", "random", 1)
+        "hmmlearn", "cover", 1, "cumulative", "tolerant")
+    assert (f5.init, f5.labelled, f5.first_row) == ("hmmlearn", "random", 1)
+    for cfg in figs.values():  # hmmlearn 0.2.0 / 0.2.1 defaults: n_iter, tol (total), priors 1
+        assert (cfg.em_iters, cfg.em_tol, cfg.em_tol_scale, cfg.em_pseudocounts,
+                cfg.restarts) == (10, 0.01, "total", (0.0, 0.0, 0.0), 1)
     assert figs == ch4.EXPERIMENTS  # the registry holds the default (thesis) readings
+    own = ch4.Ch4RunConfig(profile="data-start").figures()
+    for name, cfg in own.items():  # the thesis profile but hrcjax's EM: 50 updates, no stop
+        assert (cfg.init, cfg.em_iters, cfg.em_tol, cfg.em_tol_scale) == (
+            "data" if cfg.observation == "objects" else "random", 50, None, "step")
+        assert dataclasses.replace(cfg, init="hmmlearn", em_iters=10, em_tol=0.01,
+                                   em_tol_scale="total") == ch4.EXPERIMENTS[name]
     prev = ch4.Ch4RunConfig(profile="previous").figures()
     for name, cfg in prev.items():
         assert cfg == ch4.apply_profile(ch4.EXPERIMENTS[name], "previous")

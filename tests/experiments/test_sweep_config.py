@@ -112,7 +112,8 @@ def test_name_defaults_to_the_file_stem(tmp_path):
 
 def test_ch4_configs_carry_every_field():
     doc = supportive(rule="threshold", mode="tolerant", runs=3, num_features=7,
-                     em={"iters": 9, "tol": 0.01, "restarts": 2, "init": "data",
+                     em={"iters": 9, "tol": 0.01, "tol_scale": "total", "restarts": 2,
+                         "init": "data",
                          "pseudocounts": {"initial": 1, "transition": 0.5, "emission": 2}})
     doc["evaluations"][1].update(states=[4], test_task="chair_simple_reversed", dt=2,
                                  first_row=0, pseudocount=0.25, labelled="cover", cover_upto=3,
@@ -124,7 +125,7 @@ def test_ch4_configs_carry_every_field():
         states=(4,), runs=3, num_test=4, rule="threshold", mode="tolerant", em_iters=9,
         restarts=2, dt=2, num_features=7, pseudocount=0.25, baseline=True, init="data",
         labelled="cover", cover_upto=3, cover_history=2, first_row=0, objects="cumulative",
-        em_tol=0.01, em_pseudocounts=(1.0, 0.5, 2.0))
+        em_tol=0.01, em_tol_scale="total", em_pseudocounts=(1.0, 0.5, 2.0))
     assert dataclasses.asdict(cfg_b) == expected_b
     assert cfg_a.states == (2, 4) and cfg_a.first_row == 1 and cfg_a.test_task == "chair_simple"
     assert cfg_a.title  # a default title when none is given
@@ -485,7 +486,7 @@ def test_a_bad_task_or_preference_file_is_named_with_the_loaders_message(tmp_pat
             base_dir=tmp_path)
     write(tmp_path / "p.yaml", "kind: labels\nname: p\n")
     doc = edit(S, "evaluations.0", {"name": "a", "preferences": "p.yaml"})
-    refused(doc, "evaluations[0].preferences", "not a valid preference file", "behaviours",
+    refused(doc, "evaluations[0].preferences", "not a valid preference file", "no 'labels'",
             base_dir=tmp_path)
     write(tmp_path / "t.yaml", "name: [unclosed\n")
     refused(learning(task="t.yaml"), "task", "not valid YAML", base_dir=tmp_path)

@@ -1,6 +1,8 @@
 """The data-driven EM start (:func:`hrcjax.hmm.bernoulli.data_params`, ``fit_em(init="data")``)
 against statistics counted by hand-written Python loops on tiny data sets, EM from it never
-lowering the likelihood, padding, jit/vmap and one trace per shape."""
+lowering the likelihood, padding, jit/vmap and one trace per shape; hmmlearn's start
+(:func:`hrcjax.hmm.bernoulli.hmmlearn_params`) against a numpy reference of hmmlearn's rule and
+the stop on the total log-likelihood (``tol_scale="total"``)."""
 
 from __future__ import annotations
 
@@ -221,3 +223,64 @@ def test_fit_em_data_start_under_jit_with_traced_k():
 
     eager = hb.fit_em(jax.random.key(0), obs, mask, 4, num_iters=3, tol=None, init="data")
     np.testing.assert_allclose(fit(obs, 4), eager.final_objective, rtol=1e-4)
+
+
+# --------------------------------------------------------------------------------------------
+# hmmlearn's start and stop
+
+
+def ref_hmmlearn_params(key, k, d, r):
+    """hmmlearn's rule in numpy on the same uniform numbers: 1/K start and transition rows;
+    MultinomialHMM's ``rand(K, symbols)`` normalised per row, for the two symbols (0, 1) of
+    each feature (flat order restart, state, feature, symbol)."""
+    u = np.asarray(jax.random.uniform(key, (r * k * d * 2,)), np.float64).reshape(r, k, d, 2)
+    emission = u[..., 1] / u.sum(-1)
+    return np.full((r, k), 1.0 / k), np.full((r, k, k), 1.0 / k), emission
+
+
+def test_hmmlearn_params_match_numpy_reference():
+    key = jax.random.key(11)
+    p = hb.hmmlearn_params(key, 3, 4, 2)
+    chex.assert_shape((p.initial, p.transition, p.emission), [(2, 3), (2, 3, 3), (2, 3, 4)])
+    init, trans, em = ref_hmmlearn_params(key, 3, 4, 2)
+    np.testing.assert_allclose(p.initial, init, rtol=1e-6)
+    np.testing.assert_allclose(p.transition, trans, rtol=1e-6)
+    np.testing.assert_allclose(p.emission, em, rtol=1e-5)
+    assert 0.0 < float(p.emission.min()) and float(p.emission.max()) < 1.0
+    one = hb.hmmlearn_params(key, 3, 4)  # single set: restart 0 of the stack
+    chex.assert_trees_all_close(one, jax.tree_util.tree_map(lambda x: x[0], p), atol=1e-7)
+    # padded: the real states are the unpadded numbers, the padding inert
+    q = hb.hmmlearn_params(key, 3, 4, 2, padded_states=5)
+    np.testing.assert_allclose(q.emission[:, :3], p.emission, rtol=1e-6)
+    np.testing.assert_allclose(q.initial[:, :3], init, rtol=1e-6)
+    np.testing.assert_array_equal(q.initial[:, 3:], 0.0)
+    np.testing.assert_allclose(q.transition[:, :3, :3], trans, rtol=1e-6)
+    np.testing.assert_array_equal(q.transition[:, :3, 3:], 0.0)
+    np.testing.assert_array_equal(q.transition[:, 3:, 3:], np.broadcast_to(np.eye(2), (2, 2, 2)))
+    np.testing.assert_array_equal(q.emission[:, 3:], 0.5)
+    with pytest.raises(ValueError, match="num_states"):
+        hb.hmmlearn_params(key, 6, 4, padded_states=5)
+
+
+def test_total_tolerance_stops_where_the_total_gain_falls_below_it():
+    obs, mask = _chain_data(1)  # the shapes of test_init_keyword_and_default_unchanged
+    key = jax.random.key(4)
+    kw = dict(num_iters=5, init="hmmlearn")
+    full = hb.fit_em(key, obs, mask, 3, tol=None, **kw)
+    curve = np.asarray(full.objective[0], np.float64)
+    start = hb.hmmlearn_params(key, 3, 4)
+    np.testing.assert_allclose(curve[0], float(hb.log_likelihood(start, obs, mask).sum()),
+                               rtol=1e-5)
+    gains = np.diff(curve)
+    tol = float(np.sort(gains)[1:3].mean())  # between two gains: stops early, not at update 1
+    expect = next((i for i in range(1, 6) if curve[i] - curve[i - 1] < tol), 5)
+    assert 1 <= expect < 5
+    total = hb.fit_em(key, obs, mask, 3, tol=tol, tol_scale="total", **kw)
+    assert int(total.num_updates[0]) == expect
+    np.testing.assert_allclose(total.objective[0, : expect + 1], curve[: expect + 1], rtol=1e-6)
+    assert np.all(np.isnan(np.asarray(total.objective[0, expect + 1:])))
+    # the per-step tolerance is the same rule with tol * (valid steps)
+    step = hb.fit_em(key, obs, mask, 3, tol=tol / mask.sum(), tol_scale="step", **kw)
+    assert int(step.num_updates[0]) == expect
+    with pytest.raises(ValueError, match="tol_scale"):
+        hb.fit_em(key, obs, mask, 3, tol=tol, tol_scale="mean", **kw)

@@ -1,9 +1,14 @@
 """The gymnax adapter of the Ch 5 HTM environment against hrcjax's own environment step, the
-training code's rewards, the builder's tables, hand-computed tiny tasks and gymnax's wrappers."""
+training code's rewards, the builder's tables, hand-computed tiny tasks and gymnax's wrappers.
+
+Compile cost: the built environments and the jitted steps are module-scoped fixtures shared by
+the tests (one adapter per chair scheme, one per tiny-task view), and the references are
+jitted rather than run op by op."""
 
 from __future__ import annotations
 
 import json
+from functools import partial
 
 import chex
 import jax
@@ -42,7 +47,7 @@ def _policy(params, s, n_actions, R, u):
 
 def _reference(env, cfg, key, T, n_actions):
     """hrcjax's own environment, the training code's reward (``steps.update``) and an
-    explicit auto-reset keyed as gymnax's ``step`` keys it."""
+    explicit auto-reset keyed as gymnax's ``step`` keys it, from ``cfg.start``."""
     params = env.params()
     k0, k_steps, k_pol = jax.random.split(key, 3)
     obs, st = episode_reset(k0, env, params, cfg.start)
@@ -87,7 +92,8 @@ def test_trajectories_rewards_terminations_equal_hrcjax_step_for_step(name):
     cfg = algorithm_config(name)
     # a short cap: episodes both end and get truncated
     env = make_env(cfg, max_steps=make_env(cfg).max_path + 2)
-    genv = HTMGymnaxEnv(env, cfg)
+    genv = HTMGymnaxEnv(env, cfg, start=None)  # the thesis profile's training start, "path"
+    assert genv.start == cfg.start == "path"
     p = genv.default_params
     T = 200
     both = jax.jit(lambda k: (_reference(env, cfg, k, T, genv.num_actions),
@@ -125,9 +131,27 @@ def _tiny():
     return task, prefs
 
 
+@pytest.fixture(scope="module")
+def chair_hw():
+    """Human Watch on the chair: ``(cfg, env, genv, params)``, whole-task episodes."""
+    cfg = algorithm_config("human_watch")
+    env = make_env(cfg)
+    genv = HTMGymnaxEnv(env, cfg)
+    return cfg, env, genv, genv.default_params
+
+
+@pytest.fixture(scope="module")
+def chair_rw():
+    """Robot Watch on the chair: ``(cfg, env, genv, params)``."""
+    cfg = algorithm_config("robot_watch")
+    env = make_env(cfg)
+    genv = HTMGymnaxEnv(env, cfg)
+    return cfg, env, genv, genv.default_params
+
+
 def test_auto_reset_on_a_hand_checked_tiny_task():
     task, prefs = _tiny()
-    cfg = algorithm_config("human_watch", profile="previous")  # episodes from the start
+    cfg = algorithm_config("human_watch")  # the adapter's default start: the task's start
     genv, p = make_gymnax_env(cfg, task, prefs)
     assert genv.env.observation == "state" and genv.obs_dim == 4  # start, a1, a done, done
     obs0, st = genv.reset(jax.random.key(0), p)
@@ -153,8 +177,9 @@ def test_auto_reset_on_a_hand_checked_tiny_task():
     assert int(st.time) == 0
 
 
-def test_spaces_and_gymnax_wrappers_under_jit_vmap_of_256_envs():
-    genv, p = make_gymnax_env("human_watch")
+def test_spaces_and_gymnax_wrappers_under_jit_vmap_of_256_envs(chair_hw):
+    cfg, env0, _, p = chair_hw
+    genv = HTMGymnaxEnv(env0, cfg, start="path")  # part-way starts: episodes end in 40 steps
     env = LogWrapper(FlattenObservationWrapper(genv))
     N, T = 256, 40
     a_space, o_space = genv.action_space(p), genv.observation_space(p)
@@ -228,8 +253,10 @@ def test_task_file_with_alternatives_and_no_object_model_end_to_end(tmp_path):
         s, h = jnp.argmax(obs[..., :S], -1), jnp.argmax(obs[..., S:], -1) - 1
         return jnp.argmax(p.tables.valid[s, :, jnp.maximum(h, 0)], axis=-1).astype(jnp.int32)
 
+    wrong = lambda obs: jnp.full(obs.shape[0], env.R - 1)  # noqa: E731
+
     @jax.jit
-    def run(key):
+    def run(key, k_score):
         obs, st = genv.reset(key, p)
 
         def body(c, t):
@@ -238,9 +265,12 @@ def test_task_file_with_alternatives_and_no_object_model_end_to_end(tmp_path):
                                                         oracle(obs), p)
             return (obs2, st2), (r, term, info["s_next"])
 
-        return jax.lax.scan(body, (obs, st), jnp.arange(T))[1]
+        # Sec 5.6 errors of the oracle and of "no action" (never valid), in the same program
+        errs = [policy_errors(k_score, genv, p, pol, 20) for pol in (oracle, wrong)]
+        return jax.lax.scan(body, (obs, st), jnp.arange(T))[1], errs
 
-    r, term, s_next = jax.tree.map(np.asarray, run(jax.random.key(0)))
+    (r, term, s_next), (e_oracle, e_wrong) = jax.tree.map(
+        np.asarray, run(jax.random.key(0), jax.random.key(1)))
     # the oracle robot: no invalid reward, and the final reward exactly at each end
     assert set(np.unique(r)) <= {0.0, 10.0}
     np.testing.assert_array_equal(r == 10.0, term)
@@ -250,12 +280,9 @@ def test_task_file_with_alternatives_and_no_object_model_end_to_end(tmp_path):
         env.task.leaf_index("glue seat") in h[0] for h in d)]
     frac = np.isin(s_next[term], glued).mean()
     assert 0.45 < frac < 0.95, frac
-    # Sec 5.6 errors: the oracle policy makes none, "no action" (never valid) errs at every step
-    wrong = lambda obs: jnp.full(obs.shape[0], env.R - 1)  # noqa: E731
-    score = jax.jit(policy_errors, static_argnums=(1, 3, 4))
-    assert int(score(jax.random.key(1), genv, p, oracle, 20).sum()) == 0
-    errs = np.asarray(score(jax.random.key(1), genv, p, wrong, 20))
-    assert set(errs) == {3, 4}  # one error per step of a 3-step (screw) or 4-step (glue) path
+    # Sec 5.6 errors: the oracle policy makes none, "no action" errs at every step
+    assert int(e_oracle.sum()) == 0
+    assert set(e_wrong) == {3, 4}  # one error per step of a 3-step (screw) or 4-step (glue) path
 
 
 def _x_of(env, obs):
@@ -263,12 +290,9 @@ def _x_of(env, obs):
     return jnp.argmax(jnp.all(feats[None] == obs[:, None, : feats.shape[1]], axis=-1), axis=-1)
 
 
-@pytest.mark.parametrize("name", ["human_watch", "robot_watch"])
-def test_policy_errors_equal_the_sec56_evaluation_of_a_q_table(name):
-    cfg = algorithm_config(name)
-    env = make_env(cfg)
-    genv = HTMGymnaxEnv(env, cfg)
-    p = genv.default_params
+@pytest.mark.parametrize("which", ["chair_hw", "chair_rw"])
+def test_policy_errors_equal_the_sec56_evaluation_of_a_q_table(which, request):
+    cfg, env, genv, p = request.getfixturevalue(which)
     lrn = init_learner(env)
     q = jax.random.normal(jax.random.key(5), lrn.q.shape)  # every entry tried, no ties
     lrn = lrn.replace(q=q)
@@ -281,17 +305,16 @@ def test_policy_errors_equal_the_sec56_evaluation_of_a_q_table(name):
         return jnp.argmax(jnp.max(q[x], axis=-1), axis=-1)
 
     key = jax.random.key(1)
-    ev = jax.jit(evaluation.evaluate, static_argnames=("env", "cfg", "n_test"))
-    want = ev(key, env, cfg, env.params(), lrn, n_test=8)["errors"]
-    got = jax.jit(policy_errors, static_argnums=(1, 3, 4))(key, genv, p, greedy, 8)
+    both = jax.jit(lambda k: (evaluation.evaluate(k, env, cfg, env.params(), lrn, n_test=8)[
+        "errors"], policy_errors(k, genv, p, greedy, 8)))
+    want, got = both(key)
     np.testing.assert_array_equal(np.asarray(got), np.asarray(want))
     assert int(want.sum()) > 0
 
 
-def test_joint_actions_follow_the_builders_tables():
-    cfg = algorithm_config("human_watch")
-    env = make_env(cfg)
-    genv, p = HTMGymnaxEnv(env, cfg, actions="joint"), None
+def test_joint_actions_follow_the_builders_tables(chair_hw):
+    cfg, env, _, _ = chair_hw
+    genv = HTMGymnaxEnv(env, cfg, actions="joint")
     p = genv.default_params
     R, H = env.R, env.H
     assert genv.action_space(p).n == R * H
@@ -324,47 +347,59 @@ def test_joint_actions_follow_the_builders_tables():
 
 def test_leaves_and_signature_views_by_hand():
     task, prefs = _tiny()
-    cfg = algorithm_config("human_watch", profile="previous")
+    cfg = algorithm_config("human_watch")
     genv, p = make_gymnax_env(cfg, task, prefs, observation="leaves")
+    step = jax.jit(genv.step_env)
     # states: start, in a after pair 1, a done, all done; features (a, b | k=0, k=1)
     want = {(): [0, 0, 1, 0], (0,): [0, 0, 0, 1], (0, 1): [1, 0, 1, 0], (0, 1, 0): [1, 1, 1, 0]}
     for actions, w in want.items():
         obs, st = genv.reset(jax.random.key(0), p)
         for a in actions:
-            obs, st, *_ = genv.step_env(jax.random.key(1), st, a, p)
+            obs, st, *_ = step(jax.random.key(1), st, jnp.int32(a), p)
         np.testing.assert_array_equal(obs, w)
     gs, ps = make_gymnax_env(cfg, task, prefs, observation="signatures")
     sig = gs.signatures  # (L, 5): the Sec 4.1 probability vectors
-    _, st = gs.reset(jax.random.key(0), ps)
-    _, st_in_a, *_ = gs.step_env(jax.random.key(1), st, 0, ps)
     keys = jax.random.split(jax.random.key(2), 4000)
-    draws = np.asarray(jax.jit(jax.vmap(lambda k: gs.observe_state(k, st_in_a.env_state, ps)))(
-        keys))
-    assert set(np.unique(draws)) <= {0.0, 1.0}
-    np.testing.assert_allclose(draws.mean(0), sig[0], atol=0.035)  # 4.5 s.d. of 4000 draws
-    np.testing.assert_array_equal(gs.observe_state(keys[0], st.env_state, ps), np.zeros(5))
+
+    @jax.jit
+    def draws(keys):
+        _, st = gs.reset(jax.random.key(0), ps)
+        _, st_in_a, *_ = gs.step_env(jax.random.key(1), st, jnp.int32(0), ps)
+        obs = jax.vmap(lambda k: gs.observe_state(k, st_in_a.env_state, ps))(keys)
+        return obs, gs.observe_state(keys[0], st.env_state, ps)
+
+    d, at_start = jax.tree.map(np.asarray, draws(keys))
+    assert set(np.unique(d)) <= {0.0, 1.0}
+    np.testing.assert_allclose(d.mean(0), sig[0], atol=0.035)  # 4.5 s.d. of 4000 draws
+    np.testing.assert_array_equal(at_start, np.zeros(5))
 
 
 class EagerAndJitted(chex.TestCase):
     @chex.variants(with_jit=True, without_jit=True)
     def test_reset_and_step_equal_hrcjax_eagerly_and_under_jit(self):
-        genv, p = make_gymnax_env("robot_watch")
+        genv, p = make_gymnax_env("robot_watch", *_tiny())  # tiny: few eager op shapes
         reset, step = self.variant(genv.reset_env), self.variant(genv.step_env)
         obs, st = reset(jax.random.key(4), p)
-        obs2, st2, r, term, info = step(jax.random.key(5), st, jnp.int32(2), p)
-        # hrcjax's reset draws the human's first action from uniform(key)
-        u = jax.random.uniform(jax.random.key(4))
-        _, st_ref = reset_u(u, genv.env, p.tables, st.env_state.s)
+        obs2, st2, r, term, info = step(jax.random.key(5), st, jnp.int32(0), p)
+        # hrcjax's reset draws the human's first action from uniform(key); the reference
+        # runs jitted (one program for both variants)
+        st_ref, st_ref2, info_ref = _rw_reference(genv.env, p.tables, st.env_state.s)
         assert int(st.env_state.h) == int(st_ref.h)
-        _, st_ref2, _, info_ref = env_step(jax.random.key(5), genv.env, st_ref, jnp.int32(2),
-                                           p.tables)
         assert int(st2.env_state.s) == int(st_ref2.s) and int(st2.time) == 1
         assert float(r) == (-1.0 if not bool(info_ref.valid) else 0.0)
         assert int(obs2[-(genv.env.H + 1):].argmax()) == int(st_ref2.h) + 1
 
 
-def test_step_compiles_once_per_shape():
-    genv, p = make_gymnax_env("human_watch")
+@partial(jax.jit, static_argnums=0)
+def _rw_reference(env, tables, s0):
+    u = jax.random.uniform(jax.random.key(4))
+    _, st_ref = reset_u(u, env, tables, s0)
+    _, st_ref2, _, info_ref = env_step(jax.random.key(5), env, st_ref, jnp.int32(0), tables)
+    return st_ref, st_ref2, info_ref
+
+
+def test_step_compiles_once_per_shape(chair_hw):
+    _, _, genv, p = chair_hw
     traced = chex.assert_max_traces(n=1)(
         lambda k, st, a, pp: genv.step(k, st, a, pp))
     fn = jax.jit(traced)
@@ -376,9 +411,8 @@ def test_step_compiles_once_per_shape():
     chex.clear_trace_counter()
 
 
-def test_bad_arguments_name_the_argument():
-    cfg = algorithm_config("human_watch")
-    env = make_env(cfg)
+def test_bad_arguments_name_the_argument(chair_hw):
+    cfg, env, genv, _ = chair_hw
     with pytest.raises(ValueError, match="scheme"):
         HTMGymnaxEnv(env, algorithm_config("robot_watch"))
     with pytest.raises(ValueError, match="view"):
@@ -393,10 +427,11 @@ def test_bad_arguments_name_the_argument():
         make_gymnax_env("human_watch", observation="pixels")
     with pytest.raises(ValueError, match="task"):
         make_env(cfg, "no_such_task")
-    genv = HTMGymnaxEnv(env, cfg)
     _, st = genv.reset(jax.random.key(0), genv.default_params)
     with pytest.raises(ValueError, match="action"):
         genv.step_env(jax.random.key(0), st, 99, genv.default_params)
+    with pytest.raises(ValueError, match="action"):
+        genv.step(jax.random.key(0), st, -1, genv.default_params)
 
 
 def test_make_env_default_observation_and_unchanged_builtins():

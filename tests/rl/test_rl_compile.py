@@ -12,6 +12,7 @@ import jax
 import numpy as np
 import pytest
 
+from hrcjax.compile_options import XLA_CPU_DEFAULTS
 from hrcjax.experiments.ch5 import ALGOS
 from hrcjax.rl import rng
 from hrcjax.rl.builder import build_env
@@ -51,9 +52,10 @@ def _both_levels(env, cfg, budgets, n_seeds, key):
     keys = jax.vmap(lambda i: jax.random.fold_in(key, i))(np.arange(n_seeds))
     b = np.asarray(budgets, np.int32)
     out = []
-    for batch in (train_batch, train_batch_small):
-        outs, learner = batch(keys, b, env, cfg, 5, "while")
-        out.append(jax.tree.leaves((outs, learner)))
+    # train_batch at XLA's own defaults, whatever XLA_FLAGS the test run sets
+    default = train_batch.lower(keys, b, env, cfg, 5, "while").compile(XLA_CPU_DEFAULTS)
+    out.append(jax.tree.leaves(default(keys, b)))
+    out.append(jax.tree.leaves(train_batch_small(keys, b, env, cfg, 5, "while")))
     return out
 
 

@@ -7,6 +7,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from hrcjax.compile_options import XLA_CPU_DEFAULTS
 from hrcjax.rl import algorithm_config, init_learner, make_env, rng
 from hrcjax.rl.env import reset_u
 from hrcjax.rl.policy import robot_values
@@ -27,7 +28,9 @@ def test_cached_step_equals_reference_step(name, profile):
     obs0, st0 = jax.vmap(lambda uu: reset_u(uu, env, params))(u[0, :, 0])
     active = jnp.array([True, True, False])  # a masked seed changes nothing in either form
 
-    @jax.jit
+    # bit for bit is a claim about XLA's default code generation (the suite compiles at
+    # level 0, where one write in 20,000 can round differently)
+    @jax.jit(compiler_options=XLA_CPU_DEFAULTS)
     def both(lrn0, obs0, st0, u):
         def body(c, uu):
             (lr, o, s), (lc, rv, oc, sc) = c

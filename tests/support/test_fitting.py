@@ -10,6 +10,7 @@ import jax
 import numpy as np
 import pytest
 
+from hrcjax.io.limits import SizeLimitError
 from hrcjax.io.recordings import Labels, Recordings
 from hrcjax.support.fitting import (
     RecordingsScore,
@@ -191,3 +192,15 @@ def test_score_refuses_what_it_cannot_score(data, models):
                                      "labels": {"a": ["x"], "b": ["y"], "c": ["w"]}})
     with pytest.raises(ValueError, match="preferences 'q' have behaviours"):
         score_recordings(model, rec, labels, leaves=leaves, task=TASK, preferences=renamed)
+
+
+def test_a_fit_too_large_for_memory_is_refused_before_it_starts(data, monkeypatch):
+    rec = data[0]
+    # K = 100000: the (K, K) transition matrix alone is 40 GB of float32
+    with pytest.raises(SizeLimitError, match=r"num_states 100000: .* over the limit"):
+        fit_from_recordings(jax.random.key(0), rec, 100_000)
+    with pytest.raises(SizeLimitError, match=r"candidates \(largest\) 100000"):
+        fit_from_recordings(jax.random.key(0), rec, "auto", candidates=(2, 100_000))
+    monkeypatch.setenv("HRCJAX_MEMORY_LIMIT", "64")  # a limit the user set: 64 bytes
+    with pytest.raises(SizeLimitError, match="num_states 2"):
+        fit_from_recordings(jax.random.key(0), rec, 2)

@@ -125,7 +125,7 @@ def _bump(m):
     (lambda s, d: _rewrite(s, d, replace={"hmm_initial.npy": _npy(np.ones(2, np.float32))}),
      r"'hmm_initial' has shape \(2,\) but metadata.json declares \[3\]"),
     (lambda s, d: _rewrite(s, d, replace={"metadata.json": b'{"format": '}),
-     "not valid JSON \\(line 1, column 12"),
+     r"metadata.json: line 1: not valid JSON: .*\(column 12\)"),
     (lambda s, d: _rewrite(s, d, meta=lambda m: m.update(rule="max")), "rule must be"),
     (lambda s, d: _rewrite(s, d, meta=lambda m: m.update(dt=-1)), "dt must be"),
     (lambda s, d: _rewrite(s, d, replace={"hmm_transition.npy": _npy(np.ones((3, 3), "f4"))}),

@@ -214,11 +214,11 @@ def test_preference_files_round_trip(tmp_path, suffix):
 def test_deeply_nested_preference_file_is_a_value_error_naming_the_file(tmp_path):
     p = tmp_path / "deep.json"
     p.write_text('{"name": "x", "behaviours": ' + "[" * 5000 + "]" * 5000 + ', "labels": {}}')
-    with pytest.raises(ValueError, match=r"deep\.json.*nested too deeply"):
+    with pytest.raises(ValueError, match=r"deep\.json: line 1: nested more than 64 levels deep"):
         load_preferences(p)
     bad = tmp_path / "bad.json"
     bad.write_text('{"name": "x", ')
-    with pytest.raises(ValueError, match=r"bad\.json: not valid JSON"):
+    with pytest.raises(ValueError, match=r"bad\.json: line 1: not valid JSON"):
         load_preferences(bad)
 
 

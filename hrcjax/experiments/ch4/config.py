@@ -1,30 +1,35 @@
 """Chapter 4's experiments as data: the config type, the registry of figures, the readings.
 
 Each figure of Sec 4.1-4.2 is a named :class:`Ch4Config` (:data:`EXPERIMENTS`, thesis sizes).
-:data:`PROFILES` names two sets of readings as config values, applied by :func:`apply_profile`;
-the registry holds the default ``"thesis"`` one:
+:data:`PROFILES` names three sets of readings as config values, applied by
+:func:`apply_profile`; the registry holds the default ``"thesis"`` one:
 
+- EM (``init``, ``em_iters``, ``em_tol``, ``em_tol_scale``, ``em_pseudocounts``): the thesis
+  profile takes the library the thesis names, "implemented on top of the Python hmm_learn
+  library" (Sec 4.1.3), at its defaults of tags 0.2.0 / 0.2.1: hmmlearn's start
+  (:func:`hrcjax.hmm.bernoulli.hmmlearn_params`), 10 iterations, a stop at a gain of the total
+  log-likelihood below 1e-2, no pseudo-counts. ``"data-start"`` and ``"previous"``: 50 updates,
+  no stop, from a random start or (``"data-start"``, Sec 4.2 only) the data-driven start of
+  :func:`hrcjax.hmm.bernoulli.data_params`, which counts exact (observation, previous
+  observation) pairs of the noise-free object features.
 - ``first_row``: Eq 4.3 conditions on ``y_1..t``, so the thesis's first prediction is for leaf 2;
-  the thesis profile scores from leaf 2 (``first_row = 1``, the field default), the previous one
-  also predicted leaf 1 from the all-zero row 0.
-- ``init``: EM from a random start (previous) or the data-driven start of
-  :func:`hrcjax.hmm.bernoulli.data_params` (thesis profile, Sec 4.2 only: it counts exact
-  (observation, previous observation) pairs, which identify task states only for the
-  noise-free object features, "without introducing noise").
+  the thesis and data-start profiles score from leaf 2 (``first_row = 1``, the field default),
+  the previous one also predicted leaf 1 from the all-zero row 0.
 - ``labelled``: labelled trajectories at random (previous) or, for the first ``cover_upto``
   (5), the label-free greedy cover of :func:`hrcjax.support.labelled.select_labelled`
-  (thesis profile, Sec 4.2: "When training with three or five, we use a decided-upon set of
-  trajectories. These are chosen to cover different trajectories from our HTM"; more than
-  five are "pick[ed] at random"). Nested across label counts either way.
-- ``objects``: object presence cumulative over the task (both profiles; Chapter 5's "after we
+  (thesis and data-start profiles, Sec 4.2: "When training with three or five, we use a
+  decided-upon set of trajectories. These are chosen to cover different trajectories from our
+  HTM"; more than five are "pick[ed] at random"). Nested across label counts either way.
+- ``objects``: object presence cumulative over the task (every profile; Chapter 5's "after we
   have brought all the legs and the back, we know that the legs were executed first") or per
   sub-assembly (``"block"``, an option).
 
 Protocol decisions (where the thesis is silent):
 
 - Each run is tested on ``num_test`` fresh trajectories (thesis: 1) and reports their mean.
-- EM runs a fixed budget of ``em_iters`` iterations (no tolerance stop, which under ``vmap``
-  would not save time); ``restarts > 1`` keeps the best likelihood.
+- EM runs at most ``em_iters`` iterations; under ``vmap`` a tolerance stop saves no time (the
+  thesis profile's 1e-2 on the total log-likelihood of 350 trajectories did not stop Fig 4.12's
+  fits before the tenth); ``restarts > 1`` keeps the best likelihood.
 - The random baseline draws, per step, a behaviour count from the label-size distribution of
   the labelled trajectories and that many distinct behaviours uniformly (Sec 4.2); it is
   scored on the same steps as the model (``first_row``).
@@ -67,15 +72,20 @@ class Ch4Config:
         num_test: test trajectories per run.
         rule, mode: decision rule and error mode (:mod:`hrcjax.support.decisions`).
         em_iters, restarts: EM budget and random restarts.
-        em_tol: EM stops early when the mean log-likelihood per step gains less than this
-            (None: always ``em_iters`` iterations; under ``vmap`` a stop saves no time).
+        em_tol: EM stops early when the log-likelihood gains less than this, per valid step
+            or in total (``em_tol_scale``) (None: always ``em_iters`` iterations).
+        em_tol_scale: ``"step"`` (``em_tol`` per valid training step) or ``"total"`` (on the
+            total log-likelihood summed over the training trajectories, hmmlearn's ``tol``;
+            :func:`hrcjax.hmm.fit_em`'s ``tol_scale``).
         em_pseudocounts: EM's Dirichlet / Beta pseudo-counts ``(initial, transition,
             emission)`` (:func:`hrcjax.hmm.fit_em`; 0: maximum likelihood).
         dt: anticipation (Eq 4.2-4.4).
         num_features: signature features n.
         pseudocount: preference-model pseudo-count (0: Eq 4.1 as printed).
         baseline: also compute the random baseline (Sec 4.2).
-        init: EM start, ``"random"`` or ``"data"`` (:func:`hrcjax.hmm.bernoulli.data_params`).
+        init: EM start, ``"random"``, ``"data"`` (:func:`hrcjax.hmm.bernoulli.data_params`) or
+            ``"hmmlearn"`` (:func:`hrcjax.hmm.bernoulli.hmmlearn_params`: uniform initial and
+            transition rows, normalised uniform emissions).
         labelled: ``"random"`` or ``"cover"``: how the labelled trajectories are chosen
             (:func:`hrcjax.support.labelled.select_labelled`); with ``"cover"`` the first
             ``cover_upto`` are the greedy cover and any further ones random (Sec 4.2: "When
@@ -118,6 +128,7 @@ class Ch4Config:
     objects: str = "cumulative"
     em_tol: float | None = None
     em_pseudocounts: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    em_tol_scale: str = "step"
 
     def validate(self) -> None:
         """Refuses impossible values (:class:`~hrcjax.experiments.configuration.InvalidField`
@@ -138,8 +149,10 @@ class Ch4Config:
            f"must be >= 1, got {list(self.states)}")
         for name in ("runs", "num_test", "dt", "em_iters", "restarts", "cover_upto"):
             ok(getattr(self, name) >= 1, name, f"must be >= 1, got {getattr(self, name)!r}")
-        ok(self.init in ("random", "data"), "init",
-           f"must be 'random' or 'data', got {self.init!r}")
+        ok(self.init in ("random", "data", "hmmlearn"), "init",
+           f"must be 'random', 'data' or 'hmmlearn', got {self.init!r}")
+        ok(self.em_tol_scale in ("step", "total"), "em_tol_scale",
+           f"must be 'step' or 'total', got {self.em_tol_scale!r}")
         ok(self.labelled in ("random", "cover"), "labelled",
            f"must be 'random' or 'cover', got {self.labelled!r}")
         ok(self.first_row in (0, 1), "first_row", f"must be 0 or 1, got {self.first_row!r}")
@@ -185,26 +198,41 @@ applied), in the order of the shipped sweep configs."""
 
 
 #: Named sets of readings (docs/reproduction.md, Chapter 4), per observation kind: every field of
-#: :data:`READING_FIELDS` with its value. ``"thesis"`` (the default): scoring from leaf 2 (Eq 4.3
-#: conditions on y_1..t) everywhere; in Sec 4.2 (object features) also the data-driven EM start
-#: and the covering labelled set ("chosen to cover different trajectories"); object presence
-#: cumulative (Ch 5 relies on it). ``"previous"``: the earlier readings (leaf 1 scored from the
-#: all-zero row 0, a random EM start and random labelled trajectories).
+#: :data:`READING_FIELDS` with its value. ``"thesis"`` (the default): the EM of the library the
+#: thesis names ("We train the model with the Baum-Welch algorithm, implemented on top of the
+#: Python hmm_learn library", Sec 4.1.3) at its defaults of tags 0.2.0 / 0.2.1: uniform initial
+#: and transition rows with normalised uniform emissions (``init="hmmlearn"``), ``n_iter = 10``,
+#: ``tol = 1e-2`` on the total log-likelihood, priors 1.0 (no pseudo-counts); scoring from leaf
+#: 2 (Eq 4.3 conditions on y_1..t) everywhere; in Sec 4.2 (object features) the covering
+#: labelled set ("chosen to cover different trajectories"); object presence cumulative (Ch 5
+#: relies on it). ``"data-start"``: the same readings with hrcjax's own EM choices, 50 updates
+#: without a tolerance stop from the data-driven start in Sec 4.2 and from a random start in
+#: Sec 4.1. ``"previous"``: the earliest readings (leaf 1 scored from the all-zero row 0, a
+#: random EM start of 50 updates and random labelled trajectories).
+_EM_OWN: dict[str, Any] = {"em_iters": 50, "em_tol": None, "em_tol_scale": "step",
+                           "em_pseudocounts": (0.0, 0.0, 0.0)}
+_EM_HMMLEARN: dict[str, Any] = {"init": "hmmlearn", "em_iters": 10, "em_tol": 1e-2,
+                                "em_tol_scale": "total", "em_pseudocounts": (0.0, 0.0, 0.0)}
 PROFILES: dict[str, dict[str, dict[str, Any]]] = {
-    "thesis": {"signature": {"first_row": 1, "init": "random", "labelled": "random",
-                             "objects": "cumulative"},
-               "objects": {"first_row": 1, "init": "data", "labelled": "cover",
-                           "objects": "cumulative"}},
+    "thesis": {"signature": {"first_row": 1, "labelled": "random", "objects": "cumulative",
+                             **_EM_HMMLEARN},
+               "objects": {"first_row": 1, "labelled": "cover", "objects": "cumulative",
+                           **_EM_HMMLEARN}},
+    "data-start": {"signature": {"first_row": 1, "init": "random", "labelled": "random",
+                                 "objects": "cumulative", **_EM_OWN},
+                   "objects": {"first_row": 1, "init": "data", "labelled": "cover",
+                               "objects": "cumulative", **_EM_OWN}},
     "previous": {"signature": {"first_row": 0, "init": "random", "labelled": "random",
-                               "objects": "cumulative"},
+                               "objects": "cumulative", **_EM_OWN},
                  "objects": {"first_row": 0, "init": "random", "labelled": "random",
-                             "objects": "cumulative"}},
+                             "objects": "cumulative", **_EM_OWN}},
 }
 DEFAULT_PROFILE = "thesis"
 
 
 #: The fields a profile sets (the rest of a :class:`Ch4Config` is the experiment's design).
-READING_FIELDS: tuple[str, ...] = ("first_row", "init", "labelled", "objects")
+READING_FIELDS: tuple[str, ...] = ("first_row", "init", "labelled", "objects", "em_iters",
+                                   "em_tol", "em_tol_scale", "em_pseudocounts")
 
 
 def apply_profile(cfg: Ch4Config, profile: str) -> Ch4Config:
@@ -235,13 +263,13 @@ FIGURES: dict[str, tuple[tuple[str, str | None], ...]] = {
 
 
 def quick_config(cfg: Ch4Config) -> Ch4Config:
-    """A small version for smoke runs: 3 runs, 60 training trajectories, 15 EM iterations,
+    """A small version for smoke runs: 3 runs, 60 training trajectories, at most 15 EM updates,
     K in {4, 16} for the main figures and K = 16 for transfer and SB' (fewer compilations)."""
     many = cfg.name in ("fig4_5", "fig4_6", "fig4_12")
     states = tuple(k for k in cfg.states if k in (4, 16)) if many else (16,)
     labels = tuple(n for n in cfg.label_counts if n <= 5) or cfg.label_counts[:1]
     return dataclasses.replace(cfg, num_train=60, states=states, label_counts=labels, runs=3,
-                               num_test=4, em_iters=15)
+                               num_test=4, em_iters=min(cfg.em_iters, 15))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -256,7 +284,8 @@ class Ch4RunConfig:
             e.g. the CPU devices ``hrcjax reproduce`` makes with
             :func:`hrcjax.sharding.use_cpu_cores`).
         quick: the ``--quick`` sizes (:func:`quick_config`; set by the runner, not an option).
-        profile: the readings, a key of :data:`PROFILES` (``"thesis"`` default, ``"previous"``).
+        profile: the readings, a key of :data:`PROFILES` (``"thesis"`` default, ``"data-start"``,
+            ``"previous"``).
         fresh: discard units that ``out_dir/.units`` holds from a run with other options
             (``--fresh``; otherwise such a cache is refused,
             :class:`hrcjax.io.units.StaleUnitsError`).
@@ -304,7 +333,8 @@ TRAIN_DATA_FIELDS: tuple[str, ...] = ("train_task", "observation", "num_train",
                                       "cover_history")
 TEST_DATA_FIELDS: tuple[str, ...] = ("test_task", "observation", "num_test", "num_features",
                                      "rule", "mode", "dt", "first_row", "baseline")
-FIT_FIELDS: tuple[str, ...] = ("em_iters", "em_tol", "restarts", "init", "em_pseudocounts")
+FIT_FIELDS: tuple[str, ...] = ("em_iters", "em_tol", "em_tol_scale", "restarts", "init",
+                               "em_pseudocounts")
 SCORE_FIELDS: tuple[str, ...] = ("label_counts", "rule", "mode", "dt", "pseudocount",
                                  "first_row")
 
@@ -320,8 +350,8 @@ def stage_config(cfg: Ch4Config, fields: Sequence[str]) -> Ch4Config:
 #: the HMM is trained on unlabelled trajectories; only Eq 4.1 uses a user's labels):
 #: configurations equal in these (and in the master seed) share one trained HMM per (K, run).
 TRAINING_FIELDS: tuple[str, ...] = ("train_task", "observation", "objects", "num_features",
-                                    "num_train", "runs", "em_iters", "em_tol", "restarts",
-                                    "init", "em_pseudocounts")
+                                    "num_train", "runs", "em_iters", "em_tol", "em_tol_scale",
+                                    "restarts", "init", "em_pseudocounts")
 
 
 def training_key(cfg: Ch4Config) -> tuple[Any, ...]:

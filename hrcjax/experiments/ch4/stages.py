@@ -131,7 +131,8 @@ def fit_task_model(
     it (:func:`training_key`). Returns the best restart's parameters and final objective."""
     k_fit = jax.random.split(key, 6)[2]
     fit = hmm.fit_em(k_fit, train_obs, train_mask, num_states,
-                     num_iters=cfg.em_iters, tol=cfg.em_tol, num_restarts=cfg.restarts,
+                     num_iters=cfg.em_iters, tol=cfg.em_tol, tol_scale=cfg.em_tol_scale,
+                     num_restarts=cfg.restarts,
                      padded_states=padded_states, init=cfg.init,
                      initial_pseudocount=cfg.em_pseudocounts[0],
                      transition_pseudocount=cfg.em_pseudocounts[1],

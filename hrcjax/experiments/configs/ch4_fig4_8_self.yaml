@@ -11,7 +11,7 @@ num_features: 5
 num_train: 500
 states: [2, 4, 8, 16, 32, 64, 128, 256]
 runs: 10
-em: {iters: 50, tol: null, restarts: 1, init: random}
+em: {iters: 10, tol: 0.01, tol_scale: total, restarts: 1, init: hmmlearn}  # hmmlearn's EM
 
 evaluations:
   - name: fig4_8_self

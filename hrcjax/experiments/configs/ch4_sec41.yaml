@@ -2,7 +2,8 @@
 # signatures on the simple chair (task 0). The four evaluations share one task model per
 # (K, run): it is trained once on chair_simple and scored for user 1, user 2 and, trained on
 # task 0, on tasks 1 and 2. Reproduces hrcjax.experiments.ch4.EXPERIMENTS fig4_5, fig4_6,
-# fig4_8_transfer and fig4_9_transfer under the "thesis" profile (scored from leaf 2).
+# fig4_8_transfer and fig4_9_transfer under the "thesis" profile (hmmlearn's EM, scored
+# from leaf 2).
 kind: supportive
 name: ch4_sec41
 seed: 0
@@ -13,11 +14,12 @@ num_features: 5
 num_train: 500
 states: [2, 4, 8, 16, 32, 64, 128, 256]
 runs: 10
-em:
-  iters: 50
-  tol: null
+em:                          # hmmlearn's defaults (Sec 4.1.3: "on top of ... hmm_learn")
+  iters: 10                  # n_iter
+  tol: 0.01                  # tol, on the gain of the total log-likelihood
+  tol_scale: total
   restarts: 1
-  init: random
+  init: hmmlearn             # uniform start and transitions, normalised uniform emissions
 
 # defaults of every evaluation
 rule: single

@@ -2,7 +2,7 @@
 # training trajectories, threshold rule with tolerant error counting. Both evaluations share
 # one task model per (K, run); SB' (Fig 4.13) is scored at K = 128 only. Reproduces
 # hrcjax.experiments.ch4.EXPERIMENTS fig4_12 and fig4_13_sbprime under the "thesis" profile:
-# scored from leaf 2, the data-driven EM start and the covering labelled set.
+# hmmlearn's EM, scored from leaf 2 and the covering labelled set.
 kind: supportive
 name: ch4_sec42
 seed: 0
@@ -13,11 +13,12 @@ objects: cumulative          # an object once brought stays present (Ch 5 relies
 num_train: 350
 states: [2, 4, 8, 16, 32, 64, 128, 256]
 runs: 10
-em:
-  iters: 50
-  tol: null
+em:                          # hmmlearn's defaults (Sec 4.1.3: "on top of ... hmm_learn")
+  iters: 10                  # n_iter
+  tol: 0.01                  # tol, on the gain of the total log-likelihood
+  tol_scale: total
   restarts: 1
-  init: data                 # hrcjax.hmm.bernoulli.data_params
+  init: hmmlearn             # uniform start and transitions, normalised uniform emissions
 
 # defaults of every evaluation
 rule: threshold

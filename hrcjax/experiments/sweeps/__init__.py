@@ -25,7 +25,7 @@ test task) is scored on it::
     states: [2, 4, 8, 16]       # the K grid
     runs: 10                    # runs per K
     runs_per_unit: null         # runs of one K per work unit (null: all)
-    em: {iters: 50, tol: null, restarts: 1, init: random,   # init: random | data
+    em: {iters: 50, tol: null, restarts: 1, init: random,   # init: random | data | hmmlearn
          pseudocounts: {initial: 0, transition: 0, emission: 0}}
     label_counts: [3, 5, 10]    # default of every evaluation (below), like the keys after it
     rule: single                # single | threshold

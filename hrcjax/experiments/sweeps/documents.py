@@ -40,7 +40,7 @@ def to_document(sweep: Sweep) -> dict[str, Any]:
             "num_features": sweep.num_features, "num_train": sweep.num_train,
             "states": list(sweep.states), "runs": sweep.runs,
             "runs_per_unit": sweep.runs_per_unit,
-            "em": {"iters": sweep.em_iters, "tol": sweep.em_tol,
+            "em": {"iters": sweep.em_iters, "tol": sweep.em_tol, "tol_scale": sweep.em_tol_scale,
                    "restarts": sweep.em_restarts, "init": sweep.em_init,
                    "pseudocounts": dict(zip(PSEUDOCOUNT_KEYS, sweep.em_pseudocounts,
                                             strict=True))},

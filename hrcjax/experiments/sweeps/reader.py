@@ -20,6 +20,7 @@ from typing import Any, NoReturn
 import yaml
 
 from hrcjax.experiments.configuration import CoerceError, ConfigError, coerce, show_value
+from hrcjax.io.documents import StrictLoader
 from hrcjax.tasks import PREFERENCE_NAMES, TASK_NAMES, get_preferences, get_task
 
 __all__ = ["NAME_RE", "SUFFIXES", "Reader", "SweepConfigError", "join_key", "read_document",
@@ -45,34 +46,19 @@ class SweepConfigError(ConfigError):
 
 
 
-class _Loader(yaml.SafeLoader):
-    """PyYAML's safe loader, refusing duplicate keys and reading ``1e-3`` as a number (YAML 1.2;
-    YAML 1.1 reads an exponent without a dot as a string)."""
-
-    def construct_mapping(self, node: yaml.Node, deep: bool = False) -> dict:
-        if isinstance(node, yaml.MappingNode):
-            seen: set[Any] = set()
-            for key_node, _ in node.value:
-                if key_node.tag == "tag:yaml.org,2002:merge":
-                    continue
-                key = self.construct_object(key_node, deep=True)
-                try:
-                    dup = key in seen
-                except TypeError:  # unhashable: the base class reports it
-                    continue
-                if dup:
-                    raise yaml.constructor.ConstructorError(
-                        "while constructing a mapping", node.start_mark,
-                        f"found duplicate key {key!r}", key_node.start_mark)
-                seen.add(key)
-        return super().construct_mapping(node, deep=deep)
+class _Loader(StrictLoader):
+    """The strict loader of user files (:class:`hrcjax.io.documents.StrictLoader`): PyYAML's
+    safe loader refusing anchors, aliases and duplicate keys, with a nesting limit, and
+    reading ``1e-3`` as a number (YAML 1.2; YAML 1.1 reads an exponent without a dot as a
+    string)."""
 
 
-_Loader.add_implicit_resolver(
-    "tag:yaml.org,2002:float",
-    re.compile(r"^[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"),
-    list("-+0123456789"),
-)
+def _no_constant(name: str) -> Any:
+    raise _Constant(name)
+
+
+class _Constant(ValueError):
+    pass
 
 
 class _DuplicateKey(ValueError):
@@ -105,12 +91,15 @@ def read_document(path: Path, source: str) -> Any:
         raise SweepConfigError(source, "<document>", f"cannot be read ({e})") from None
     if suffix == ".json":
         try:
-            return json.loads(text, object_pairs_hook=_json_pairs)
+            return json.loads(text, object_pairs_hook=_json_pairs, parse_constant=_no_constant)
         except json.JSONDecodeError as e:
             raise SweepConfigError(source, f"line {e.lineno}",
                                    f"not valid JSON: {e.msg} (column {e.colno})") from None
         except _DuplicateKey as e:
             raise SweepConfigError(source, e.key, "given twice") from None
+        except _Constant as e:
+            raise SweepConfigError(source, "<document>", f"{e} is not a JSON number (numbers "
+                                   "must be finite)") from None
         except RecursionError:
             raise SweepConfigError(source, "<document>", "nested too deeply to parse") from None
     try:

@@ -24,6 +24,7 @@ compute is process 0's, and only process 0 writes.
 
 from __future__ import annotations
 
+import contextlib
 import sys
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -41,8 +42,10 @@ from hrcjax.experiments.ch4.units import run_supportive_configs
 from hrcjax.experiments.ch5 import HUMAN_LEVEL, plot_learning_curves
 from hrcjax.experiments.results import config_digest, log, summarise, write_json, write_results
 from hrcjax.experiments.resumable import blocks, run_unit_list
+from hrcjax.experiments.runner import check_seed
 from hrcjax.experiments.sweeps.documents import sweep_digest, to_document
 from hrcjax.experiments.sweeps.schema import LearningSweep, Sweep
+from hrcjax.io.lock import lock_folder
 from hrcjax.io.units import UnitStore
 from hrcjax.rl import make_env, train_curves
 from hrcjax.sharding import default_devices
@@ -180,17 +183,32 @@ def _learning_files(out_dir: Path, sweep: LearningSweep, results: Mapping[str, A
 
 
 def run_sweep(sweep: Sweep, out_dir: str | Path, *, fresh: bool = False, quiet: bool = False,
-              devices: Any = None, runs_per_device: int | None = None) -> list[Path]:
+              devices: Any = None, runs_per_device: int | None = None,
+              wait: bool = False) -> list[Path]:
     """Runs a validated sweep (:func:`hrcjax.experiments.sweeps.load_sweep`) into
     ``out_dir``: units cached in ``out_dir/.units``, result files and plots (process 0 only).
     ``devices`` / ``runs_per_device``: as :func:`run_supportive_configs` (``devices=None``:
     :func:`hrcjax.sharding.default_devices`, this process's devices when it has several).
 
+    The writing process holds the lock of ``out_dir`` (:func:`hrcjax.io.lock.lock_folder`)
+    throughout: a second writer on the same folder is refused with
+    :class:`hrcjax.io.lock.FolderLockedError` naming the holder's pid, or waits (``wait``).
+
     Returns the files written (empty on other processes). Raises
     :class:`hrcjax.io.units.StaleUnitsError` for a cache of another configuration
-    (unless ``fresh``) and :class:`hrcjax.io.units.Interrupted` after a stop request.
+    (unless ``fresh``), :class:`hrcjax.io.units.Interrupted` after a stop request and
+    ``ValueError`` for a seed outside ``0 .. 2**32 - 1``.
     """
+    check_seed(sweep.seed, f"{sweep.source}: seed")
     out_dir = Path(out_dir)
+    with contextlib.ExitStack() as stack:
+        if distributed.is_writer():
+            stack.enter_context(lock_folder(out_dir, f"hrcjax sweep {sweep.source}", wait=wait))
+        return _run_sweep(sweep, out_dir, fresh, quiet, devices, runs_per_device)
+
+
+def _run_sweep(sweep: Sweep, out_dir: Path, fresh: bool, quiet: bool, devices: Any,
+               runs_per_device: int | None) -> list[Path]:
     writer = distributed.is_writer()
     if writer:
         out_dir.mkdir(parents=True, exist_ok=True)

@@ -13,6 +13,7 @@ import dataclasses
 from typing import Any
 
 from hrcjax.experiments.ch4.config import Ch4Config
+from hrcjax.io.limits import MAX_SEED
 from hrcjax.rl.configs import AlgoConfig
 
 __all__ = ["KINDS", "MAX_SEED", "PROTOCOLS", "Algorithm", "LearningSweep", "SupportiveSweep",
@@ -20,7 +21,6 @@ __all__ = ["KINDS", "MAX_SEED", "PROTOCOLS", "Algorithm", "LearningSweep", "Supp
 
 KINDS = ("supportive", "learning")
 PROTOCOLS = ("checkpoint", "independent")
-MAX_SEED = 2**32 - 1  # jax.random.key wraps larger seeds around
 
 
 @dataclasses.dataclass(frozen=True)
@@ -39,7 +39,8 @@ class SupportiveSweep:
 
     The task model's settings read from the first evaluation: ``task`` (training task),
     ``observation``, ``objects``, ``num_features``, ``num_train``, ``runs``, and EM's
-    ``em_iters``, ``em_tol``, ``em_restarts``, ``em_init``, ``em_pseudocounts``.
+    ``em_iters``, ``em_tol``, ``em_tol_scale``, ``em_restarts``, ``em_init``,
+    ``em_pseudocounts``.
     """
 
     source: str
@@ -89,6 +90,10 @@ class SupportiveSweep:
     @property
     def em_tol(self) -> float | None:
         return self._model.em_tol
+
+    @property
+    def em_tol_scale(self) -> str:
+        return self._model.em_tol_scale
 
     @property
     def em_restarts(self) -> int:

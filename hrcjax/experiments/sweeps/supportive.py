@@ -30,13 +30,14 @@ EVAL_DEFAULTS = ("label_counts", "rule", "mode", "baseline", "dt", "first_row", 
 #: evaluation's own keys, or their top-level defaults).
 _MODEL_KEYS = {"train_task": "task", "observation": "observation", "objects": "objects",
                "num_features": "num_features", "num_train": "num_train", "runs": "runs",
-               "em_iters": "em.iters", "em_tol": "em.tol", "restarts": "em.restarts",
+               "em_iters": "em.iters", "em_tol": "em.tol", "em_tol_scale": "em.tol_scale",
+               "restarts": "em.restarts",
                "init": "em.init", "em_pseudocounts": "em.pseudocounts"}
 _EVAL_KEYS = ("name", "title", "preferences", "test_task", "states", *EVAL_DEFAULTS)
 _SUPPORTIVE_KEYS = ("kind", "name", "seed", "task", "observation", "objects", "num_features",
                     "num_train", "states", "runs", "runs_per_unit", "em", "evaluations",
                     "preferences", "test_task", *EVAL_DEFAULTS)
-_EM_KEYS = ("iters", "tol", "restarts", "init", "pseudocounts")
+_EM_KEYS = ("iters", "tol", "tol_scale", "restarts", "init", "pseudocounts")
 PSEUDOCOUNT_KEYS = ("initial", "transition", "emission")
 
 
@@ -83,8 +84,11 @@ def parse_supportive(r: Reader, doc: Mapping[str, Any], name: str, seed: int) ->
     em_iters = r.integer(em.get("iters", _DEFAULTS["em_iters"]), "em.iters", 1)
     tol = em.get("tol", _DEFAULTS["em_tol"])
     em_tol = None if tol is None else r.number(tol, "em.tol", positive=True)
+    em_tol_scale = r.choice(em.get("tol_scale", _DEFAULTS["em_tol_scale"]), "em.tol_scale",
+                            ("step", "total"))
     em_restarts = r.integer(em.get("restarts", _DEFAULTS["restarts"]), "em.restarts", 1)
-    em_init = r.choice(em.get("init", _DEFAULTS["init"]), "em.init", ("random", "data"))
+    em_init = r.choice(em.get("init", _DEFAULTS["init"]), "em.init",
+                       ("random", "data", "hmmlearn"))
     pc = r.mapping(em.get("pseudocounts", {}), "em.pseudocounts")
     r.keys(pc, PSEUDOCOUNT_KEYS, "em.pseudocounts")
     pseudocounts = tuple(r.number(pc.get(k, 0.0), f"em.pseudocounts.{k}", lo=0.0)
@@ -138,8 +142,8 @@ def parse_supportive(r: Reader, doc: Mapping[str, Any], name: str, seed: int) ->
             train_task=task, test_task=test, observation=observation, preferences=prefs,
             num_train=num_train, states=sub or states, runs=runs, em_iters=em_iters,
             restarts=em_restarts, num_features=num_features, init=em_init, objects=objects,
-            em_tol=em_tol, em_pseudocounts=typing.cast(tuple[float, float, float],
-                                                       pseudocounts), **values))
+            em_tol=em_tol, em_tol_scale=em_tol_scale,
+            em_pseudocounts=typing.cast(tuple[float, float, float], pseudocounts), **values))
     seen: dict[str, int] = {}
     for i, e in enumerate(evaluations):
         if e.name in seen:

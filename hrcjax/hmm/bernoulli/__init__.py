@@ -8,7 +8,8 @@ product, emission M-step, sampling) on top of the emission-agnostic engine in
 and the shared input checks of :mod:`hrcjax.hmm.checks`. :func:`fit_em` starts from random
 parameters (default) or from the data-driven start of :func:`data_params` (``init="data"``:
 one state per (observation, previous observation) context, :func:`observation_contexts`),
-which the Sec 4.2 reproduction uses for its noise-free object features.
+which the Sec 4.2 reproduction uses for its noise-free object features, or from hmmlearn's start
+(``init="hmmlearn"``, :func:`hmmlearn_params`; with ``tol_scale="total"`` hmmlearn's stop).
 
 Shapes: N sequences, T steps, D binary features, K hidden states. ``obs`` is (N, T, D) with
 values 0/1 (any numeric or bool dtype), ``mask`` is (N, T) bool with the valid steps of every row
@@ -46,6 +47,7 @@ from hrcjax.hmm.bernoulli.model import (
 )
 from hrcjax.hmm.bernoulli.starts import (
     data_params,
+    hmmlearn_params,
     observation_contexts,
     padded_random_params,
     random_params,
@@ -69,6 +71,7 @@ __all__ = [
     "fit_em",
     "observation_contexts",
     "data_params",
+    "hmmlearn_params",
     "em",
     "inference",
     "model",

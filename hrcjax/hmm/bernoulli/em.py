@@ -3,8 +3,9 @@
 :func:`fit_em`: maximum likelihood or, with pseudo-counts, MAP under Dirichlet / Beta priors;
 all restarts vmapped and all iterations (with the per-valid-step tolerance stop) in one call of
 a module-level jitted kernel (:func:`fit_em_impl`, compiled as :data:`fit_em_jit`) on the EM
-driver of :mod:`hrcjax.hmm.core`. Starts: random, data-driven or given
-(:mod:`hrcjax.hmm.bernoulli.starts`); ``padded_states=`` fits K real states inside a larger
+driver of :mod:`hrcjax.hmm.core`. Starts: random, data-driven, hmmlearn's or given
+(:mod:`hrcjax.hmm.bernoulli.starts`); the tolerance is per valid step or, as hmmlearn's, on the
+total log-likelihood (``tol_scale``); ``padded_states=`` fits K real states inside a larger
 compiled shape.
 """
 
@@ -69,11 +70,13 @@ def fit_em_impl(
     state_mask: Array | None,
     num_iters: int,
     unroll: int,
+    tol_per_step: Array | bool = True,
 ) -> FitResult:
     """The pure kernel of :func:`fit_em` (no checks): batched EM over restarts. init: stacked
     (R, ...); obs (N, T, D); mask (N, T); prior: the four pseudo-count arrays (K,), (K, K),
     (K, D), (K, D); tol: per valid step (-inf: no early stop); state_mask (K,) bool or None
-    (padding False); ``num_iters`` and ``unroll`` static."""
+    (padding False); ``num_iters`` and ``unroll`` static; ``tol_per_step`` a (possibly traced)
+    bool (False: ``tol`` is on the total objective, hmmlearn's rule)."""
     k = init.initial.shape[-1]
     d = obs.shape[-1]
     # Time-major layout once, outside the loop.
@@ -95,7 +98,8 @@ def fit_em_impl(
         emission = _emission_m_step(st.smoothed.reshape(-1, k), obs_flat, p.emission, a_em, b_em)
         return BernoulliHMMParams(initial, transition, emission)
 
-    tol_total = core.em_tolerance(tol, mask)
+    tol_total = jnp.where(tol_per_step, core.em_tolerance(tol, mask),
+                          jnp.asarray(tol, jnp.result_type(float)))
 
     def run(p0: BernoulliHMMParams) -> core.EMTrace:
         return core.em_loop(e_step, m_step, p0, num_iters, tol_total)
@@ -126,6 +130,7 @@ def fit_em(
     unroll: int = 1,
     padded_states: int | None = None,
     init: str | BernoulliHMMParams = "random",
+    tol_scale: str = "step",
 ) -> FitResult:
     """Baum-Welch (EM) for the Bernoulli HMM, with random restarts run together under vmap.
 
@@ -140,7 +145,12 @@ def fit_em(
     Each restart runs at most ``num_iters`` updates and stops earlier when its objective grows by
     less than ``tol`` per valid time step (see :func:`hrcjax.hmm.core.em_loop`). The number of
     valid steps is counted inside the compiled graph (:func:`hrcjax.hmm.core.em_tolerance`), so
-    a call under ``jit`` (traced mask) stops at the same iteration as an eager one.
+    a call under ``jit`` (traced mask) stops at the same iteration as an eager one. With
+    ``tol_scale="total"`` the stop is hmmlearn's (``ConvergenceMonitor``, tags 0.2.0 / 0.2.1):
+    the gain of the total log-likelihood, summed over all sequences, below ``tol``. hmmlearn
+    applies the M-step before it checks, so where it stops early it returns one update more
+    than this loop (which keeps the parameters whose gain fell below ``tol``, with their exact
+    objective); without an early stop both return the ``num_iters``-th update.
 
     **Padding** (``padded_states = K_pad``): the model is fitted with K_pad states of which only
     the first ``num_states`` are real, so that several K share one compiled shape (K may then be
@@ -172,8 +182,12 @@ def fit_em(
             ``init_params`` then have K_pad states (pseudo-counts of padding states are ignored).
         init: the start: ``"random"`` (default, :func:`random_params`), ``"data"`` (the
             data-driven start of :func:`data_params` on ``obs``; restart r jitters duplicate
-            states with ``fold_in(key, r)``) or a :class:`BernoulliHMMParams` (same as
-            ``init_params``).
+            states with ``fold_in(key, r)``), ``"hmmlearn"`` (hmmlearn's start,
+            :func:`hmmlearn_params`: uniform initial and transition rows, normalised uniform
+            emissions) or a :class:`BernoulliHMMParams` (same as ``init_params``).
+        tol_scale: ``"step"`` (default): ``tol`` per valid time step; ``"total"``: on the
+            total objective (hmmlearn's ``tol``, default there 1e-2); either way one
+            compilation.
 
     Returns:
         :class:`FitResult`; with padding, parameters of K_pad states (the padding ones inert).
@@ -203,14 +217,19 @@ def fit_em(
         if init_params is not None:
             raise ValueError("give the starting parameters as init or init_params, not both")
         init_params, init = init, "random"
-    elif init not in ("random", "data"):
-        raise ValueError(f"init must be 'random', 'data' or a BernoulliHMMParams, got {init!r}")
+    elif init not in ("random", "data", "hmmlearn"):
+        raise ValueError("init must be 'random', 'data', 'hmmlearn' or a BernoulliHMMParams, "
+                         f"got {init!r}")
+    if tol_scale not in ("step", "total"):
+        raise ValueError(f"tol_scale must be 'step' or 'total', got {tol_scale!r}")
     if init_params is None and init == "data":
         if not traced_k:
             num_states = int(num_states)
         keys = jax.vmap(lambda i: jax.random.fold_in(key, i))(jnp.arange(r))
         init = jax.vmap(lambda kk: starts.data_params(kk, o, m, num_states,
                                                      padded_states=k))(keys)
+    elif init_params is None and init == "hmmlearn":
+        init = starts.hmmlearn_params(key, num_states, d, r, padded_states=k)
     elif init_params is None and padded_states is None:
         init = starts.random_params_jit(key, k, d, r)
     elif init_params is None:
@@ -250,4 +269,4 @@ def fit_em(
         a_i, a_t, a_e, b_e = prior
         prior = (a_i * real, a_t * (real[:, None] & real), a_e * real[:, None], b_e * real[:, None])
     tol = jnp.asarray(tol, _float()) if not checks.is_concrete(tol) else np.asarray(tol, _float())
-    return fit_em_jit(init, o, m, prior, tol, real, iters, unroll)
+    return fit_em_jit(init, o, m, prior, tol, real, iters, unroll, np.bool_(tol_scale == "step"))

@@ -3,6 +3,9 @@
 :func:`random_params` -- Dirichlet(1) initial and transition rows, Uniform(0.01, 0.99)
 emissions, the start :func:`hrcjax.hmm.bernoulli.fit_em` uses by default
 (:func:`padded_random_params`: the same numbers inside a larger padded shape);
+:func:`hmmlearn_params` -- the start of the ``hmmlearn`` library the thesis's Baum-Welch is
+"implemented on top of" (Sec 4.1.3): uniform initial and transition rows, emissions drawn
+uniformly and normalised per feature as ``hmmlearn.hmm.MultinomialHMM`` does per state;
 :func:`data_params` -- one hidden state per observed (observation, previous observation)
 context (:func:`observation_contexts`), the start the Sec 4.2 reproduction uses for its
 noise-free object features. The ``*_impl`` functions are the pure kernels behind them.
@@ -21,6 +24,8 @@ __all__ = [
     "random_params_jit",
     "padded_random_params",
     "random_params",
+    "hmmlearn_params_impl",
+    "hmmlearn_params",
     "contexts_impl",
     "observation_contexts",
     "data_params_impl",
@@ -113,6 +118,93 @@ def random_params(
     d = checks.check_int(num_features, "num_features", 1)
     r = 1 if num_restarts is None else checks.check_int(num_restarts, "num_restarts", 1)
     p = random_params_jit(key, k, d, r)
+    if num_restarts is None:
+        return jax.tree_util.tree_map(lambda x: x[0], p)
+    return p
+
+
+# --------------------------------------------------------------------------------------------
+# hmmlearn's start (thesis Sec 4.1.3: "implemented on top of the Python hmm_learn library")
+
+
+def hmmlearn_params_impl(
+    key: Array, num_states: Array, padded_states: int, num_features: int, num_restarts: int
+) -> BernoulliHMMParams:
+    """The pure kernel of :func:`hmmlearn_params` (K may be traced inside the static
+    ``padded_states``; D and R static; no checks): stacked (R, Kp), (R, Kp, Kp), (R, Kp, D).
+
+    One flat uniform draw of R * Kp * D * 2 numbers; restart r, state k < K, feature d and
+    symbol s take flat element ``r * K * D * 2 + (k * D + d) * 2 + s``, so the real states get
+    the same numbers whatever ``padded_states`` is (threefry bits depend only on the flat
+    index, ``jax_threefry_partitionable``)."""
+    f = _float()
+    kp, d, r = padded_states, num_features, num_restarts
+    k = jnp.asarray(num_states, jnp.int32)
+    n_max = r * kp * d * 2
+    u = jax.random.uniform(key, (n_max,), f)
+    i = jnp.arange(kp, dtype=jnp.int32)
+    real = i < k
+    idx = (jnp.arange(r, dtype=jnp.int32)[:, None, None, None] * (k * d * 2)
+           + (i[:, None, None] * d + jnp.arange(d, dtype=jnp.int32)[:, None]) * 2
+           + jnp.arange(2, dtype=jnp.int32))  # (R, Kp, D, 2)
+    pair = u[jnp.clip(idx, 0, n_max - 1)]
+    # MultinomialHMM: rand(K, symbols), each row normalised; here each feature's (0, 1) pair.
+    total = pair.sum(-1)
+    p1 = jnp.where(total > 0, pair[..., 1] / jnp.where(total > 0, total, 1.0), 0.5)
+    emission = jnp.where(real[:, None], p1, 0.5)
+    kf = k.astype(f)
+    initial = jnp.broadcast_to(jnp.where(real, 1.0 / kf, 0.0), (r, kp))
+    both = real[:, None] & real[None, :]
+    transition = jnp.where(both, 1.0 / kf, jnp.where(real[:, None], 0.0, jnp.eye(kp, dtype=f)))
+    return BernoulliHMMParams(initial.astype(f), jnp.broadcast_to(transition, (r, kp, kp)),
+                              emission.astype(f))
+
+
+_hmmlearn_params_jit = jax.jit(
+    hmmlearn_params_impl, static_argnames=("padded_states", "num_features", "num_restarts")
+)
+
+
+def hmmlearn_params(
+    key: Array,
+    num_states: int | Array,
+    num_features: int,
+    num_restarts: int | None = None,
+    *,
+    padded_states: int | None = None,
+) -> BernoulliHMMParams:
+    """hmmlearn's starting parameters, adapted to Bernoulli emissions (thesis Sec 4.1.3).
+
+    hmmlearn's ``_BaseHMM._init`` (tags 0.2.0 and 0.2.1) sets ``startprob_`` and every row of
+    ``transmat_`` to 1/K; ``MultinomialHMM._init`` draws ``emissionprob_`` as
+    ``random_state.rand(K, n_symbols)`` and normalises each row. A Bernoulli feature is a
+    two-symbol emission (0, 1), so each (state, feature) gets two uniform draws (u0, u1) and
+    ``p = u1 / (u0 + u1)``, the probability of a 1.
+
+    Args:
+        key: a ``jax.random`` key (the emissions only).
+        num_states: K >= 1 (static unless ``padded_states`` is given).
+        num_features: D >= 1 (static).
+        num_restarts: R (static) for a stacked (R, ...) batch, or None for a single set.
+        padded_states: K_pad >= K (static) for a padded model whose states >= K are inert
+            (initial 0, self-loop, emission 0.5, as in :func:`fit_em`), or None; the real
+            states get the same numbers as the unpadded draw.
+
+    Returns:
+        :class:`BernoulliHMMParams` (K,) / (K, K) / (K, D), K_pad with padding, leading R if
+        given.
+    """
+    if padded_states is None:
+        if not checks.is_concrete(num_states):
+            raise ValueError("num_states must be a static integer unless padded_states is given")
+        kp = checks.check_int(num_states, "num_states", 1)
+    else:
+        kp = checks.check_int(padded_states, "padded_states", 1)
+        if checks.is_concrete(num_states) and not 1 <= int(num_states) <= kp:
+            raise ValueError(f"num_states must lie in 1..padded_states, got {num_states!r}")
+    d = checks.check_int(num_features, "num_features", 1)
+    r = 1 if num_restarts is None else checks.check_int(num_restarts, "num_restarts", 1)
+    p = _hmmlearn_params_jit(key, jnp.asarray(num_states, jnp.int32), kp, d, r)
     if num_restarts is None:
         return jax.tree_util.tree_map(lambda x: x[0], p)
     return p

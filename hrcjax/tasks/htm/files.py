@@ -16,6 +16,7 @@ from typing import Any
 import yaml
 
 from hrcjax.io.atomic import atomic_write
+from hrcjax.io.documents import DocumentError, parse_json, parse_yaml, read_text
 from hrcjax.tasks.htm.nodes import (
     MAX_DEPTH,
     Alternative,
@@ -56,24 +57,68 @@ def _node_to_dict(node: Node) -> dict[str, Any]:
     return d
 
 
+_LEAF_KEYS = ("kind", "name", "type")
+_COMPOSITE_KEYS = {"sequential": ("kind", "children"), "parallel": ("kind", "children"),
+                   "alternative": ("kind", "children", "probabilities")}
+_TASK_KEYS = ("name", "root", "metadata")
+
+
+def _json_type(x: Any) -> str:
+    """How a parsed value reads in a message (``a string '1'``, ``true``, ``3``)."""
+    if isinstance(x, bool):
+        return "true" if x else "false"
+    if isinstance(x, str):
+        return f"a string {x!r}"
+    if x is None:
+        return "null"
+    if isinstance(x, Mapping):
+        return "a mapping"
+    if isinstance(x, list):
+        return "a list"
+    return repr(x)
+
+
 def _check_entry(d: Any, path: str) -> str:
-    """Checks one node mapping of a task file; returns its canonical kind."""
+    """Checks one node mapping of a task file (keys, types); returns its canonical kind."""
     if not isinstance(d, Mapping):
         raise HTMError(f"node at {path} must be a mapping, got {type(d).__name__}")
     if "kind" not in d:
         raise HTMError(f"node at {path} has no 'kind' (one of leaf, sequential, parallel, "
                        "alternative)")
-    kind = _KIND_ALIASES.get(str(d["kind"]).lower())
+    if not isinstance(d["kind"], str):
+        raise HTMError(f"node at {path}: 'kind' must be a string, got {_json_type(d['kind'])}")
+    kind = _KIND_ALIASES.get(d["kind"].lower())
     if kind is None:
         raise HTMError(
             f"unknown node kind {d['kind']!r} at {path}; expected one of "
             "leaf, sequential, parallel, alternative"
         )
+    allowed = _LEAF_KEYS if kind == "leaf" else _COMPOSITE_KEYS[kind]
+    for k in d:
+        if k not in allowed:
+            why = (" (a leaf has no children)" if kind == "leaf" and k == "children" else "")
+            raise HTMError(f"{kind} node at {path}: unknown key {k!r}{why}; allowed keys: "
+                           f"{', '.join(allowed)}")
     if kind == "leaf":
         if "name" not in d:
             raise HTMError(f"leaf at {path} has no 'name'")
+        if not isinstance(d["name"], str):
+            raise HTMError(f"leaf at {path}: 'name' must be a string, got "
+                           f"{_json_type(d['name'])}")
+        if d.get("type") is not None and not isinstance(d["type"], str):
+            raise HTMError(f"leaf at {path}: 'type' must be a string, got "
+                           f"{_json_type(d['type'])}")
     elif not isinstance(d.get("children"), list):
         raise HTMError(f"{kind} node at {path} needs a list 'children'")
+    if kind == "alternative" and d.get("probabilities") is not None:
+        probs = d["probabilities"]
+        if not isinstance(probs, list):
+            raise HTMError(f"alternative node at {path}: 'probabilities' must be a list of "
+                           f"numbers, got {_json_type(probs)}")
+        for i, q in enumerate(probs):
+            if isinstance(q, bool) or not isinstance(q, int | float):
+                raise HTMError(f"alternative node at {path}: probabilities[{i}] must be a "
+                               f"number, got {_json_type(q)}")
     return kind
 
 
@@ -96,7 +141,7 @@ def _node_from_dict(d: Any, path: str) -> Node:
     built: list[Node] = []
     for item, kind in reversed(entries):
         if kind == "leaf":
-            built.append(Leaf(str(item["name"]), item.get("type")))
+            built.append(Leaf(item["name"], item.get("type")))
             continue
         n = len(item["children"])
         nodes = tuple(built.pop() for _ in range(n))
@@ -124,8 +169,18 @@ def task_from_dict(d: Mapping[str, Any]) -> Task:
     """Builds and validates a task from :func:`task_to_dict`'s layout."""
     if not isinstance(d, Mapping) or "root" not in d:
         raise HTMError("a task file must be a mapping with a 'root' node (and a 'name')")
+    for k in d:
+        if k not in _TASK_KEYS:
+            raise HTMError(f"unknown key {k!r} at the top level; allowed keys: "
+                           f"{', '.join(_TASK_KEYS)}")
+    name = d.get("name", "task")
+    if not isinstance(name, str):
+        raise HTMError(f"'name' must be a string, got {_json_type(name)}")
+    meta = d.get("metadata")
+    if meta is not None and not isinstance(meta, Mapping):
+        raise HTMError(f"'metadata' must be a mapping, got {_json_type(meta)}")
     root = _node_from_dict(d["root"], "root")
-    return Task(str(d.get("name", "task")), root, metadata=dict(d.get("metadata") or {}))
+    return Task(name, root, metadata=dict(meta or {}))
 
 
 def _is_yaml(path: Path) -> bool:
@@ -195,30 +250,34 @@ def _nesting_error(text: str, path: Path) -> HTMError | None:
 
 
 def load_task(path: str | Path) -> Task:
-    """Loads a task from a ``.json`` or ``.yaml``/``.yml`` file.
+    """Loads a task from a ``.json`` or ``.yaml``/``.yml`` file, strictly
+    (:mod:`hrcjax.io.documents`: UTF-8, no duplicate keys, no YAML anchors or aliases, finite
+    JSON numbers; unknown keys and values of the wrong type refused, not coerced).
 
-    Raises :class:`HTMError` naming the file for text that does not parse, and the place in
-    the tree for a tree nested more than :data:`MAX_DEPTH` levels deep.
+    Raises :class:`HTMError` naming the file for text that does not parse or content that is
+    not a task, and the place in the tree for a tree nested more than :data:`MAX_DEPTH` levels
+    deep.
     """
     path = Path(path)
-    text = path.read_text()
+    try:
+        text = read_text(path)
+    except DocumentError as e:
+        raise HTMError(str(e)) from None
     if _is_yaml(path):
         too_deep = _nesting_error(text, path)
         if too_deep is not None:
             raise too_deep
         try:
-            data = yaml.safe_load(text)
-        except yaml.YAMLError as e:
-            raise HTMError(f"{path}: not valid YAML ({e})") from e
-        except RecursionError:
-            raise HTMError(f"{path}: the file is nested too deeply to parse") from None
+            data = parse_yaml(text, str(path), max_depth=_MAX_FILE_DEPTH)
+        except DocumentError as e:
+            raise HTMError(str(e)) from None
     else:
         try:
-            data = json.loads(text)
-        except json.JSONDecodeError as e:
-            raise HTMError(f"{path}: not valid JSON ({e})") from e
-        except RecursionError:
-            # The JSON parser recurses: find the place from the (iterative) event stream.
+            data = parse_json(text, str(path), max_depth=_MAX_FILE_DEPTH)
+        except DocumentError as e:
+            if "nested more than" not in e.problem:
+                raise HTMError(str(e)) from None
+            # Too deep: find the place from the (iterative) YAML event stream.
             too_deep = _nesting_error(text, path)
             raise too_deep or HTMError(
                 f"{path}: the file is nested too deeply to parse; hrcjax accepts task trees "

@@ -201,7 +201,8 @@ class Task:
             ``leaf_names[i]``.
         leaf_types: ``(L,)`` each leaf's activity type (its name unless given).
         metadata: free-form extra data kept by the file format (e.g. the objects each leaf
-            brings into the workspace, see :mod:`hrcjax.tasks.observations`).
+            brings into the workspace, see :mod:`hrcjax.tasks.observations`); left out of
+            the task's equality, hash and repr.
 
     Tasks are immutable and hashable, so they can be static arguments of jitted functions.
     """
@@ -210,7 +211,10 @@ class Task:
     root: Node
     leaf_names: tuple[str, ...] = dataclasses.field(init=False)
     leaf_types: tuple[str, ...] = dataclasses.field(init=False)
-    metadata: Mapping[str, Any] = dataclasses.field(default_factory=dict, compare=False)
+    # Neither compared, hashed nor in the repr: a Task is a static argument of jitted
+    # functions, and user metadata of any size must cost nothing there.
+    metadata: Mapping[str, Any] = dataclasses.field(default_factory=dict, compare=False,
+                                                    repr=False)
 
     def __post_init__(self) -> None:
         _validate(self.root, "root", {})

@@ -22,7 +22,8 @@ em:
   iters: 50                  # EM iterations
   tol: null                  # early stop on a log-likelihood gain below this (null: never)
   restarts: 1                # random restarts (the best likelihood is kept)
-  init: random               # random, or data (data-driven start; for object features)
+  init: random               # random, data (data-driven start; for object features), or
+                             # hmmlearn (uniform start and transitions, random emissions)
   pseudocounts: {initial: 0, transition: 0, emission: 0}
 
 # --- defaults of every evaluation (each may be overridden inside an evaluation) ---------

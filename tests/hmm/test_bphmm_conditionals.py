@@ -1,20 +1,19 @@
-"""BP-HMM (hrcjax.hmm.bphmm): closed forms, brute force on tiny models, planted recovery.
+"""BP-HMM (hrcjax.hmm.bphmm), its conditionals: closed forms and brute force on tiny models.
 
 Every check is against something computed independently of the module: textbook conjugate
-formulas and SciPy densities, enumeration of all state paths of a tiny model, a forward-backward
-on the model with the inactive primitives removed, and planted truth.
+formulas and SciPy densities, enumeration of all state paths of a tiny model, and a
+forward-backward on the model with the inactive primitives removed. The sampler on planted
+data is in ``test_bphmm_sampler.py``, the Chapter 3 use in ``test_bphmm_granularity.py``.
 """
 
 from __future__ import annotations
-
-import itertools
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from bphmm_helpers import brute_loglik, random_state
 from scipy import special, stats
-from scipy.optimize import linear_sum_assignment
 
 from hrcjax.hmm import bphmm, core
 from hrcjax.hmm.bphmm.conjugate import log_gamma_draw
@@ -33,75 +32,6 @@ from hrcjax.hmm.bphmm.moves import birth_death_ratio
 from hrcjax.hmm.bphmm.sampler import make_data
 
 PRIOR = bphmm.BPHMMPrior()
-
-
-# --------------------------------------------------------------------------------------------
-# helpers
-
-
-def _random_state(rng: np.random.Generator, n: int, el: int, d: int, features: np.ndarray
-                  ) -> bphmm.BPHMMState:
-    b = rng.uniform(0.1, 0.9, el)
-    return bphmm.BPHMMState(
-        features=jnp.asarray(features, bool),
-        log_b=jnp.asarray(np.log(b), jnp.float32),
-        log1m_b=jnp.asarray(np.log1p(-b), jnp.float32),
-        means=jnp.asarray(rng.normal(0, 1.5, (el, d)), jnp.float32),
-        variances=jnp.asarray(rng.uniform(0.3, 1.5, (el, d)), jnp.float32),
-        eta=jnp.asarray(rng.gamma(1.0, 1.0, (n, el, el)) + 3 * np.eye(el), jnp.float32),
-        gamma=jnp.float32(2.0), beta=jnp.float32(1.0), kappa=jnp.float32(5.0))
-
-
-def _brute_loglik(x: np.ndarray, f: np.ndarray, st: bphmm.BPHMMState, i: int) -> float:
-    """log p(x_i | f, theta, eta_i) by enumerating every path over the active primitives."""
-    act = np.flatnonzero(f)
-    if act.size == 0:
-        return -np.inf
-    eta = np.asarray(st.eta[i], np.float64)[np.ix_(act, act)]
-    trans = eta / eta.sum(1, keepdims=True)
-    mu = np.asarray(st.means, np.float64)[act]
-    var = np.asarray(st.variances, np.float64)[act]
-    emis = stats.norm.logpdf(x[:, None, :], mu[None], np.sqrt(var)[None]).sum(-1)  # (T, A)
-    t = x.shape[0]
-    total = []
-    for path in itertools.product(range(act.size), repeat=t):
-        lp = -np.log(act.size) + emis[0, path[0]]
-        for s in range(1, t):
-            lp += np.log(trans[path[s - 1], path[s]]) + emis[s, path[s]]
-        total.append(lp)
-    return float(special.logsumexp(total))
-
-
-def _planted(seed: int, n: int = 6, t: int = 200, k: int = 5):
-    """N recordings, each a sticky walk over its own subset of K shared 2-D Gaussians."""
-    rng = np.random.default_rng(seed)
-    ang = np.arange(k) * 2 * np.pi / k
-    mu = np.stack([2.0 * np.cos(ang), 2.0 * np.sin(ang)], 1)
-    sub = np.zeros((n, k), bool)
-    for i in range(n):
-        sub[i, rng.choice(k, size=rng.integers(2, 4), replace=False)] = True
-    sub[np.arange(n), np.arange(n) % k] = True  # every primitive is used somewhere
-    z = np.zeros((n, t), int)
-    for i in range(n):
-        act = np.flatnonzero(sub[i])
-        s, tt = rng.choice(act), 0
-        while tt < t:
-            ln = rng.integers(15, 40)
-            z[i, tt:tt + ln] = s
-            tt += ln
-            others = act[act != s]
-            s = rng.choice(others) if others.size else s
-    x = mu[z] + 0.3 * rng.standard_normal((n, t, 2))
-    feats = np.stack([np.isin(np.arange(k), np.unique(zi)) for zi in z])  # what is used
-    return x.astype(np.float32), z, feats, mu
-
-
-def _match(z_true: np.ndarray, z_est: np.ndarray, k: int, el: int) -> tuple[float, np.ndarray]:
-    """Hamming distance after Hungarian matching and the matched slot of each true primitive."""
-    conf = np.zeros((k, el))
-    np.add.at(conf, (z_true.ravel(), z_est.ravel()), 1)
-    rows, cols = linear_sum_assignment(-conf)
-    return 1.0 - conf[rows, cols].sum() / z_true.size, cols[np.argsort(rows)]
 
 
 # --------------------------------------------------------------------------------------------
@@ -207,7 +137,7 @@ def test_masked_forward_backward_equals_model_without_inactive_states():
     rng = np.random.default_rng(5)
     n, t, el, d = 3, 9, 5, 2
     feats = np.array([[1, 0, 1, 1, 0], [0, 1, 0, 0, 0], [1, 1, 1, 0, 1]], bool)
-    st = _random_state(rng, n, el, d, feats)
+    st = random_state(rng, n, el, d, feats)
     x = rng.normal(0, 1.5, (n, t, d)).astype(np.float32)
     mask = np.arange(t)[None] < np.array([9, 6, 7])[:, None]
     got = bphmm.masked_posteriors(st, x, mask)
@@ -234,7 +164,7 @@ def test_ffbs_draws_match_smoothed_marginals():
     rng = np.random.default_rng(6)
     el, t = 4, 6
     feats = np.array([[1, 1, 0, 1]], bool)
-    st = _random_state(rng, 1, el, 1, feats)
+    st = random_state(rng, 1, el, 1, feats)
     x = rng.normal(0, 1.5, (1, t, 1)).astype(np.float32)
     mask = np.arange(t)[None] < 5
     smoothed = np.asarray(bphmm.masked_posteriors(st, x, mask).smoothed[0])
@@ -252,12 +182,12 @@ def test_flip_log_ratios_equal_brute_force_marginal_likelihoods():
     rng = np.random.default_rng(8)
     n, t, el = 2, 4, 3
     feats = np.array([[1, 0, 1], [0, 1, 0]], bool)
-    st = _random_state(rng, n, el, 1, feats)
+    st = random_state(rng, n, el, 1, feats)
     x = rng.normal(0, 1.5, (n, t, 1)).astype(np.float32)
     got = np.asarray(bphmm.flip_log_ratios(st, x))
     lb, l1b = np.asarray(st.log_b, np.float64), np.asarray(st.log1m_b, np.float64)
     for i in range(n):
-        cur = _brute_loglik(x[i].astype(np.float64), feats[i], st, i)
+        cur = brute_loglik(x[i].astype(np.float64), feats[i], st, i)
         np.testing.assert_allclose(bphmm.marginal_log_likelihoods(st, x)[i], cur, rtol=1e-5)
         for k in range(el):
             new = feats[i].copy()
@@ -266,7 +196,7 @@ def test_flip_log_ratios_equal_brute_force_marginal_likelihoods():
                 assert got[i, k] == -np.inf
                 continue
             prior = lb[k] - l1b[k] if new[k] else l1b[k] - lb[k]
-            want = _brute_loglik(x[i].astype(np.float64), new, st, i) - cur + prior
+            want = brute_loglik(x[i].astype(np.float64), new, st, i) - cur + prior
             np.testing.assert_allclose(got[i, k], want, rtol=1e-4, atol=1e-4)
 
 
@@ -274,7 +204,7 @@ def test_birth_and_death_ratios_equal_brute_force():
     rng = np.random.default_rng(9)
     n, t, el, width = 2, 6, 3, 3
     feats = np.array([[1, 0, 0], [1, 1, 0]], bool)  # slot 2 unused, slot 1 only in recording 1
-    st = _random_state(rng, n, el, 1, feats)
+    st = random_state(rng, n, el, 1, feats)
     x = rng.normal(0, 1.5, (n, t, 1)).astype(np.float32)
     pr = bphmm.BPHMMPrior(kappa0=0.5, a0=3.0, b0=0.6)
     theta_new = np.array([[0.4], [0.0]]), np.array([[0.8], [1.0]])
@@ -304,15 +234,15 @@ def test_birth_and_death_ratios_equal_brute_force():
     mu_b, v_b = theta_new[0][0, 0], theta_new[1][0, 0]
     born = st._replace(means=st.means.at[2, 0].set(mu_b), variances=st.variances.at[2, 0].set(v_b))
     x0 = x[0].astype(np.float64)
-    want_birth = (_brute_loglik(x0, np.array([1, 0, 1], bool), born, 0)
-                  - _brute_loglik(x0, feats[0], st, 0) + lbr + log_prior(mu_b, v_b)
+    want_birth = (brute_loglik(x0, np.array([1, 0, 1], bool), born, 0)
+                  - brute_loglik(x0, feats[0], st, 0) + lbr + log_prior(mu_b, v_b)
                   - log_q(0, mu_b, v_b))
     np.testing.assert_allclose(got[0], want_birth, rtol=1e-4, atol=1e-3)
     # death of slot 1 in recording 1 (its only user)
     mu_o, v_o = float(st.means[1, 0]), float(st.variances[1, 0])
     x1 = x[1].astype(np.float64)
-    want_death = (_brute_loglik(x1, np.array([1, 0, 0], bool), st, 1)
-                  - _brute_loglik(x1, feats[1], st, 1) - lbr + log_q(1, mu_o, v_o)
+    want_death = (brute_loglik(x1, np.array([1, 0, 0], bool), st, 1)
+                  - brute_loglik(x1, feats[1], st, 1) - lbr + log_q(1, mu_o, v_o)
                   - log_prior(mu_o, v_o))
     np.testing.assert_allclose(got[1], want_death, rtol=1e-4, atol=1e-3)
     # a slot used by another recording is neither a birth nor a death
@@ -344,9 +274,9 @@ def test_compact_marginal_likelihoods_equal_brute_force():
     rng = np.random.default_rng(21)
     n, t, el = 3, 4, 5
     feats = np.array([[1, 0, 1, 0, 0], [0, 0, 0, 1, 0], [1, 1, 0, 0, 1]], bool)
-    st = _random_state(rng, n, el, 1, feats)
+    st = random_state(rng, n, el, 1, feats)
     x = rng.normal(0, 1.5, (n, t, 1)).astype(np.float32)
-    want = [_brute_loglik(x[i].astype(np.float64), feats[i], st, i) for i in range(n)]
+    want = [brute_loglik(x[i].astype(np.float64), feats[i], st, i) for i in range(n)]
     data = _data(x)
     for cap, overflow in ((3, False), (4, False), (2, True), (1, True)):
         lik, over = _in_chain(lambda f, cap=cap: batch_logliks(
@@ -362,7 +292,7 @@ def test_compact_marginal_likelihoods_equal_brute_force():
         data, f, st.eta, st.means, st.variances, Passes(1)))(f_two)
     assert bool(over)
     np.testing.assert_allclose(
-        lik, [_brute_loglik(x[i].astype(np.float64), np.asarray(f_two[i]), st, i)
+        lik, [brute_loglik(x[i].astype(np.float64), np.asarray(f_two[i]), st, i)
               for i in range(n)], rtol=1e-5)
     # per-recording emission tables (a proposed birth): recording 2's slot 3 replaced
     means = jnp.broadcast_to(st.means, (n, el, 1)).at[2, 3, 0].set(-0.7)
@@ -370,7 +300,7 @@ def test_compact_marginal_likelihoods_equal_brute_force():
     f2 = st.features.at[2, 3].set(True)
     lik, over = _in_chain(lambda: batch_logliks(data, f2, st.eta, means, var, Passes(4)))()
     born = st._replace(means=st.means.at[3, 0].set(-0.7), variances=st.variances.at[3, 0].set(0.5))
-    want2 = _brute_loglik(x[2].astype(np.float64), np.asarray(f2[2]), born, 2)
+    want2 = brute_loglik(x[2].astype(np.float64), np.asarray(f2[2]), born, 2)
     assert not bool(over)
     np.testing.assert_allclose(lik[2], want2, rtol=1e-5)
     np.testing.assert_allclose(lik[:2], want[:2], rtol=1e-5)
@@ -378,7 +308,7 @@ def test_compact_marginal_likelihoods_equal_brute_force():
     lengths = np.array([4, 2, 3])
     mask = np.arange(t)[None] < lengths[:, None]
     data = _data(np.where(mask[..., None], x, 0.0), mask)
-    want3 = [_brute_loglik(x[i, :lengths[i]].astype(np.float64), feats[i], st, i)
+    want3 = [brute_loglik(x[i, :lengths[i]].astype(np.float64), feats[i], st, i)
              for i in range(n)]
     for buckets in (1, 2, 3):
         plan = Passes(3, bphmm.length_buckets_of(lengths, buckets))
@@ -391,7 +321,7 @@ def test_compact_ffbs_draws_match_smoothed_marginals():
     rng = np.random.default_rng(6)
     el, t = 6, 6
     feats = np.array([[1, 0, 1, 0, 0, 1]], bool)
-    st = _random_state(rng, 1, el, 1, feats)
+    st = random_state(rng, 1, el, 1, feats)
     x = rng.normal(0, 1.5, (1, t, 1)).astype(np.float32)
     mask = np.arange(t)[None] < 5
     smoothed = np.asarray(bphmm.masked_posteriors(st, x, mask).smoothed[0])
@@ -414,7 +344,7 @@ def test_compact_birth_and_death_ratios_equal_the_full_ones():
     feats = rng.uniform(size=(n, el)) < 0.4
     feats[:, 0] = True
     feats[:, 5] = False  # an unused slot: births there
-    st = _random_state(rng, n, el, 2, feats)
+    st = random_state(rng, n, el, 2, feats)
     x = rng.normal(0, 1.5, (n, t, 2)).astype(np.float32)
     data = _data(x)
     picks = jnp.asarray([5, 1, 2, 5])
@@ -432,31 +362,6 @@ def test_compact_birth_and_death_ratios_equal_the_full_ones():
         np.testing.assert_allclose(got[1], full[1], rtol=1e-5)  # the new likelihoods
         assert bool(got[-1]) == (int(np.asarray(full[3]).sum(-1).max()) > cap)
 
-
-def test_fit_with_max_active_follows_the_full_chain():
-    # same key, same chain: compact passes change only float rounding (features identical,
-    # joint within float32 noise), with and without overflowing passes
-    x, _, _, _ = _planted(0, n=5, t=80)
-    mask = np.arange(80)[None] < np.array([80, 47, 66, 30, 71])[:, None]  # ragged
-    x = np.where(mask[..., None], x, 0.0)
-    kw = dict(num_primitives=8, num_sweeps=8, num_chains=2, num_flip_moves=3)
-    ref = bphmm.fit(jax.random.key(4), x, mask, **kw)
-    assert np.all(np.asarray(ref.trace.overflows) == 0)
-    # counts entering the sweeps; within a sweep flips and births add at most 3 + 1
-    most = int(np.asarray(ref.trace.feature_counts).max())
-    hi, lo = most + 4, most - 1
-    for cap, buckets in ((hi, 3), (lo, 2)):
-        got = bphmm.fit(jax.random.key(4), x, mask, max_active=cap, length_buckets=buckets,
-                        **kw)
-        np.testing.assert_array_equal(np.asarray(got.last.features),
-                                      np.asarray(ref.last.features))
-        np.testing.assert_allclose(got.trace.log_joint, ref.trace.log_joint, rtol=1e-5)
-        over = int(np.asarray(got.trace.overflows).sum())
-        assert (over > 0) == (cap == lo), (cap, over)
-    with pytest.raises(ValueError, match="max_active"):
-        bphmm.fit(jax.random.key(0), x, max_active=0, **kw)
-    with pytest.raises(ValueError, match="length_buckets"):
-        bphmm.fit(jax.random.key(0), x, max_active=3, length_buckets=0, **kw)
 
 
 def test_length_buckets_partition_the_recordings_by_length():
@@ -476,52 +381,6 @@ def test_length_buckets_partition_the_recordings_by_length():
     assert bphmm.length_buckets_of(lengths, 3)[0] == ((1, 4, 5), 9)
 
 
-# --------------------------------------------------------------------------------------------
-# the sampler on planted data
-
-FIT_KW = dict(num_primitives=12, num_sweeps=80, num_chains=3)
-
-
-@pytest.fixture(scope="module")
-def planted_fits():
-    out = []
-    for seed in (0, 1):
-        x, z, feats, mu = _planted(seed)
-        out.append((x, z, feats, mu, bphmm.fit(jax.random.key(seed), x, **FIT_KW)))
-    return out
-
-
-def _assert_recovered(res, x, z, feats) -> list[np.ndarray]:
-    """Every chain's last sample: Hamming < 10% of the matched Viterbi paths and >= 90% of the
-    feature matrix right; returns the chains' estimated feature matrices."""
-    k, el = feats.shape[1], FIT_KW["num_primitives"]
-    out = []
-    for c in range(FIT_KW["num_chains"]):
-        st = bphmm.select(res, "last", c)
-        ham, slot = _match(z, np.asarray(bphmm.training_states(st, x)), k, el)
-        assert ham < 0.10, (c, ham)
-        f_est = np.asarray(st.features)
-        assert (f_est[:, slot] == feats).mean() >= 0.9, (c, f_est, feats)
-        out.append(f_est)
-    return out
-
-
-def test_planted_primitives_recovered_from_several_seeds(planted_fits):
-    for x, z, feats, _, res in planted_fits:
-        for f_est in _assert_recovered(res, x, z, feats):
-            # nothing much beyond the planted primitives stays in use
-            assert f_est.any(0).sum() <= feats.shape[1] + 1
-
-
-@pytest.mark.slow
-def test_planted_primitives_recovered_under_the_npbayeshmm_prior():
-    # the Chapter 3 default (thesis profile): NPBayesHMM's broad prior, beta, gamma and kappa
-    # resampled; the planted truth is recovered as under the tighter default prior
-    kw = dict(FIT_KW, prior=bphmm.NPBAYESHMM_PRIOR, resample=bphmm.NPBAYESHMM_RESAMPLE)
-    for seed in (0, 1):
-        x, z, feats, _ = _planted(seed)
-        _assert_recovered(bphmm.fit(jax.random.key(seed), x, **kw), x, z, feats)
-
 
 @pytest.mark.parametrize("d", [1, 3, 6])
 def test_npbayeshmm_prior_is_the_inverse_wishart_variance_marginal(d):
@@ -535,112 +394,3 @@ def test_npbayeshmm_prior_is_the_inverse_wishart_variance_marginal(d):
     assert (pr.mu0, pr.kappa0, pr.gamma, pr.beta, pr.alpha, pr.kappa) == (0, 1, 5, 1, 1, 25)
     assert set(bphmm.NPBAYESHMM_RESAMPLE) <= set(bphmm.RESAMPLABLE)
 
-
-def test_traces_and_reproducibility(planted_fits):
-    x, _, _, _, res = planted_fits[0]
-    s, c, n = FIT_KW["num_sweeps"], FIT_KW["num_chains"], x.shape[0]
-    tr = res.trace
-    assert tr.log_joint.shape == (c, s) and tr.feature_counts.shape == (c, s, n)
-    assert np.all(np.isfinite(np.asarray(tr.log_joint)))
-    np.testing.assert_array_equal(np.asarray(tr.feature_counts)[:, 0], 2)  # init_features
-    assert np.all(np.asarray(tr.feature_counts) >= 1)
-    assert np.all(np.asarray(tr.num_active) <= FIT_KW["num_primitives"])
-    # the chain climbs from its start; the MAP is the best traced state
-    lj = np.asarray(tr.log_joint)
-    assert np.all(lj[:, -10:].mean(1) > lj[:, 0])
-    np.testing.assert_allclose(res.map_log_joint, lj.max(1), rtol=1e-6)
-    assert int(res.best_chain) == int(np.argmax(lj.max(1)))
-    again = bphmm.fit(jax.random.key(0), x, **FIT_KW)
-    np.testing.assert_array_equal(np.asarray(again.trace.log_joint), lj)
-    np.testing.assert_array_equal(np.asarray(again.last.features), np.asarray(res.last.features))
-    # the traced joint of the state entering a sweep equals log_joint() of that state
-    st_map = bphmm.select(res, "map")
-    np.testing.assert_allclose(bphmm.log_joint(st_map, x), res.map_log_joint[res.best_chain],
-                               rtol=1e-4)
-
-
-def test_decode_held_out_recordings(planted_fits):
-    x, z, feats, mu, res = planted_fits[0]
-    st = bphmm.select(res, "last")
-    k, el = feats.shape[1], FIT_KW["num_primitives"]
-    _, slot = _match(z, np.asarray(bphmm.training_states(st, x)), k, el)
-    # held-out recordings from the same primitives (another seed's walks on the same means)
-    x2, z2, feats2, _ = _planted(11, n=3)
-    for method in ("all", "features"):
-        path, f_hat = bphmm.decode(st, x2, method=method, return_features=True)
-        path = np.asarray(path)
-        ham = 1.0 - (path == slot[z2]).mean()
-        assert ham < 0.10, (method, ham)
-    np.testing.assert_array_equal(np.asarray(f_hat)[:, slot], feats2)
-
-
-def test_fit_validates_arguments():
-    x = np.zeros((2, 5, 1), np.float32)
-    with pytest.raises(ValueError, match="num_primitives"):
-        bphmm.fit(jax.random.key(0), x, num_primitives=0)
-    with pytest.raises(ValueError, match="init_features"):
-        bphmm.fit(jax.random.key(0), x, num_primitives=3, init_features=4)
-    with pytest.raises(ValueError, match="num_flip_moves"):
-        bphmm.fit(jax.random.key(0), x, num_primitives=3, num_flip_moves=4)
-    with pytest.raises(ValueError, match="resample"):
-        bphmm.fit(jax.random.key(0), x, resample=("alpha",))
-    with pytest.raises(ValueError, match="prior.kappa0"):
-        bphmm.fit(jax.random.key(0), x, prior=bphmm.BPHMMPrior(kappa0=-1.0))
-    with pytest.raises(ValueError, match="obs"):
-        bphmm.fit(jax.random.key(0), np.full((2, 5, 1), np.nan))
-    with pytest.raises(ValueError, match="mask"):
-        bphmm.fit(jax.random.key(0), x, mask=np.ones((2, 4), bool))
-    with pytest.raises(ValueError, match="method"):
-        st = _random_state(np.random.default_rng(0), 2, 3, 1, np.ones((2, 3), bool))
-        bphmm.decode(st, x, method="viterbi")
-
-
-def test_learn_primitives_with_the_bphmm():
-    from hrcjax.primitives import granularity as gr
-    from hrcjax.primitives import mocap
-
-    data = mocap.simulate(3, num_participants=3, total_trials=None, min_trials=2, max_trials=2,
-                          time_scale=0.15)
-    train, test = mocap.holdout_split(data.participant, 0)
-    opts = dict(num_primitives=10, num_sweeps=15, num_flip_moves=4)
-    model = gr.learn_primitives(jax.random.key(0), data, train, stride=4, method="bphmm",
-                                bphmm_options=opts)
-    g, n, t = model.states.shape
-    assert (g, n, t) == (3, data.num_trials, data.labels.shape[1]) and model.method == "bphmm"
-    assert np.all(model.states[:, ~data.mask] == -1)
-    valid = model.states[:, data.mask]
-    assert np.all((valid >= 0) & (valid < 10))
-    assert model.objective.shape == (3, 15) and model.num_active_trace.shape == (3, 15)
-    # every decoded primitive is one the sample uses, and they number num_primitives
-    for i in range(g):
-        seen = np.unique(model.states[i, train][data.mask[train]])
-        assert seen.size <= model.num_primitives[i] <= 10
-    with pytest.raises(ValueError, match="bphmm_options"):
-        gr.learn_primitives(jax.random.key(0), data, train, method="bphmm",
-                            bphmm_options={"num_state": 3})
-
-
-def test_learn_primitives_resumes_from_kept_group_fits(tmp_path, monkeypatch):
-    from hrcjax.io.units import UnitStore
-    from hrcjax.primitives import granularity as gr
-    from hrcjax.primitives import mocap
-
-    data = mocap.simulate(4, num_participants=2, total_trials=None, min_trials=2, max_trials=2,
-                          time_scale=0.1)
-    train, _ = mocap.holdout_split(data.participant, 0)
-    kw = dict(stride=4, method="bphmm",
-              bphmm_options=dict(num_primitives=6, num_sweeps=4, num_flip_moves=2))
-    store = UnitStore(tmp_path, "digest-1")
-    first = gr.learn_primitives(jax.random.key(1), data, train, store=store, **kw)
-    files = sorted(p.name for p in (tmp_path / ".units").glob("unit-*.npz"))
-    assert len(files) == 3, files
-    (tmp_path / ".units" / files[1]).unlink()  # as if stopped after two groups
-    calls = []
-    real_fit = bphmm.fit
-    monkeypatch.setattr(bphmm, "fit", lambda *a, **k: calls.append(1) or real_fit(*a, **k))
-    resumed = gr.learn_primitives(jax.random.key(1), data, train, store=store, **kw)
-    assert len(calls) == 1  # only the missing group ran again
-    np.testing.assert_array_equal(resumed.states, first.states)
-    np.testing.assert_array_equal(resumed.objective, first.objective)
-    np.testing.assert_array_equal(resumed.params.means, first.params.means)
-    np.testing.assert_array_equal(resumed.num_primitives, first.num_primitives)
