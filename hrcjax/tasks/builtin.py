@@ -29,11 +29,14 @@ from __future__ import annotations
 from pathlib import Path
 
 from hrcjax.tasks.htm import Leaf, Parallel, Sequential, Task, load_task
-from hrcjax.tasks.preference_sets import (
-    JointPreferenceSet,
-    PositionRule,
-    PreferenceSet,
-    load_preferences,
+from hrcjax.tasks.preference_sets.builtin_sets import (  # re-exported
+    BEHAVIOURS_SEC41,
+    BEHAVIOURS_SEC42,
+    HUMAN_ACTIONS,
+    PREFERENCE_NAMES,
+    ROBOT_ACTIONS,
+    gather_leaf,
+    get_preferences,
 )
 
 __all__ = [
@@ -48,42 +51,8 @@ __all__ = [
     "get_preferences",
 ]
 
-BEHAVIOURS_SEC41: tuple[str, ...] = (
-    "bring back brackets",
-    "bring front brackets",
-    "bring dowel",
-    "bring screwdriver",
-    "hold",
-    "bring seat",
-    "bring back",
-)
-"""The 7 supportive behaviours of Sec 4.1 (Tables 4.1, 4.2)."""
-
-BEHAVIOURS_SEC42: tuple[str, ...] = (
-    "bring back bracket",
-    "bring front bracket",
-    "bring top bracket",
-    "bring dowel",
-    "bring long dowel",
-    "bring seat",
-    "bring back",
-    "bring screwdriver",
-    "hold",
-    "no action",
-)
-"""The 10 supportive behaviours of Sec 4.2 (Table 4.3), "no action" included."""
-
-_SHARED_ACTIONS = BEHAVIOURS_SEC42[:8]
-ROBOT_ACTIONS: tuple[str, ...] = (*_SHARED_ACTIONS, "hold", "no action")
-"""Ch 5 robot actions: the 8 shared ones, plus hold and no action (robot only)."""
-HUMAN_ACTIONS: tuple[str, ...] = (*_SHARED_ACTIONS, "no action")
-"""Ch 5 human actions: the 8 shared ones plus no action."""
-
 _LEGS = (1, 2, 3, 4)
-
-
-def _gather(k: int) -> str:
-    return f"gather parts leg {k}"
+_gather = gather_leaf
 
 
 def _simple_parts() -> tuple[list[Sequential], Parallel]:
@@ -184,94 +153,6 @@ def get_task(name: str) -> Task:
     raise KeyError(f"unknown task {name!r}; built-in tasks: {', '.join(TASK_NAMES)}")
 
 
-# --------------------------------------------------------------------------------------------
-# Preference sets
-
-_GATHERS = tuple(_gather(k) for k in _LEGS)
-
-
-def _user1() -> PreferenceSet:
-    labels: dict[str, tuple[str, ...]] = {}
-    for k in _LEGS:
-        labels[_gather(k)] = (f"bring {_bracket(k)}s", "bring dowel")
-        labels[f"assemble leg {k}"] = ("hold",)
-    labels.update({"gather parts seat": ("bring seat",), "gather parts back": ("bring back",),
-                   "assemble seat": (), "assemble back": ()})
-    rules = (PositionRule(("bring screwdriver",), _GATHERS, _GATHERS, rank=1),)
-    return PreferenceSet("user1", BEHAVIOURS_SEC41, labels, rules)
-
-
-def _user2() -> PreferenceSet:
-    labels: dict[str, tuple[str, ...]] = {
-        _gather(1): ("bring front brackets", "bring dowel"),
-        _gather(2): (),
-        _gather(3): ("bring dowel",),
-        _gather(4): ("bring back brackets", "bring dowel"),
-        **{f"assemble leg {k}": ("hold",) for k in _LEGS},
-        "gather parts seat": ("bring seat",),
-        "gather parts back": ("bring back",),
-        "assemble seat": (),
-        "assemble back": (),
-    }
-    rules = (
-        PositionRule(("bring screwdriver",), _GATHERS, _GATHERS, rank=3),
-        PositionRule(("bring back brackets",), ("assemble leg 4",), _GATHERS, rank=2,
-                     ref=_gather(4)),
-    )
-    return PreferenceSet("user2", BEHAVIOURS_SEC41, labels, rules)
-
-
-def _sb_base() -> dict[str, tuple[str, ...]]:
-    return {
-        **{_gather(k): (f"bring {_bracket(k)}", "bring dowel") for k in _LEGS},
-        "gather parts seat": ("bring seat",),
-        "assemble seat": ("hold",),
-        "gather parts back left": ("bring top bracket", "bring dowel"),
-        "gather parts back right": ("bring top bracket", "bring dowel"),
-        "gather parts back top": ("bring back", "bring long dowel"),
-        "assemble back": ("hold",),
-    }
-
-
-def _sb() -> PreferenceSet:
-    rules = (PositionRule(("bring screwdriver",), _GATHERS, _GATHERS, rank=3),)
-    return PreferenceSet("SB", BEHAVIOURS_SEC42, _sb_base(), rules, no_action="no action")
-
-
-def _sb_prime() -> PreferenceSet:
-    labels = _sb_base()
-    labels.update({"gather parts back top": ("bring back", "bring long dowel", "hold"),
-                   "assemble seat": (), "assemble back": ()})
-    rules = (
-        PositionRule(("bring screwdriver",), _GATHERS, _GATHERS, rank=1),
-        PositionRule(("hold",), _GATHERS, _GATHERS, rank=4),
-    )
-    return PreferenceSet("SB'", BEHAVIOURS_SEC42, labels, rules, no_action="no action")
-
-
-def _joint() -> JointPreferenceSet:
-    none = "no action"
-    pairs = {
-        _gather(1): (("bring front bracket", "bring dowel"),),
-        _gather(2): (("bring front bracket", "bring dowel"),),
-        _gather(3): (("bring dowel", none), (none, "bring screwdriver"),
-                     ("bring back bracket", none)),
-        _gather(4): (("bring dowel", none), ("bring back bracket", none)),
-        "gather parts seat": (("bring seat", none),),
-        "assemble seat": (("hold", none),),
-        "gather parts back right": (("bring dowel", "bring top bracket"),),
-        "gather parts back left": (("bring top bracket", "bring dowel"),),
-        "gather parts back top": (("bring long dowel", "bring back"),),
-        "assemble back": ((none, none),),
-    }
-    return JointPreferenceSet("joint", ROBOT_ACTIONS, HUMAN_ACTIONS, pairs)
-
-
-_PREF_BUILDERS = {"user1": _user1, "user2": _user2, "SB": _sb, "SB'": _sb_prime,
-                  "joint": _joint}
-PREFERENCE_NAMES: tuple[str, ...] = tuple(_PREF_BUILDERS)
-_PREF_ALIASES = {"user 1": "user1", "user 2": "user2", "sb": "SB", "sb'": "SB'",
-                 "SB_prime": "SB'", "sb_prime": "SB'", "table5.2": "joint"}
 
 DEFAULT_PREFERENCES: dict[str, str] = {
     "chair_simple": "user1",
@@ -280,15 +161,3 @@ DEFAULT_PREFERENCES: dict[str, str] = {
     "chair": "SB",
 }
 """The preference set each built-in task is used with by default."""
-
-
-def get_preferences(name: str) -> PreferenceSet | JointPreferenceSet:
-    """A built-in preference set by name (see the module docstring), or a file's path."""
-    key = _PREF_ALIASES.get(name, name)
-    if key in _PREF_BUILDERS:
-        return _PREF_BUILDERS[key]()
-    if Path(name).suffix.lower() in (".json", ".yaml", ".yml") and Path(name).exists():
-        return load_preferences(name)
-    raise KeyError(
-        f"unknown preference set {name!r}; built-in sets: {', '.join(PREFERENCE_NAMES)}"
-    )

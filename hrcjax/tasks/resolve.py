@@ -10,6 +10,9 @@ through :func:`resolve_task` / :func:`resolve_preferences`, as the command line 
 :class:`~hrcjax.tasks.htm.Task` / :class:`~hrcjax.tasks.preference_sets.PreferenceSet` /
 :class:`~hrcjax.tasks.preference_sets.JointPreferenceSet` are accepted alike. Files are read on
 every call; errors name the argument, and a file's own errors name the file.
+:func:`resolve_preferences` lives with the built-in sets
+(:mod:`hrcjax.tasks.preference_sets.builtin_sets`), so that the preference-set functions of
+:mod:`hrcjax.tasks.preference_sets` resolve their argument too.
 """
 
 from __future__ import annotations
@@ -17,24 +20,15 @@ from __future__ import annotations
 import os
 from typing import Any
 
-from hrcjax.tasks.builtin import PREFERENCE_NAMES, TASK_NAMES, get_preferences, get_task
+from hrcjax.tasks.builtin import TASK_NAMES, get_task
 from hrcjax.tasks.htm import Task, load_task
-from hrcjax.tasks.preference_sets import (
-    JointPreferenceSet,
-    PreferenceSet,
-    load_preferences,
-)
+from hrcjax.tasks.preference_sets.builtin_sets import PreferencesLike, resolve_preferences
 
-__all__ = ["TaskLike", "PreferencesLike", "resolve_task", "resolve_preferences"]
+__all__ = ["PreferencesLike", "TaskLike", "resolve_preferences", "resolve_task"]
 
 TaskLike = Task | str | os.PathLike
 """What a task argument accepts: a :class:`Task`, a built-in task name or a task file's path."""
 
-PreferencesLike = PreferenceSet | JointPreferenceSet | str | os.PathLike
-"""What a preference-set argument accepts: a (joint) preference set, a built-in name or a
-preference file's path."""
-
-_SUFFIXES = (".json", ".yaml", ".yml")
 
 
 def _as_text(value: Any, argument: str, kinds: str) -> str:
@@ -63,29 +57,3 @@ def resolve_task(task: TaskLike, *, argument: str = "task") -> Task:
     except KeyError:
         raise ValueError(f"{argument}={text!r} is neither a built-in task "
                          f"({', '.join(TASK_NAMES)}) nor an existing task file") from None
-
-
-def resolve_preferences(prefs: PreferencesLike, *,
-                        argument: str = "prefs") -> PreferenceSet | JointPreferenceSet:
-    """A preference set from a :class:`PreferenceSet` / :class:`JointPreferenceSet`, a
-    built-in name (:data:`hrcjax.tasks.PREFERENCE_NAMES` and its aliases) or a preference
-    file's path (``.json``, ``.yaml``, ``.yml``). ``argument``: the name the errors give it.
-
-    Raises:
-        TypeError: ``prefs`` is none of these.
-        ValueError: a string that is neither a built-in name nor an existing file (or a file
-            that is not a valid preference set: the message names the file).
-    """
-    if isinstance(prefs, PreferenceSet | JointPreferenceSet):
-        return prefs
-    text = _as_text(prefs, argument, "a PreferenceSet, a JointPreferenceSet, a built-in "
-                    "preference-set name or a preference file's path")
-    if os.path.isfile(text):
-        return load_preferences(text)
-    try:
-        return get_preferences(text)
-    except KeyError:
-        where = ("no such file" if text.lower().endswith(_SUFFIXES)
-                 else f"built-in sets: {', '.join(PREFERENCE_NAMES)}")
-        raise ValueError(f"{argument}={text!r} is neither a built-in preference set nor an "
-                         f"existing preference file ({where})") from None

@@ -18,6 +18,9 @@ from hrcjax.tasks.datasets import make_dataset
 from hrcjax.tasks.htm import task_from_dict
 from hrcjax.tasks.preference_sets import (
     JointPreferenceSet,
+    compile_preferences,
+    joint_pair_table,
+    labels_to_names,
     preferences_from_dict,
     save_preferences,
 )
@@ -126,3 +129,29 @@ def test_datasets_and_scoring_take_names_and_paths(files):
     got = score_recordings(model, rec, labels, leaves=leaves, task=files["task"],
                            preferences=files["labels"])
     assert got.errors == want.errors and "tolerant" in got.errors
+
+
+def test_preference_set_functions_take_names_and_paths(files):
+    # the arrays from a path or a name equal those from the object, entry by entry
+    chair = get_task("chair")
+    want = compile_preferences(get_preferences("SB"), chair)
+    for arg in ("SB", "sb"):
+        got = compile_preferences(arg, chair)
+        for a, b in zip(jax.tree.leaves(got), jax.tree.leaves(want), strict=True):
+            np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    got = compile_preferences(files["labels"], TASK)
+    assert np.asarray(got.base).tolist() == [[1, 0, 0], [0, 1, 0], [0, 0, 1]]
+    assert labels_to_names(str(files["labels"]), [0.0, 1.0, 1.0]) == ["y", "z"]
+    pairs, counts = joint_pair_table(files["pairs"], TASK)
+    assert counts.tolist() == [1, 1, 2]
+    assert pairs[2].tolist() == [[0, 0], [1, 0]]  # ("x", "u"), ("y", "u")
+    t_obj, c_obj = joint_pair_table(get_preferences("joint"), chair)
+    t_name, c_name = joint_pair_table("joint", chair)
+    np.testing.assert_array_equal(t_obj, t_name)
+    np.testing.assert_array_equal(c_obj, c_name)
+    with pytest.raises(TypeError, match="JointPreferenceSet"):
+        joint_pair_table("SB", chair)
+    with pytest.raises(TypeError, match="expected a PreferenceSet"):
+        compile_preferences("joint", chair)
+    with pytest.raises(ValueError, match="neither a built-in preference set"):
+        labels_to_names("no such set", [1.0])

@@ -25,7 +25,8 @@ The package, one concept per module (every public name is re-exported here):
   may come next after a set of completed leaves; :func:`prefix_done`: those sets along recorded
   trajectories;
 - :mod:`~hrcjax.tasks.htm.files` -- :func:`task_to_dict`, :func:`task_from_dict`,
-  :func:`load_task`, :func:`save_task`: the JSON and YAML file format, documented in the README.
+  :func:`load_task`, :func:`save_task`: the JSON and YAML file format
+  (``docs/file_formats.md``).
 
 Trees are at most :data:`MAX_DEPTH` levels deep. Validation and reading a task file are
 iterative and refuse a deeper tree (or a file too deep for the JSON / YAML parsers, which

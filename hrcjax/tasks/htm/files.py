@@ -1,4 +1,4 @@
-"""Task files: an HTM as plain data, and its JSON / YAML files (format in the README).
+"""Task files: an HTM as plain data, and its JSON / YAML files (format in ``docs/file_formats.md``).
 
 Reading is iterative: a task file nested deeper than :data:`~hrcjax.tasks.htm.nodes.MAX_DEPTH`
 tree levels (or too deep for the JSON / YAML parsers, which recurse) raises an
@@ -158,7 +158,7 @@ def _node_from_dict(d: Any, path: str) -> Node:
 
 
 def task_to_dict(task: Task) -> dict[str, Any]:
-    """The task as plain data: ``{"name", "root", ["metadata"]}`` (see the README)."""
+    """The task as plain data: ``{"name", "root", ["metadata"]}`` (see ``docs/file_formats.md``)."""
     d: dict[str, Any] = {"name": task.name, "root": _node_to_dict(task.root)}
     if task.metadata:
         d["metadata"] = dict(task.metadata)

@@ -20,7 +20,7 @@ Label matrices follow the observation layout: a trajectory of ``T`` leaves gives
 the behaviours wanted during leaf ``t``. All label functions are jittable and vmapped over
 trajectories.
 
-File format (JSON or YAML), see the README::
+File format (JSON or YAML), see ``docs/file_formats.md``::
 
     {"name": "SB", "kind": "labels", "behaviours": [...], "no_action": "no action",
      "labels": {"gather parts leg 1": ["bring front bracket", "bring dowel"], ...},
@@ -32,9 +32,14 @@ File format (JSON or YAML), see the README::
 
 The package: :mod:`~hrcjax.tasks.preference_sets.sets` (the data types),
 :mod:`~hrcjax.tasks.preference_sets.labels` (compiled arrays and label matrices),
-:mod:`~hrcjax.tasks.preference_sets.files` (the files); every public name is re-exported here.
+:mod:`~hrcjax.tasks.preference_sets.files` (the files),
+:mod:`~hrcjax.tasks.preference_sets.builtin_sets` (the thesis's sets and
+:func:`resolve_preferences`: a set, a built-in name or a file's path, wherever a preference set
+is taken); the public names of the first three, and ``resolve_preferences``, are re-exported
+here.
 """
 
+from hrcjax.tasks.preference_sets.builtin_sets import PreferencesLike, resolve_preferences
 from hrcjax.tasks.preference_sets.files import (
     load_preferences,
     preferences_from_dict,
@@ -52,6 +57,8 @@ from hrcjax.tasks.preference_sets.labels import (
 from hrcjax.tasks.preference_sets.sets import JointPreferenceSet, PositionRule, PreferenceSet
 
 __all__ = [
+    "PreferencesLike",
+    "resolve_preferences",
     "PositionRule",
     "PreferenceSet",
     "JointPreferenceSet",

@@ -8,6 +8,7 @@ over trajectories. :func:`joint_pair_table` is the Chapter 5 counterpart (Table 
 
 from __future__ import annotations
 
+import os
 from typing import Any
 
 import jax
@@ -16,6 +17,7 @@ import numpy as np
 from flax import struct
 
 from hrcjax.tasks.htm import Task
+from hrcjax.tasks.preference_sets.builtin_sets import PreferencesLike, resolve_preferences
 from hrcjax.tasks.preference_sets.sets import JointPreferenceSet, PreferenceSet
 
 __all__ = [
@@ -43,13 +45,15 @@ class PreferenceArrays(struct.PyTreeNode):
 
 
 def compile_preferences(
-    prefs: PreferenceSet, task: Task, num_rules: int | None = None
+    prefs: PreferencesLike, task: Task, num_rules: int | None = None
 ) -> PreferenceArrays:
-    """Turns ``prefs`` into arrays over ``task``'s leaves. Unknown leaf names raise.
+    """Turns ``prefs`` (a :class:`PreferenceSet`, a built-in name or a preference file's
+    path) into arrays over ``task``'s leaves. Unknown leaf names raise.
 
     ``num_rules`` pads the rule arrays to that many rules (inert padding), so that preference
     sets with different rule counts share one compiled sweep.
     """
+    prefs = resolve_preferences(prefs)
     if not isinstance(prefs, PreferenceSet):
         raise TypeError(f"expected a PreferenceSet, got {type(prefs).__name__}")
     unknown = sorted(prefs.leaves_named() - set(task.leaf_names))
@@ -182,20 +186,27 @@ def candidate_labels(arrays: PreferenceArrays, leaves: jax.Array, mask: jax.Arra
     return jax.vmap(_candidates_one, in_axes=(None, 0, 0))(arrays, leaves, mask)
 
 
-def labels_to_names(prefs: PreferenceSet, row: Any) -> list[str]:
-    """The behaviour names that are on in one label row ``(B,)``."""
+def labels_to_names(prefs: PreferencesLike, row: Any) -> list[str]:
+    """The behaviour names of ``prefs`` (a set, a built-in name or a file's path) that are on
+    in one label row ``(B,)``."""
+    prefs = resolve_preferences(prefs)
     row = np.asarray(row)
     return [b for b, v in zip(prefs.behaviours, row, strict=True) if v > 0.5]
 
 
-def joint_pair_table(prefs: JointPreferenceSet, task: Task) -> tuple[np.ndarray, np.ndarray]:
-    """Chapter 5 preferences as arrays over ``task``'s leaves.
+def joint_pair_table(prefs: JointPreferenceSet | str | os.PathLike,
+                     task: Task) -> tuple[np.ndarray, np.ndarray]:
+    """Chapter 5 preferences (a :class:`JointPreferenceSet`, a built-in name or a file's path)
+    as arrays over ``task``'s leaves.
 
     Returns:
         ``pairs``: int32 ``(L, P, 2)`` (robot action index, human action index) per leaf and
         step within the leaf, ``-1`` padded; ``counts``: int32 ``(L,)`` pairs per leaf. Leaves
         with no entry get one (no action, no action) pair.
     """
+    prefs = resolve_preferences(prefs)
+    if not isinstance(prefs, JointPreferenceSet):
+        raise TypeError(f"expected a JointPreferenceSet, got {type(prefs).__name__}")
     unknown = sorted(set(prefs.pairs) - set(task.leaf_names))
     if unknown:
         raise ValueError(
