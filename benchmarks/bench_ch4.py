@@ -15,7 +15,7 @@
 ``--fit-runs`` instead times the fit stage alone (EM of every run, as the sweep calls it) with
 the runs vmapped and with them mapped one after another (``lax.map``), interleaved, best of
 ``--repeats`` steady calls each, on one device or sharded over ``--devices`` CPU devices as
-``hrcjax reproduce`` shards them (issue 16: whether batching the runs is faster;
+``hrcjax reproduce`` shards them (whether batching the runs is faster;
 ``sweep(..., fit_runs=)``, :data:`hrcjax.experiments.ch4.FIT_RUNS`).
 
 No persistent XLA cache is enabled here (only ``hrcjax reproduce`` turns it on).

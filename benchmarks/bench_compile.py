@@ -1,5 +1,5 @@
 """Benchmark: compile time and run time, separately, of the jitted entry points the
-reproductions use (issue 16).
+reproductions use.
 
 For every entry point it makes a first call (trace + lower + XLA compile + run) and then a
 second call with new keys / data of the same shapes (which reuses the compiled code), and

@@ -30,7 +30,7 @@ Quick smoke run::
 
 Needs the ``bench`` extra (dynamax, hmmlearn); a peer that is not installed is skipped.
 
-Where an iteration spends its time (issue 16)::
+Where an iteration spends its time::
 
     python benchmarks/bench_hmm.py --profile 256 --iters 20
 

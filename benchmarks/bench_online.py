@@ -1,4 +1,4 @@
-"""Benchmark: per-step latency of online prediction (issue 14; thesis Sec 4.1.3, Eqs 4.2-4.4).
+"""Benchmark: per-step latency of online prediction (thesis Sec 4.1.3, Eqs 4.2-4.4).
 
 For K = 32, 128, 256 hidden states (D = 19 object features as in Sec 4.2, B = 10 behaviours)
 it times, after compilation, one robot-loop step of

@@ -1,4 +1,4 @@
-"""Wall and CPU time of ``hrcjax reproduce ch4`` (issue 15: ``--runs 100`` under 15 minutes on
+"""Wall and CPU time of ``hrcjax reproduce ch4`` (``--runs 100`` under 15 minutes on
 2 cores), optionally of an older source tree in the same run, for a before/after table.
 
     python benchmarks/bench_reproduce_ch4.py [--runs 100] [--quick]

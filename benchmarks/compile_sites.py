@@ -1,4 +1,4 @@
-"""Where a reproduction compiles (issue 16): every XLA compilation of ``hrcjax reproduce NAME
+"""Where a reproduction compiles: every XLA compilation of ``hrcjax reproduce NAME
 --quick``, counted and timed by the first ``hrcjax`` source line on the compiling thread's
 stack (for eager operations, the line that ran them; for jitted functions, the call).
 

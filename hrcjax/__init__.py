@@ -1,6 +1,7 @@
 """hrcjax: learning supportive robot behaviours for human-robot collaboration, in pure JAX.
 
-Subpackages, one idea each (thesis sections in their docstrings):
+Subpackages, one idea each (thesis sections in their docstrings)::
+
     tasks         hierarchical task models, the built-in chairs, preference sets, observations,
                   datasets (Secs 4.1-4.2, Ch 5)
     hmm           HMM layer: emission-agnostic core, Bernoulli (Ch 4) and Gaussian (Ch 3) models
@@ -10,7 +11,9 @@ Subpackages, one idea each (thesis sections in their docstrings):
     primitives    motion-capture simulator, DTW, k-NN, metrics, granularity discovery (Ch 3)
     skills        skill-duration prediction (Appendix A)
     experiments   the shared runner, result files and the four reproductions
-Modules:
+
+Modules::
+
     tracing       concrete-or-traced test behind every host-side input check
     sharding      runs sharded across devices (used by support sweeps and rl)
     compile_options  XLA compile options of programs that run briefly (quick runs, small sweeps)

@@ -3,7 +3,7 @@
 A quick reproduction or a small sweep spends most of its time in XLA compilation, not in
 running. Two XLA:CPU options shorten the compilation of such programs; each program that uses
 them is checked to give the same bits as with XLA's defaults (``tests/test_compile_options.py``
-and the tests named where they are used; ``docs/benchmarks.md``, section 6):
+and the tests named where they are used; ``docs/benchmarks.md``, compile times):
 
 - ``xla_backend_optimization_level``: LLVM's optimisation level (default 2 on CPU). Level 1
   or 0 compiles faster; the kernels run slower, which does not matter for a program that runs

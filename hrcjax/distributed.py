@@ -1,10 +1,10 @@
 """Running one hrcjax job on several processes (hosts, GPUs) with ``jax.distributed``.
 
 Infrastructure for the many-process sweeps (``docs/cluster.md``); it implements no thesis
-section. Every process runs the same program on the same inputs; :func:`hrcjax.sharding.
-shard_runs` then splits the runs of each sharded call over the devices of *all* processes
-(the global ``jax.devices()``) and hands every process the whole result, and only the writer
-(process 0, :func:`is_writer`) writes files.
+section. Every process runs the same program on the same inputs;
+:func:`hrcjax.sharding.shard_runs` then splits the runs of each sharded call over the devices
+of *all* processes (the global ``jax.devices()``) and hands every process the whole result, and
+only the writer (process 0, :func:`is_writer`) writes files.
 
 :func:`initialize` must be called before any other JAX computation (even ``jax.devices()``):
 JAX fixes its device list, and with it the process group, when its backends start. It takes

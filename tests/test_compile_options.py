@@ -1,4 +1,4 @@
-"""The compile options of brief programs (``hrcjax.compile_options``, issue 16) change how XLA
+"""The compile options of brief programs (``hrcjax.compile_options``) change how XLA
 compiles, not what the programs compute: each program that uses them gives the same bits as
 with XLA's defaults. (The Chapter 5 learners' small-sweep program is checked in
 ``tests/rl/test_rl_compile.py``. Appendix A's programs do not use them: with the elemental

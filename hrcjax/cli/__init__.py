@@ -10,7 +10,9 @@
     hrcjax reproduce NAME|all [--quick] [--out DIR] [--seed S] [--runs N] [--seeds N] [--jobs N]
                                          run a thesis reproduction, writing results and plots
                                          (which options apply to which: reproduce --help;
-                                         'all' runs the chapters in parallel processes)
+                                         'all' runs the chapters in parallel processes), and
+                                         its REPORT.md: verdicts against the thesis's values
+    hrcjax report DIR [--out FILE]       rebuild DIR/REPORT.md from DIR's result files
 
 Your own task and recordings (thesis Ch 4; file formats in ``docs/file_formats.md``):
 
@@ -32,10 +34,10 @@ command leaves no output behind.
 
 Modules: :mod:`~hrcjax.cli.parser` (the commands and their options),
 :mod:`~hrcjax.cli.tasks` (tasks, preferences), :mod:`~hrcjax.cli.reproduce`,
-:mod:`~hrcjax.cli.sweep`, :mod:`~hrcjax.cli.recordings` (simulate, fit, predict, score; the
-library side is :mod:`hrcjax.support.fitting`), :mod:`~hrcjax.cli.common` (the error report,
-the compilation cache). JAX and the engine are imported inside the commands, so that
-``hrcjax --help`` starts fast.
+:mod:`~hrcjax.cli.sweep`, :mod:`~hrcjax.cli.report`, :mod:`~hrcjax.cli.recordings` (simulate,
+fit, predict, score; the library side is :mod:`hrcjax.support.fitting`),
+:mod:`~hrcjax.cli.common` (the error report, the compilation cache). JAX and the engine are
+imported inside the commands, so that ``hrcjax --help`` starts fast.
 """
 
 from __future__ import annotations

@@ -14,6 +14,7 @@ import argparse
 from hrcjax import __version__
 from hrcjax.cli.common import count_arg, number_arg, seed_arg
 from hrcjax.cli.recordings import cmd_fit, cmd_predict, cmd_score, cmd_simulate
+from hrcjax.cli.report import cmd_report
 from hrcjax.cli.reproduce import cmd_reproduce, jobs_arg
 from hrcjax.cli.sweep import cmd_sweep
 from hrcjax.cli.tasks import (
@@ -101,6 +102,14 @@ def build_parser() -> argparse.ArgumentParser:
                          metavar="N" if kind is int else None,
                          help=f"{what} (applies to {where}; see below)")
     rep.set_defaults(func=cmd_reproduce)
+
+    rpt = sub.add_parser("report", help="rebuild REPORT.md (the thesis's values beside "
+                         "hrcjax's, with a verdict per row) from the result files in DIR")
+    rpt.add_argument("dir", metavar="DIR", help="an output folder of hrcjax reproduce")
+    rpt.add_argument("--out", help="write the report here (default: DIR/REPORT.md)")
+    rpt.add_argument("--docs", default="docs/reproduction.md", help="the path the reading "
+                     "links point to (default: docs/reproduction.md)")
+    rpt.set_defaults(func=cmd_report)
 
     swp = sub.add_parser("sweep", help="run a sweep from a config file (supportive: Ch 4 "
                          "type; learning: Ch 5 type), resumable", description=(

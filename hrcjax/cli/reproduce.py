@@ -22,6 +22,7 @@ from typing import Any
 
 from hrcjax.cli import common
 from hrcjax.cli.common import USER_ERRORS, report_error, resumable
+from hrcjax.cli.report import write_output_report
 
 __all__ = ["cmd_reproduce", "jobs_arg", "reproduce_in_processes", "reproduce_worker",
            "worker_count"]
@@ -29,7 +30,9 @@ __all__ = ["cmd_reproduce", "jobs_arg", "reproduce_in_processes", "reproduce_wor
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
     """``hrcjax reproduce``: every experiment's options are validated
-    (``runner.OptionError``) before the first one runs."""
+    (``runner.OptionError``) before the first one runs; at the end, ``REPORT.md`` in the
+    output folder sets the thesis's values beside the result files'
+    (:func:`hrcjax.cli.report.write_output_report`)."""
     from hrcjax.sharding import use_cpu_cores  # here: keeps --help fast
 
     use_cpu_cores()  # before any JAX computation: Ch 4 shards its runs over the CPU cores
@@ -41,7 +44,10 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
         print(f"== note: {note}", flush=True)
     jobs = worker_count(args.jobs, len(plan.configs))
     if jobs > 1:
-        return reproduce_in_processes(plan, args, jobs)
+        rc = reproduce_in_processes(plan, args, jobs)
+        if rc == 0:
+            write_output_report(args.out)
+        return rc
     common.enable_compilation_cache()  # looked up here: tests replace it
     warmed = []
     try:
@@ -63,6 +69,7 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     finally:
         for module in warmed:
             module.stop_warm_up()
+    write_output_report(args.out)
     return 0
 
 

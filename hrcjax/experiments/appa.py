@@ -34,6 +34,7 @@ import numpy as np
 from hrcjax import skills as sk
 from hrcjax.experiments import runner
 from hrcjax.experiments.configuration import check
+from hrcjax.experiments.report.values import markers
 from hrcjax.experiments.results import log, new_figure, package_versions, save_figure, write_json
 from hrcjax.io.atomic import atomic_open
 
@@ -117,12 +118,21 @@ def _final(stats: dict, i: int = -1) -> dict:
     return {key: stats[key][i] for key in ("mean", "sd_agents", "sd_runs")}
 
 
-def _plot(path, x, curves: dict, title: str, xlabel: str) -> None:
+def _plot(path, x, curves: dict, title: str, xlabel: str, figure: str = "") -> None:
     fig, ax = new_figure((6.0, 4.0))
+    colours = {}
     for name, st in curves.items():
         m, s = np.asarray(st["mean"]), np.asarray(st["sd_agents"])
         (line,) = ax.plot(x, m, marker="o", markersize=3, label=name)
         ax.fill_between(x, m - s, m + s, color=line.get_color(), alpha=0.15)
+        colours[name] = line.get_color()
+    shown = False
+    for mk in markers(figure) if figure else ():  # the thesis's values, fully trained
+        if mk.series in colours:
+            ax.errorbar([x[-1]], [mk.y], yerr=None if mk.sd is None else [mk.sd], fmt="D",
+                        mfc="none", color=colours[mk.series], capsize=4, zorder=5,
+                        label=None if shown else "thesis (sigma)")
+            shown = True
     ax.set_xlabel(xlabel)
     ax.set_ylabel("mean |estimate - actual| / actual")
     ax.set_title(f"{title}\n(mean over runs; band: ±1 s.d. across agents)", fontsize=10)
@@ -237,9 +247,9 @@ def run_config(out_dir: pathlib.Path, cfg: AppAConfig, seed: int = 0) -> dict:
     _write_csv(files["extrapolation_csv"], rows, ["test", "method", "train_demos", "mean",
                                                   "sd_agents", "sd_runs"])
     _plot(files["fig_a3a"], cross_k, cross_stats, "Cross-task knowledge transfer",
-          "training demonstrations per non-target task")
+          "training demonstrations per non-target task", "figA_3a")
     _plot(files["fig_a3b"], extra_k, ex_stats, "Extrapolation",
-          "training demonstrations per task")
+          "training demonstrations per task", "figA_3b")
     sk.save_skill_table_csv(files["skills_csv"], table)
     first = jax.tree_util.tree_map(lambda a: a[0], data)
     sk.save_traces_csv(files["traces_csv"], sk.data_to_traces(first, table), table, agent_names)

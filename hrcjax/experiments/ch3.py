@@ -100,7 +100,7 @@ class Ch3Config:
             each scanning only its longest trial's steps (``length_buckets`` of
             :func:`hrcjax.hmm.bphmm.fit`; the same values, less padding).
             profile: the BP-HMM's
-            hyperparameters (:data:`BP_PROFILES`): ``"thesis"`` -- the defaults of the
+            hyperparameters (``BP_PROFILES``): ``"thesis"`` -- the defaults of the
             implementation the thesis used (:data:`hrcjax.hmm.bphmm.NPBAYESHMM_PRIOR`, Sec 3.4.2
             "We used the implementation made available online by [94]") -- or ``"previous"``
             (:class:`hrcjax.hmm.bphmm.BPHMMPrior`'s defaults, gamma alone resampled).

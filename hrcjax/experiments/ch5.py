@@ -54,6 +54,7 @@ import numpy as np
 from hrcjax.experiments import runner
 from hrcjax.experiments.compiles import background_compiles, lowest_priority
 from hrcjax.experiments.configuration import check
+from hrcjax.experiments.report.values import markers
 from hrcjax.experiments.results import (
     log,
     new_figure,
@@ -116,7 +117,7 @@ class Ch5Config:
             ``runs``, see :attr:`num_seeds`).
         budgets: training budgets (episodes), strictly increasing.
         n_test: test trajectories per run / seed (Sec 5.6: 5).
-        algorithms: which of :data:`ALGOS` to train.
+        algorithms: which of ``ALGOS`` to train.
         hp: :class:`hrcjax.rl.AlgoConfig` overrides applied to every algorithm (options
             ``hp_<field>``), on top of the profile.
         profiles: the learner profiles to run (:data:`hrcjax.rl.PROFILES`; default both,
@@ -201,20 +202,35 @@ def format_table_5_3(env, trace: dict) -> str:
 
 def plot_learning_curves(path: pathlib.Path, budgets, curves: dict, title: str, band: str,
           xlabel: str = "training episodes", xs: dict | None = None,
-          labels: dict | None = None, human_level: float | None = HUMAN_LEVEL) -> None:
+          labels: dict | None = None, human_level: float | None = HUMAN_LEVEL,
+          thesis: tuple = ()) -> None:
+    """Errors vs training episodes (or ``xs``) per learner, with s.d. bars or 95% bands; the
+    thesis's printed values ``thesis`` (:func:`hrcjax.experiments.report.values.markers`) as
+    diamonds in their learner's colour, with their s.d."""
     labels = LABELS if labels is None else labels
     fig, ax = new_figure((7, 4.2))
+    colours = {}
     for name, pts in curves.items():
         x = np.asarray(xs[name] if xs else budgets, float)
         m = np.array([p["mean"] for p in pts])
         if band == "sd":
             sd = np.array([p["sd"] for p in pts])
-            ax.errorbar(x, m, yerr=sd, capsize=3, marker="o", ms=3, label=labels[name])
+            line = ax.errorbar(x, m, yerr=sd, capsize=3, marker="o", ms=3,
+                               label=labels[name]).lines[0]
         else:
             lo = np.array([p["ci95_low"] for p in pts])
             hi = np.array([p["ci95_high"] for p in pts])
-            ax.plot(x, m, marker="o", ms=3, label=labels[name])
+            (line,) = ax.plot(x, m, marker="o", ms=3, label=labels[name])
             ax.fill_between(x, np.nan_to_num(lo, nan=m), np.nan_to_num(hi, nan=m), alpha=0.2)
+        colours[name] = line.get_color()
+    shown = False
+    for mk in thesis:
+        if mk.series not in colours or not isinstance(mk.x, int | float):
+            continue
+        ax.errorbar([mk.x], [mk.y], yerr=None if mk.sd is None else [mk.sd], fmt="D", ms=6,
+                    mfc="none", color=colours[mk.series], capsize=4, zorder=5,
+                    label=None if shown else "thesis (s.d.)")
+        shown = True
     if human_level is not None:
         ax.axhline(human_level, color="grey", ls="--", lw=1, label="human level (Sec 4.2)")
     ax.set_xscale("log")
@@ -489,7 +505,8 @@ def _run_profile(out_dir: pathlib.Path, cfg: Ch5Config, profile: str, seed: int,
             what = (f"{runs} runs x {n_test} trajectories, s.d." if protocol == "thesis"
                     else f"{n_seeds} seeds, 95% CI")
             plot_learning_curves(out_dir / f"{fname}.png", budgets, curves,
-                                 f"{fig.replace('_', '.')} ({what})", band)
+                                 f"{fig.replace('_', '.')} ({what})", band,
+                                 thesis=tuple(markers(fig)))
             written.append(out_dir / f"{fname}.png")
 
     # Fig 5.4 bottom: errors vs states visited
@@ -518,7 +535,8 @@ def _run_profile(out_dir: pathlib.Path, cfg: Ch5Config, profile: str, seed: int,
                 xs[name] = r["decisions"].mean(0)
         plot_learning_curves(out_dir / "fig5_4_states_visited.png", budgets, curves,
                              "fig5.4 bottom (errors vs decision epochs visited)", "ci",
-                             xlabel="states visited (decision epochs) during training", xs=xs)
+                             xlabel="states visited (decision epochs) during training", xs=xs,
+                             thesis=tuple(markers("fig5_4_states_visited")))
         written.append(out_dir / "fig5_4_states_visited.png")
 
     # Table 5.3

@@ -98,7 +98,7 @@ class Experiment:
         prefixes: option-name prefix -> dict field (ch5: ``hp_alpha=...`` -> ``hp["alpha"]``).
         fixed: config fields set by the runner's own arguments, not by options.
         weight: its share of a cold ``reproduce all --quick`` (measured wall seconds on 2
-            cores, docs/benchmarks.md section 6); ``all`` in parallel processes starts the
+            cores, docs/benchmarks.md); ``all`` in parallel processes starts the
             heaviest first.
     """
 

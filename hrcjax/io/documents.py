@@ -57,7 +57,7 @@ def read_text(path: str | os.PathLike[str], source: str | None = None,
     """The text of a UTF-8 file (a leading byte-order mark dropped).
 
     Raises:
-        FileNotFoundError / OSError: the file cannot be opened (the message names it).
+        FileNotFoundError or OSError: the file cannot be opened (the message names it).
         DocumentError: larger than ``max_bytes``, or not UTF-8 (naming the line).
     """
     p = Path(path)
@@ -167,7 +167,7 @@ def parse_json(text: str, source: str, *, max_depth: int = MAX_NESTING) -> Any:
 
 class StrictLoader(yaml.SafeLoader):
     """PyYAML's safe loader, refusing anchors, aliases and duplicate keys, limiting nesting to
-    :attr:`max_depth` while composing, and reading ``1e-3`` as a number."""
+    ``max_depth`` while composing, and reading ``1e-3`` as a number."""
 
     max_depth = MAX_NESTING
 

@@ -55,8 +55,9 @@ def member_header(z: zipfile.ZipFile, info: zipfile.ZipInfo, label: str, fail: F
         dtypes: the allowed dtype strings (``"<f4"``, ...), or a predicate on the dtype.
 
     Raises:
-        ``fail(...)``: the header is not a ``.npy`` header, the dtype is not allowed, or the
-        shape needs more bytes than the member holds or than the memory limit allows.
+        Exception: the one ``fail(...)`` returns, when the header is not a ``.npy`` header,
+            the dtype is not allowed, or the shape needs more bytes than the member holds or
+            than the memory limit allows.
     """
     if info.flag_bits & 0x1:
         raise fail(f"{label} is encrypted")
@@ -96,7 +97,8 @@ def read_member_array(z: zipfile.ZipFile, name: str, label: str, fail: Fail,
     and its bytes checked against the member's CRC-32.
 
     Raises:
-        ``fail(...)``: as :func:`member_header`, or a corrupt member.
+        Exception: the one ``fail(...)`` returns, as in :func:`member_header`, or for a
+            corrupt member.
     """
     info = z.getinfo(name)
     _limit(info.file_size, f"{label} (member {name})", fail)

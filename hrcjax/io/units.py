@@ -114,11 +114,11 @@ class Interrupted(RuntimeError):
 class StopRequest:
     """Context manager turning SIGINT / SIGTERM into a request to stop after the current unit.
 
-    While active, the first SIGINT or SIGTERM sets :attr:`requested` and prints one line to
+    While active, the first SIGINT or SIGTERM sets ``requested`` and prints one line to
     stderr; a second SIGINT raises :class:`KeyboardInterrupt` at once. The previous handlers are
     restored on exit. Outside the main thread nothing is installed (``requested`` stays False).
     Nested inside another active ``StopRequest``, it starts with the outer one's
-    :attr:`requested` and passes a request on to it, so a caller wrapping several sweeps in its
+    ``requested`` and passes a request on to it, so a caller wrapping several sweeps in its
     own ``StopRequest`` still sees a stop that arrived during one of them.
     """
 

@@ -124,7 +124,7 @@ def knn_predict(
 
     Args:
       distances: (M, N) test x train distances (e.g.
-      :func:`hrcjax.primitives.dtw.dtw_distance_matrix`).
+        :func:`hrcjax.primitives.dtw.dtw_distance_matrix`).
       train_labels: (N,) integer labels in ``[0, n_classes)``.
       n_classes: number of classes (static); default ``max(train_labels) + 1``.
       k: neighbours (static, 1 <= k <= N); default :func:`default_k` of ``n_classes``,

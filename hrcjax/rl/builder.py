@@ -4,16 +4,16 @@ reachable task states of a task under a preference set and tabulate the dynamics
 :func:`build_env` runs once per task, preference set and scheme, in plain Python/NumPy, and
 composes one function per phase:
 
-1. :func:`_action_space` -- the robot and human actions and each leaf's joint pair list
+1. ``_action_space`` -- the robot and human actions and each leaf's joint pair list
    (Table 5.2, or one (behaviour, "no action") pair per wanted behaviour of a label set);
-2. :func:`_leaf_hypotheses` -- the leaf-level hypotheses ``(D, c, k)`` reachable pair by pair,
+2. ``_leaf_hypotheses`` -- the leaf-level hypotheses ``(D, c, k)`` reachable pair by pair,
    with the HTM sampler's probability of each continuation;
-3. :func:`_observation_model` -- the object-presence features of a pair history;
-4. :func:`_belief_states` -- the task states: the hypotheses consistent with the executed pairs
+3. ``_observation_model`` -- the object-presence features of a pair history;
+4. ``_belief_states`` -- the task states: the hypotheses consistent with the executed pairs
    (weighted) plus the observation they show;
-5. :func:`_observation_tables`, :func:`_continuation_tables`, :func:`_transition_tables`,
-   :func:`_order_bonus`, :func:`_hypothesis_tables`, :func:`_longest_path` and
-   :func:`_option_tables` -- the arrays of :class:`hrcjax.rl.env.EnvParams`.
+5. ``_observation_tables``, ``_continuation_tables``, ``_transition_tables``,
+   ``_order_bonus``, ``_hypothesis_tables``, ``_longest_path`` and
+   ``_option_tables`` -- the arrays of :class:`hrcjax.rl.env.EnvParams`.
 
 The semantics are in :mod:`hrcjax.rl.env` and ``docs/rl_environment.md``; the run time
 (:func:`hrcjax.rl.env.reset`, :func:`hrcjax.rl.env.step`) only gathers from these tables.

@@ -7,10 +7,10 @@ here (documented in ``docs/rl_environment.md``):
 
 - a joint option is available in a state when its whole pair sequence is executable from that
   state along the HTM and the preference set (every pair is the next pair of the leaf under
-  way, or the first pair of an enabled leaf). The thesis's "one of the gather-parts-leg states
-  can be accessed from s" is the same set for the chair;
-- it terminates after its last primitive (the termination conditions of Tables 5.4-5.5: "bring
-  back bracket has been executed", "hold has been executed", ...);
+  way, or the first pair of an enabled leaf). The initiation set of Tables 5.4-5.5, the states
+  from which one of the gather parts legs states can be accessed, is the same set for the chair;
+- it terminates after its last primitive (the termination conditions of Tables 5.4-5.5: bring
+  back bracket has been executed, hold has been executed, ...);
 - in Human Watch the human, seeing the robot's option, picks a human option that makes the
   joint option executable, choosing among the possible leaf paths with the human's usual
   probabilities; if none exists the human option is uniform and the joint option is invalid

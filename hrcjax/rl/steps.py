@@ -14,7 +14,7 @@ fields of :class:`hrcjax.rl.configs.AlgoConfig` (defaults: Algorithms 1-5).
   each row's robot-action values (:class:`RowValues`): ``A`` cached values for the greedy
   choice and the Nash value instead of two ``A x H`` table rows.
 
-Both share :func:`_update_entries` (what a step writes); ``tests/rl/test_rl_steps.py`` checks
+Both share ``_update_entries`` (what a step writes); ``tests/rl/test_rl_steps.py`` checks
 them equal write by write, ``tests/rl/test_rl_algorithms.py`` both training loops against a
 plain Python reference.
 """
@@ -111,7 +111,7 @@ def _update_entries(env: HTMEnv, cfg: AlgoConfig, params: EnvParams, learner: Le
                     rows: tuple[jax.Array, jax.Array] | None = None,
                     ) -> tuple[_Entries, jax.Array]:
     """The table entries one step writes (index, new value, whether to write) and its reward;
-    reading the tables only (the writes are applied by :func:`_apply`). ``nash_next``: the
+    reading the tables only (the writes are applied by ``_apply``). ``nash_next``: the
     friend Nash values ``(primitives, options)`` of the next observation's rows if already
     known (the training loop's row-value cache), else computed from the tables. ``rows``: the
     written entries' rows ``(q[row, a, :] (H,), q_opt[x, o, :] (OH,))`` if already read, else

@@ -18,7 +18,7 @@ CROSS_CONDITIONS = ("no transfer", "single task", "all other tasks")
 
 
 def agent_errors(estimate: jax.Array, durations: jax.Array, test: jax.Array) -> jax.Array:
-    """Mean of |estimate - actual| / actual per agent over the ``test`` executions.
+    """Mean of ``|estimate - actual| / actual`` per agent over the ``test`` executions.
 
     Args: estimate, durations, test: (A, S, X). Returns (A,); NaN for an agent with no test
     execution.
@@ -43,7 +43,7 @@ class CrossTaskResult(NamedTuple):
     """Per-agent mean errors of the cross-task evaluation (averaged over target tasks).
 
     no_transfer: (A,) heuristic prior; single: (K, A) one other task (averaged over the choice);
-    multi: (K, A) all other tasks; *_by_target: the same before averaging, target axis after K
+    multi: (K, A) all other tasks; ``*_by_target``: the same before averaging, target axis after K
     (no_transfer_by_target (T, A), single_by_target (K, T, A), multi_by_target (K, T, A)).
     """
 

@@ -240,8 +240,8 @@ def score_recordings(
         recordings: ``obs`` (N, T, D) and ``mask`` (N, T) with the model's features.
         labels: ``labels`` (N, T, B) in the model's behaviours and ``labelled`` (N,).
         dt: anticipation in steps (default: the model's).
-        leaves: int (N, T) leaf of every recorded step (:func:`~hrcjax.io.recordings.
-            read_leaves`), or None (strict errors only).
+        leaves: int (N, T) leaf of every recorded step
+            (:func:`~hrcjax.tasks.recorded_leaves.read_leaves`), or None (strict errors only).
         task: the :class:`~hrcjax.tasks.htm.Task` of ``leaves`` (or a built-in task name or
             a task file's path).
         preferences: the label :class:`~hrcjax.tasks.preference_sets.PreferenceSet` of

@@ -1,5 +1,5 @@
 """The Chapter 4 fit stage with the runs mapped (``fit_runs="map"``, ``lax.map``) or vmapped
-(the default; issue 16): each run must be the EM fit of that run's data alone
+(the default): each run must be the EM fit of that run's data alone
 (:func:`hrcjax.hmm.fit_em`, called directly), a mapped run must not depend on the runs that
 share its call, and a sweep must give the same errors either way."""
 

@@ -1,4 +1,4 @@
-"""Padding the number of hidden states (issue 4): a K-state HMM fitted inside a larger compiled
+"""Padding the number of hidden states: a K-state HMM fitted inside a larger compiled
 shape must equal the unpadded K-state model, and the Chapter 4 sweep must give the results of a
 plain, unpadded run of the protocol."""
 

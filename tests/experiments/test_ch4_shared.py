@@ -1,4 +1,4 @@
-"""Chapter 4: one task model shared by every preference set / test task (issue 15, part 2).
+"""Chapter 4: one task model shared by every preference set / test task.
 
 The reference is training each configuration on its own (:func:`ch4.sweep_states`): for the
 same run keys, the shared model's errors must be equal (the HMM is user-independent, Sec 4.1;

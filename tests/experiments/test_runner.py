@@ -1,4 +1,4 @@
-"""The experiments runner (issue 11, item 4): every ``hrcjax reproduce`` option x experiment is
+"""The experiments runner: every ``hrcjax reproduce`` option x experiment is
 either applied (the resolved config carries the value) or refused before any work starts.
 
 Each experiment's ``run_config`` (its work) is replaced: for an applied option it records the

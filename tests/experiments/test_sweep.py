@@ -1,4 +1,4 @@
-"""``hrcjax sweep`` end to end (issue 15): a user's task file through the CLI for both kinds,
+"""``hrcjax sweep`` end to end: a user's task file through the CLI for both kinds,
 validation errors, resume after SIGKILL.
 
 References are independent of the sweep machinery: the supportive sweep of a task *file* is

@@ -1,5 +1,4 @@
-"""``hmm.select_states``: label-free choice of K by k-fold held-out likelihood and BIC (issue 14,
-item 6).
+"""``hmm.select_states``: label-free choice of K by k-fold held-out likelihood and BIC.
 
 Independent references: for K = 1 the (MAP) fit has a closed form (every emission probability is
 the smoothed fraction of ones among the training steps), so the held-out table, the all-data

@@ -1,4 +1,4 @@
-"""``hmm.fit_sgd``: minibatch gradient MAP fitting with optax (issue 14, item 7).
+"""``hmm.fit_sgd``: minibatch gradient MAP fitting with optax.
 
 Checked against independent references: the objective against a float64 brute-force
 likelihood over all state paths plus a NumPy log prior (exact at the start and, with a zero

@@ -1,4 +1,4 @@
-"""Bernoulli ``hmm.viterbi`` against enumeration of all K^T state paths (issue 14, item 5).
+"""Bernoulli ``hmm.viterbi`` against enumeration of all K^T state paths.
 
 The reference scores every state path of a recording's valid prefix in float64 NumPy
 (``log pi + sum log A + sum log p(y | h)``, emissions feature by feature) and takes the best;

@@ -1,4 +1,4 @@
-"""How the Ch 5 learners are compiled (issue 16): small sweeps at XLA optimisation level 1
+"""How the Ch 5 learners are compiled: small sweeps at XLA optimisation level 1
 with the elemental emitters (``hrcjax.compile_options.brief_program``) give the same bits as
 XLA's defaults, ahead-of-time compilation is reused by the call, and
 the written-out key functions equal ``jax.random``'s."""

@@ -1,4 +1,4 @@
-"""The readings of issue 13 (thesis Ch 5) against independent references: the random training
+"""The Chapter 5 readings against independent references: the random training
 start state (Algs 1-5, "Start in state s"), the HMAB-RL test inside options (Sec 5.6) and the
 communicative visit counter (Sec 5.5.2)."""
 

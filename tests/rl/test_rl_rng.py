@@ -1,6 +1,6 @@
 """The written-out key stream of the training loop (:mod:`hrcjax.rl.rng`) against ``jax.random``
 and :mod:`hrcjax.tasks.htm`: the same start states, test paths, leaf orders and row argmaxes
-for the same keys (issue 16: the fast training loop must give bit-identical results)."""
+for the same keys (the fast training loop must give bit-identical results)."""
 
 from __future__ import annotations
 

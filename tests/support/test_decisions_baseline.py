@@ -1,6 +1,6 @@
 """Decision rules, error counts and the random baseline, eagerly and under jit
-(``chex.variants``), against plain-Python counts written from the SPEC §4 definitions, and one
-compilation per shape (``chex.assert_max_traces``)."""
+(``chex.variants``), against plain-Python counts written from the definitions of Sec 4.1-4.2,
+and one compilation per shape (``chex.assert_max_traces``)."""
 
 from __future__ import annotations
 
@@ -25,7 +25,7 @@ from hrcjax.tasks.htm import Leaf, Parallel, Sequential, Task
 
 
 def ref_step_errors(chosen, labels, valid, rule, mode, allowed=None, cands=None):
-    """SPEC §4 by loops. Single: an error when the taken behaviour is not wanted, a step with no
+    """Sec 4.1-4.2 by loops. Single: an error when the taken behaviour is not wanted, a step with no
     wanted behaviour is not scored; threshold: FP + FN. Tolerant: at a step with > 1 enabled
     leaf the smallest error over the enabled leaves' labels (leaves whose step would not be
     scored are skipped). Lenient: FP only if no enabled leaf wants it, FN only if all do."""

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
@@ -29,6 +29,7 @@ from hrcjax.experiments import runner
 from hrcjax.experiments.ch4.config import FIGURES, Ch4Config, Ch4RunConfig
 from hrcjax.experiments.ch4.stages import calibrated_reference
 from hrcjax.experiments.ch4.units import run_supportive_configs
+from hrcjax.experiments.report.values import Marker, markers
 from hrcjax.experiments.results import (
     config_digest,
     log,
@@ -92,9 +93,12 @@ def _ylabel(cfg: Ch4Config) -> str:
             else "errors per trajectory")
 
 
-def plot_curves(path: Path, title: str, drawn: list[Curve], ylabel: str) -> None:
+def plot_curves(path: Path, title: str, drawn: list[Curve], ylabel: str,
+                thesis: Sequence[Marker] = ()) -> None:
     """Errors vs number of hidden states (equidistant K, as in the thesis), with s.d. bars;
-    the calibrated reference as a dashed level."""
+    the calibrated reference as a dashed level; the thesis's printed values ``thesis``
+    (:func:`hrcjax.experiments.report.values.markers`) as black diamonds with their s.d., or as
+    dotted levels."""
     fig, ax = new_figure((6.4, 4.2))
     all_states = sorted({k for _, ks, _, _ in drawn for k in ks})
     pos = {k: i for i, k in enumerate(all_states)}
@@ -103,6 +107,12 @@ def plot_curves(path: Path, title: str, drawn: list[Curve], ylabel: str) -> None
             ax.plot([pos[k] for k in ks], mean, ls="--", color="0.4", label=label)
             continue
         ax.errorbar([pos[k] for k in ks], mean, yerr=sd, marker="o", capsize=3, label=label)
+    for m in thesis:
+        if m.x is None:
+            ax.axhline(m.y, ls=":", color="k", lw=1, label=m.label)
+        elif m.x in pos:
+            ax.errorbar([pos[m.x]], [m.y], yerr=None if m.sd is None else [m.sd], fmt="D",
+                        color="k", capsize=4, zorder=5, label=m.label)
     ax.set_xticks(range(len(all_states)), [str(k) for k in all_states])
     ax.set_xlabel("number of hidden states")
     ax.set_ylabel(ylabel)
@@ -117,6 +127,13 @@ def _bar_plot(path: Path, bars: list[tuple[str, float, float]]) -> None:
     names = [b[0] for b in bars]
     ax.bar(range(len(bars)), [b[1] for b in bars], yerr=[b[2] for b in bars], capsize=4,
            color=["C0", "C1", "C2", "C7"][: len(bars)])
+    at = {name.split(" (")[0]: i for i, name in enumerate(names)}
+    for m in markers("fig4_13"):  # the thesis's printed values beside the bars
+        if m.x in at:
+            ax.errorbar([at[m.x] + 0.3], [m.y], yerr=None if m.sd is None else [m.sd],
+                        fmt="D", color="k", capsize=4, zorder=5, label=m.label)
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=7)
     ax.set_xticks(range(len(bars)), names, fontsize=8)
     ax.set_ylabel("errors per trajectory")
     ax.set_title("Fig 4.13: SB, SB', human (thesis) and random baseline")
@@ -209,7 +226,7 @@ def run_config(out_dir: Path, run_cfg: Ch4RunConfig, seed: int = 0) -> dict[str,
             drawn += curves(figures[name], swept[name], legend)
         first = figures[members[0][0]]
         drawn += _calibrated_curve(first, refs[members[0][0]])
-        plot_curves(out_dir / f"{fig}.png", first.title, drawn, _ylabel(first))
+        plot_curves(out_dir / f"{fig}.png", first.title, drawn, _ylabel(first), markers(fig))
     _fig4_13(out_dir, figures, swept)
     return summaries
 

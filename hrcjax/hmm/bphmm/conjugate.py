@@ -75,7 +75,7 @@ def uniforms(key: Array, shape: tuple[int, ...], dtype: Any) -> Array:
 
 
 def log_gamma_draw(key: Array, a: Array) -> Array:
-    """``log g`` with ``g ~ Gamma(a, 1)`` elementwise (:func:`_log_gamma_from_uniforms`)."""
+    """``log g`` with ``g ~ Gamma(a, 1)`` elementwise (``_log_gamma_from_uniforms``)."""
     a = jnp.asarray(a)
     a = a.astype(a.dtype if jnp.issubdtype(a.dtype, jnp.floating) else _float())
     return _log_gamma_from_uniforms(uniforms(key, (2 * _GAMMA_TRIES + 1,) + a.shape, a.dtype),

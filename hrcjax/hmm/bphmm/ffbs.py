@@ -223,7 +223,7 @@ def batch_logliks(data: SamplerData, features: Array, eta: Array, means: Array,
     ``means, variances``: (L, D) shared, or (N, L, D) per recording (a proposed birth). The
     compact pass (per length bucket) runs over ``plan.cap`` slots when no recording has more
     primitives, else over the next size of the ladder that holds them (the same value;
-    :func:`_switch_caps`)."""
+    ``_switch_caps``)."""
     per = means.ndim == 3
     m_ax = 0 if per else None
     n = data.mask.shape[0]

@@ -28,7 +28,7 @@ once, the pair block being the trailing (vector) axes. Only allowed cells are co
   ``1 / n_blocks`` overhead. Its blocks are large (1.5 MB wavefronts, split over the cores
   by XLA) and each loop iteration runs three steps, the first two ending in a division by a
   traced 1.0 (exact), which keeps XLA from fusing consecutive steps, so three buffers rotate
-  through the two carried wavefronts without copies (see :func:`_wavefront_scan`). The 1.0
+  through the two carried wavefronts without copies (see ``_wavefront_scan``). The 1.0
   is an argument of the internal jitted function; called inside an outer ``jax.jit`` it becomes a
   constant that XLA may fold away, which only costs speed.
 
@@ -119,7 +119,7 @@ def pipelined_matrix(
     """Full DTW (no band) of every pair of blocks; requires L1 <= L2.
 
     X: (L1, C, Mp) and Y: (L2, C, Np), time-major, Mp = nbm*bm, Np = nbn*bn; ``one`` is a
-    traced scalar 1.0 (see :func:`_wavefront_scan`).
+    traced scalar 1.0 (see ``_wavefront_scan``).
     Returns the accumulated cost (before any sqrt) with shape (Mp, Np).
 
     Scan step t of block period b (t = 0..L2-1) holds, at lane i (0 <= i < L1), the cell of
@@ -207,7 +207,7 @@ def banded_block(
 ) -> jax.Array:
     """DTW of a block in band coordinates (any band, or none), before any sqrt.
 
-    xb: (L1, C, *bx), yb: (L2, C, *by) with bx, by broadcasting to the pair shape B:
+    xb: ``(L1, C, *bx)``, yb: ``(L2, C, *by)`` with bx, by broadcasting to the pair shape B:
     (bm, 1) and (1, bn) for a cross block, (P,) and (P,) for P independent pairs.
     Returns the accumulated cost of shape B.
     """
