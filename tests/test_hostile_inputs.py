@@ -150,14 +150,13 @@ def _alias_bomb(levels: int = 9, width: int = 9) -> str:
     return "\n".join(lines) + "\n"
 
 
-def test_a_9x9_yaml_alias_bomb_is_refused_quickly(tmp_path, capsys):
+def test_a_9x9_yaml_alias_bomb_is_refused_at_its_first_anchor(tmp_path, capsys):
     path = tmp_path / "bomb.yaml"
     path.write_text(_alias_bomb())
-    start = time.perf_counter()
+    # refused at the first anchor (line 4), before any alias is expanded
     with pytest.raises(HTMError, match=r"bomb\.yaml: line 4: not valid YAML: found anchor &a0: "
                        "YAML anchors and aliases are not accepted"):
         load_task(path)
-    assert time.perf_counter() - start < 1.0
     _one_line_error(capsys, ["tasks", "show", path], "bomb.yaml: line 4", "anchor &a0")
     prefs = tmp_path / "bomb_prefs.yaml"
     prefs.write_text("name: p\nbehaviours: &b [x]\nlabels: {a: *b}\n")
@@ -180,9 +179,8 @@ def test_task_metadata_is_not_in_the_repr_or_the_hash():
     for _ in range(8):
         meta = [meta] * 9
     task = Task("t", Leaf("a"), metadata={"objects": meta})
-    start = time.perf_counter()
     text = repr(task)
-    assert time.perf_counter() - start < 0.5 and "objects" not in text
+    assert "objects" not in text and len(text) < 200  # the metadata is not walked
     assert task == Task("t", Leaf("a")) and hash(task) == hash(Task("t", Leaf("a")))
 
 

@@ -23,12 +23,14 @@ import json
 import math
 import os
 import re
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 import yaml
 
 __all__ = ["DocumentError", "MAX_FILE_BYTES", "MAX_NESTING", "StrictLoader", "check_nesting",
+           "describe_value",
            "load_document", "parse_json", "parse_yaml", "read_text"]
 
 MAX_NESTING = 64
@@ -50,6 +52,21 @@ class DocumentError(ValueError):
     def __init__(self, source: str, where: str, problem: str) -> None:
         self.source, self.where, self.problem = str(source), where, problem
         super().__init__(f"{source}: {where}: {problem}" if where else f"{source}: {problem}")
+
+
+def describe_value(x: Any) -> str:
+    """How a parsed value reads in a refusal (``a string '1'``, ``true``, ``null``, ``3``)."""
+    if isinstance(x, bool):
+        return "true" if x else "false"
+    if isinstance(x, str):
+        return f"a string {x!r}"
+    if x is None:
+        return "null"
+    if isinstance(x, Mapping):
+        return "a mapping"
+    if isinstance(x, list | tuple):
+        return "a list"
+    return repr(x)
 
 
 def read_text(path: str | os.PathLike[str], source: str | None = None,

@@ -39,6 +39,19 @@ _float = checks.float_dtype
 # random start
 
 
+def _state_count(num_states: int | Array, padded_states: int | None) -> int:
+    """The (static) number of state rows of a start: ``num_states``, or ``padded_states`` when
+    given (``num_states`` may then be traced, and must lie in 1..padded_states)."""
+    if padded_states is None:
+        if not checks.is_concrete(num_states):
+            raise ValueError("num_states must be a static integer unless padded_states is given")
+        return checks.check_int(num_states, "num_states", 1)
+    kp = checks.check_int(padded_states, "padded_states", 1)
+    if checks.is_concrete(num_states) and not 1 <= int(num_states) <= kp:
+        raise ValueError(f"num_states must lie in 1..padded_states, got {num_states!r}")
+    return kp
+
+
 def random_params_impl(
     key: Array, num_states: int, num_features: int, num_restarts: int
 ) -> BernoulliHMMParams:
@@ -194,14 +207,7 @@ def hmmlearn_params(
         :class:`BernoulliHMMParams` (K,) / (K, K) / (K, D), K_pad with padding, leading R if
         given.
     """
-    if padded_states is None:
-        if not checks.is_concrete(num_states):
-            raise ValueError("num_states must be a static integer unless padded_states is given")
-        kp = checks.check_int(num_states, "num_states", 1)
-    else:
-        kp = checks.check_int(padded_states, "padded_states", 1)
-        if checks.is_concrete(num_states) and not 1 <= int(num_states) <= kp:
-            raise ValueError(f"num_states must lie in 1..padded_states, got {num_states!r}")
+    kp = _state_count(num_states, padded_states)
     d = checks.check_int(num_features, "num_features", 1)
     r = 1 if num_restarts is None else checks.check_int(num_restarts, "num_restarts", 1)
     p = _hmmlearn_params_jit(key, jnp.asarray(num_states, jnp.int32), kp, d, r)
@@ -389,14 +395,7 @@ def data_params(
         :class:`BernoulliHMMParams` with K (or K_pad) states. Jittable; compiles once per shape.
     """
     o, m = check_obs(obs, mask)
-    if padded_states is None:
-        if not checks.is_concrete(num_states):
-            raise ValueError("num_states must be a static integer unless padded_states is given")
-        kp = checks.check_int(num_states, "num_states", 1)
-    else:
-        kp = checks.check_int(padded_states, "padded_states", 1)
-        if checks.is_concrete(num_states) and not 1 <= int(num_states) <= kp:
-            raise ValueError(f"num_states must lie in 1..padded_states, got {num_states!r}")
+    kp = _state_count(num_states, padded_states)
     for name, v in (("smoothing", smoothing), ("jitter", jitter), ("copy_weight", copy_weight)):
         if checks.is_concrete(v) and not 0.0 <= float(v) <= 1.0:
             raise ValueError(f"{name} must lie in [0, 1], got {v!r}")

@@ -16,7 +16,7 @@ from typing import Any
 import yaml
 
 from hrcjax.io.atomic import atomic_write
-from hrcjax.io.documents import DocumentError, parse_json, parse_yaml, read_text
+from hrcjax.io.documents import DocumentError, describe_value, parse_json, parse_yaml, read_text
 from hrcjax.tasks.htm.nodes import (
     MAX_DEPTH,
     Alternative,
@@ -63,19 +63,6 @@ _COMPOSITE_KEYS = {"sequential": ("kind", "children"), "parallel": ("kind", "chi
 _TASK_KEYS = ("name", "root", "metadata")
 
 
-def _json_type(x: Any) -> str:
-    """How a parsed value reads in a message (``a string '1'``, ``true``, ``3``)."""
-    if isinstance(x, bool):
-        return "true" if x else "false"
-    if isinstance(x, str):
-        return f"a string {x!r}"
-    if x is None:
-        return "null"
-    if isinstance(x, Mapping):
-        return "a mapping"
-    if isinstance(x, list):
-        return "a list"
-    return repr(x)
 
 
 def _check_entry(d: Any, path: str) -> str:
@@ -86,7 +73,7 @@ def _check_entry(d: Any, path: str) -> str:
         raise HTMError(f"node at {path} has no 'kind' (one of leaf, sequential, parallel, "
                        "alternative)")
     if not isinstance(d["kind"], str):
-        raise HTMError(f"node at {path}: 'kind' must be a string, got {_json_type(d['kind'])}")
+        raise HTMError(f"node at {path}: 'kind' must be a string, got {describe_value(d['kind'])}")
     kind = _KIND_ALIASES.get(d["kind"].lower())
     if kind is None:
         raise HTMError(
@@ -104,21 +91,21 @@ def _check_entry(d: Any, path: str) -> str:
             raise HTMError(f"leaf at {path} has no 'name'")
         if not isinstance(d["name"], str):
             raise HTMError(f"leaf at {path}: 'name' must be a string, got "
-                           f"{_json_type(d['name'])}")
+                           f"{describe_value(d['name'])}")
         if d.get("type") is not None and not isinstance(d["type"], str):
             raise HTMError(f"leaf at {path}: 'type' must be a string, got "
-                           f"{_json_type(d['type'])}")
+                           f"{describe_value(d['type'])}")
     elif not isinstance(d.get("children"), list):
         raise HTMError(f"{kind} node at {path} needs a list 'children'")
     if kind == "alternative" and d.get("probabilities") is not None:
         probs = d["probabilities"]
         if not isinstance(probs, list):
             raise HTMError(f"alternative node at {path}: 'probabilities' must be a list of "
-                           f"numbers, got {_json_type(probs)}")
+                           f"numbers, got {describe_value(probs)}")
         for i, q in enumerate(probs):
             if isinstance(q, bool) or not isinstance(q, int | float):
                 raise HTMError(f"alternative node at {path}: probabilities[{i}] must be a "
-                               f"number, got {_json_type(q)}")
+                               f"number, got {describe_value(q)}")
     return kind
 
 
@@ -175,10 +162,10 @@ def task_from_dict(d: Mapping[str, Any]) -> Task:
                            f"{', '.join(_TASK_KEYS)}")
     name = d.get("name", "task")
     if not isinstance(name, str):
-        raise HTMError(f"'name' must be a string, got {_json_type(name)}")
+        raise HTMError(f"'name' must be a string, got {describe_value(name)}")
     meta = d.get("metadata")
     if meta is not None and not isinstance(meta, Mapping):
-        raise HTMError(f"'metadata' must be a mapping, got {_json_type(meta)}")
+        raise HTMError(f"'metadata' must be a mapping, got {describe_value(meta)}")
     root = _node_from_dict(d["root"], "root")
     return Task(name, root, metadata=dict(meta or {}))
 

@@ -13,7 +13,7 @@ from typing import Any
 import yaml
 
 from hrcjax.io.atomic import atomic_write
-from hrcjax.io.documents import DocumentError, load_document
+from hrcjax.io.documents import DocumentError, describe_value, load_document
 from hrcjax.tasks.preference_sets.sets import JointPreferenceSet, PositionRule, PreferenceSet
 
 __all__ = ["PreferenceFileError", "preferences_to_dict", "preferences_from_dict",
@@ -55,18 +55,6 @@ _JOINT_KEYS = ("name", "kind", "robot_actions", "human_actions", "no_action_robo
 _RULE_KEYS = ("add", "at", "group", "rank", "ref")
 
 
-def _shown(x: Any) -> str:
-    if isinstance(x, bool):
-        return "true" if x else "false"
-    if isinstance(x, str):
-        return f"a string {x!r}"
-    if x is None:
-        return "null"
-    if isinstance(x, Mapping):
-        return "a mapping"
-    if isinstance(x, list | tuple):
-        return "a list"
-    return repr(x)
 
 
 def _keys(d: Mapping[str, Any], allowed: Sequence[str], where: str) -> None:
@@ -86,19 +74,20 @@ def _string(x: Any, what: str, optional: bool = False) -> str | None:
     if x is None and optional:
         return None
     if not isinstance(x, str):
-        raise PreferenceFileError(f"{what} must be a string, got {_shown(x)}")
+        raise PreferenceFileError(f"{what} must be a string, got {describe_value(x)}")
     return x
 
 
 def _names(x: Any, what: str) -> tuple[str, ...]:
     if isinstance(x, str) or not isinstance(x, Sequence):
-        raise PreferenceFileError(f"{what} must be a list of names, got {_shown(x)}")
+        raise PreferenceFileError(f"{what} must be a list of names, got {describe_value(x)}")
     return tuple(_string(v, f"{what}[{i}]") for i, v in enumerate(x))
 
 
 def _table(x: Any, what: str) -> Mapping[str, Any]:
     if not isinstance(x, Mapping):
-        raise PreferenceFileError(f"{what} must be a mapping of leaf names, got {_shown(x)}")
+        raise PreferenceFileError(f"{what} must be a mapping of leaf names, got "
+                                  f"{describe_value(x)}")
     for k in x:
         _string(k, f"a key of {what}")
     return x
@@ -107,21 +96,22 @@ def _table(x: Any, what: str) -> Mapping[str, Any]:
 def _pair(x: Any, what: str) -> tuple[str, str]:
     if isinstance(x, str) or not isinstance(x, Sequence) or len(x) != 2:
         raise PreferenceFileError(f"{what} must be a [robot action, human action] pair, got "
-                                  f"{_shown(x)}")
+                                  f"{describe_value(x)}")
     return (_string(x[0], f"{what}[0]"), _string(x[1], f"{what}[1]"))
 
 
 def _rule(r: Any, i: int) -> PositionRule:
     where = f"rules[{i}]"
     if not isinstance(r, Mapping):
-        raise PreferenceFileError(f"{where} must be a mapping, got {_shown(r)}")
+        raise PreferenceFileError(f"{where} must be a mapping, got {describe_value(r)}")
     _keys(r, _RULE_KEYS, f"{where}: ")
     for k in ("add", "at", "group", "rank"):
         if k not in r:
             raise PreferenceFileError(f"rule {i} has no {k!r}")
     rank = r["rank"]
     if isinstance(rank, bool) or not isinstance(rank, int):
-        raise PreferenceFileError(f"{where}.rank must be an integer >= 1, got {_shown(rank)}")
+        raise PreferenceFileError(f"{where}.rank must be an integer >= 1, got "
+                                  f"{describe_value(rank)}")
     return PositionRule(add=_names(r["add"], f"{where}.add"), at=_names(r["at"], f"{where}.at"),
                         group=_names(r["group"], f"{where}.group"), rank=rank,
                         ref=_string(r.get("ref"), f"{where}.ref", optional=True))
@@ -169,7 +159,7 @@ def preferences_from_dict(d: Mapping[str, Any]) -> PreferenceSet | JointPreferen
     raw_rules = d.get("rules")
     if raw_rules is not None and (isinstance(raw_rules, str | Mapping)
                                   or not isinstance(raw_rules, Sequence)):
-        raise PreferenceFileError(f"rules must be a list, got {_shown(raw_rules)}")
+        raise PreferenceFileError(f"rules must be a list, got {describe_value(raw_rules)}")
     try:
         rules = tuple(_rule(r, i) for i, r in enumerate(raw_rules or []))
         labels = _table(_need(d, "labels", "preference"), "labels")
@@ -188,7 +178,7 @@ def preferences_from_dict(d: Mapping[str, Any]) -> PreferenceSet | JointPreferen
 
 def _names_list(x: Any, what: str) -> Sequence[Any]:
     if isinstance(x, str | Mapping) or not isinstance(x, Sequence):
-        raise PreferenceFileError(f"{what} must be a list of pairs, got {_shown(x)}")
+        raise PreferenceFileError(f"{what} must be a list of pairs, got {describe_value(x)}")
     return x
 
 
