@@ -17,15 +17,13 @@ import json
 import zipfile
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from model_files import make_model
 
-from hrcjax.hmm.bernoulli import BernoulliHMMParams
 from hrcjax.io.recordings import RecordingsError, read_recordings, write_recordings
-from hrcjax.support.model import SupportModel
 from hrcjax.support.model_file import ModelFileError, load_model, save_model
 from hrcjax.tasks import get_preferences, get_task
 from hrcjax.tasks.htm import HTMError, load_task, save_task
@@ -270,22 +268,9 @@ def test_recording_array_mutations(folder, replace):
 # model files
 
 
-def _model():
-    rng = np.random.default_rng(0)
-    f, k, d, b = np.float32, 3, 2, 2
-    return SupportModel(
-        hmm=BernoulliHMMParams(jnp.asarray(rng.dirichlet(np.ones(k)), f),
-                               jnp.asarray(rng.dirichlet(np.ones(k), k), f),
-                               jnp.asarray(rng.random((k, d)), f)),
-        preference_num=jnp.asarray(rng.random((k, b)), f),
-        preference_den=jnp.asarray(rng.random(k) + 1, f),
-        log_likelihood_trace=jnp.asarray(np.array([-3.0, -2.5], f)),
-        feature_names=("f 1", "f 2"), behaviour_names=("x", "y"), task_name="chair",
-        rule="threshold", threshold=0.5, dt=1, start_row=False,
-        fit_settings=(("method", "em"), ("num_states", k)), version="0.1.0")
 
 
-MODEL = _model()
+MODEL = make_model()
 
 
 def _same(a, b):

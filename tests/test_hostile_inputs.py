@@ -16,41 +16,21 @@ import time
 import zipfile
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 import pytest
+from model_files import make_model
 
 from hrcjax.cli import main
 from hrcjax.cli.common import error_message
 from hrcjax.experiments import runner
-from hrcjax.hmm.bernoulli import BernoulliHMMParams
 from hrcjax.hmm.checks import check_fit_memory, fit_memory_bytes
 from hrcjax.io.documents import DocumentError, parse_json, parse_yaml
 from hrcjax.io.limits import SizeLimitError
 from hrcjax.io.lock import LOCK_NAME, FolderLockedError, lock_folder
 from hrcjax.io.recordings import RecordingsError, read_recordings
-from hrcjax.support.model import SupportModel
 from hrcjax.support.model_file import ModelFileError, load_model, save_model
 from hrcjax.tasks.htm import HTMError, Leaf, Task, load_task
 from hrcjax.tasks.preference_sets.files import PreferenceFileError, load_preferences
-
-
-def make_model(k=3, d=4, b=2):
-    """A small valid model: Markov rows summing to 1, Eq 4.1 sums with num <= den."""
-    rng = np.random.default_rng(0)
-    f = np.float32
-    return SupportModel(
-        hmm=BernoulliHMMParams(jnp.asarray(rng.dirichlet(np.ones(k)), f),
-                               jnp.asarray(rng.dirichlet(np.ones(k), k), f),
-                               jnp.asarray(rng.random((k, d)), f)),
-        preference_num=jnp.asarray(rng.random((k, b)), f),
-        preference_den=jnp.asarray(rng.random(k) + 1, f),
-        log_likelihood_trace=jnp.asarray(np.array([-10.5, -9.0], f)),
-        feature_names=tuple(f"feature {i}" for i in range(d)),
-        behaviour_names=tuple(f"behaviour {j}" for j in range(b)),
-        task_name="chair", rule="threshold", threshold=0.5, dt=1, start_row=False,
-        fit_settings=(("method", "em"), ("num_states", k)), version="0.1.0")
-
 
 TASK = {"name": "t", "root": {"kind": "alternative", "probabilities": [0.5, 0.5], "children": [
     {"kind": "leaf", "name": "a"}, {"kind": "leaf", "name": "b"}]}}

@@ -10,12 +10,10 @@ import os
 import zipfile
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 import pytest
+from model_files import make_model
 
-from hrcjax.hmm.bernoulli import BernoulliHMMParams
-from hrcjax.support.model import SupportModel
 from hrcjax.support.model_file import (
     FORMAT_NAME,
     MODEL_FORMAT_VERSION,
@@ -23,26 +21,6 @@ from hrcjax.support.model_file import (
     load_model,
     save_model,
 )
-
-
-def make_model(K=3, D=4, B=2, seed=0):
-    rng = np.random.default_rng(seed)
-    f = np.float32
-    trace = np.array([-10.5, -9.25, -9.0, np.nan, np.nan], f)  # NaN after an early stop
-    return SupportModel(
-        hmm=BernoulliHMMParams(jnp.asarray(rng.dirichlet(np.ones(K)), f),
-                               jnp.asarray(rng.dirichlet(np.ones(K), K), f),
-                               jnp.asarray(rng.random((K, D)), f)),
-        preference_num=jnp.asarray(rng.random((K, B)), f),
-        preference_den=jnp.asarray(rng.random(K) + 1, f),
-        log_likelihood_trace=jnp.asarray(trace),
-        feature_names=tuple(f"feature {i}" for i in range(D)),
-        behaviour_names=tuple(f"bring part {j} – ü" for j in range(B)),
-        task_name="chair (lab 2)", rule="threshold", threshold=0.35, dt=2, start_row=False,
-        fit_settings=(("method", "em"), ("num_states", K), ("tol", None), ("key", (0, 42)),
-                      ("transition_pseudocount", ((0.5, 0.0), (0.0, 0.5))), ("lr", 1e-3),
-                      ("flag", True)),
-        version="0.1.0")
 
 
 def assert_identical(a, b):
