@@ -17,7 +17,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from hrcjax.io.limits import MAX_SEED
+from hrcjax.io.limits import MAX_SEED, check_seed
 
 __all__ = ["USER_ERRORS", "broken_pipe", "count_arg", "enable_compilation_cache",
            "error_message", "number_arg", "report_error", "resumable", "seed_arg"]
@@ -73,10 +73,10 @@ def seed_arg(text: str) -> int:
     """
     if not _INTEGER.fullmatch(text.strip()):
         raise argparse.ArgumentTypeError(f"must be an integer in 0..{MAX_SEED}, got {text!r}")
-    value = int(text)
-    if not 0 <= value <= MAX_SEED:
-        raise argparse.ArgumentTypeError(f"must be an integer in 0..{MAX_SEED}, got {value}")
-    return value
+    try:
+        return check_seed(int(text), "")
+    except ValueError as e:  # "<what> must be ...": the parser names the option
+        raise argparse.ArgumentTypeError(str(e).lstrip()) from None
 
 
 def count_arg(minimum: int) -> Callable[[str], int]:
