@@ -17,10 +17,9 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
-import pytest
+from thesis_text import thesis_text
 
 ROOT = Path(__file__).resolve().parents[1]
-THESIS = ROOT.parent / "shared" / "seeds" / "000_11e3bafdfcff5b8b.txt"
 ELISION = re.compile(r"\s*(?:\[\.\.\.\]|\.\.\.|…)\s*")
 
 
@@ -73,9 +72,8 @@ def test_the_checker_finds_quotes_and_refuses_a_paraphrase():
     assert not occurs("with more variability ... we notice", thesis)  # parts out of order
 
 
-@pytest.mark.skipif(not THESIS.exists(), reason="the thesis text (../shared/seeds/) is absent")
 def test_every_thesis_quote_in_the_docs_is_verbatim():
-    thesis = normalise(THESIS.read_text(encoding="utf-8"))
+    thesis = normalise(thesis_text())
     bad, count = [], 0
     for path in doc_files():
         for q in quotes(path.read_text(encoding="utf-8")):

@@ -12,11 +12,11 @@ import re
 from pathlib import Path
 
 import pytest
+from thesis_text import thesis_text
 
 from hrcjax.experiments.report.values import load_values
 
 ROOT = Path(__file__).resolve().parents[1]
-THESIS = ROOT.parent / "shared" / "seeds" / "000_11e3bafdfcff5b8b.txt"
 
 
 def _norm(text: str) -> str:
@@ -25,9 +25,7 @@ def _norm(text: str) -> str:
 
 @pytest.fixture(scope="module")
 def thesis() -> str:
-    if not THESIS.is_file():
-        pytest.skip(f"the thesis text is not beside the checkout ({THESIS})")
-    return _norm(THESIS.read_text(encoding="utf-8"))
+    return _norm(thesis_text())
 
 
 def _all_values():

@@ -120,12 +120,12 @@ def _at(doc: Any, path: list[Any], name: str) -> float:
     return float(node)
 
 
-def measure(spec: Mapping[str, Any], folder: Path,
+def measure(recipe: Mapping[str, Any], folder: Path,
             cache: dict[Path, Any] | None = None) -> Measured:
     """hrcjax's number for one thesis value from the result files in ``folder``.
 
     Args:
-        spec: the value's ``measure`` (module docstring). folder: the chapter's output folder.
+        recipe: the value's ``measure`` (module docstring). folder: the chapter's output folder.
         cache: parsed result files, shared between calls.
 
     Raises:
@@ -133,9 +133,9 @@ def measure(spec: Mapping[str, Any], folder: Path,
         MeasureError: the file lacks the point or key (e.g. a quick run's smaller grid).
     """
     cache = {} if cache is None else cache
-    op, name = spec["op"], spec["file"]
+    op, name = recipe["op"], recipe["file"]
     doc = _load(folder, name, cache)
-    where = spec.get("where", {})
+    where = recipe.get("where", {})
     if op == "point":
         return _interval(_one(doc, name, where))
     if op == "min":
@@ -145,16 +145,16 @@ def measure(spec: Mapping[str, Any], folder: Path,
         vals = [x for p in _points(doc, name, where) for x in p["values"]]
         return Measured(*t_interval(vals))
     if op == "diff":
-        other = _load(folder, spec["minus_file"], cache)
-        pick = _lowest if spec.get("reduce") == "min" else _one
+        other = _load(folder, recipe["minus_file"], cache)
+        pick = _lowest if recipe.get("reduce") == "min" else _one
         a = pick(doc, name, where)
-        b = pick(other, spec["minus_file"], spec.get("minus_where", {}))
+        b = pick(other, recipe["minus_file"], recipe.get("minus_where", {}))
         note = (f"{a['mean']:.2f} - {b['mean']:.2f}"
                 + (f" (at K = {a.get('states')} and K = {b.get('states')})"
-                   if spec.get("reduce") == "min" else ""))
+                   if recipe.get("reduce") == "min" else ""))
         return Measured(*welch_interval(a["values"], b["values"]), note=note)
     if op == "first_at_or_below":
-        xkey, level = spec.get("x", "episodes"), float(spec["level"])
+        xkey, level = recipe.get("x", "episodes"), float(recipe["level"])
         pts = sorted(_points(doc, name, where), key=lambda p: p[xkey])
         n = min(int(p.get("n", len(p.get("values", ())))) for p in pts)
         hit = [p for p in pts if p["mean"] <= level]
@@ -165,23 +165,23 @@ def measure(spec: Mapping[str, Any], folder: Path,
         return Measured(float(p[xkey]), math.nan, math.nan, n,
                         note=f"mean {p['mean']:.2f} at {p[xkey]}")
     if op == "json":
-        return Measured(_at(doc, spec["path"], name), math.nan, math.nan, 1)
+        return Measured(_at(doc, recipe["path"], name), math.nan, math.nan, 1)
     if op == "json_diff":
-        d = _at(doc, spec["path"], name) - _at(doc, spec["minus"], name)
+        d = _at(doc, recipe["path"], name) - _at(doc, recipe["minus"], name)
         return Measured(d, math.nan, math.nan, 1)
     if op == "json_product":  # a number times the length of a list (e.g. demos x tasks)
         node = doc
-        for key in spec["times_len"]:
+        for key in recipe["times_len"]:
             node = node.get(key, []) if isinstance(node, Mapping) else []
-        return Measured(_at(doc, spec["path"], name) * len(node), math.nan, math.nan, 1)
+        return Measured(_at(doc, recipe["path"], name) * len(node), math.nan, math.nan, 1)
     if op == "appa":
         try:
-            block = doc[spec["block"]][spec["group"]][spec["name"]]
+            block = doc[recipe["block"]][recipe["group"]][recipe["name"]]
         except KeyError:
-            raise MeasureError(f"{name}: no {spec['block']}.{spec['group']}."
-                               f"{spec['name']}") from None
+            raise MeasureError(f"{name}: no {recipe['block']}.{recipe['group']}."
+                               f"{recipe['name']}") from None
         vals = np.asarray(block["values"], dtype=np.float64)  # (runs, amounts, agents)
         runs = vals[:, -1, :].mean(-1)
-        k = doc[spec["block"]].get("train_demos", [None])[-1]
+        k = doc[recipe["block"]].get("train_demos", [None])[-1]
         return Measured(*t_interval(runs), note=f"{k} demonstrations" if k else "")
     raise MeasureError(f"{name}: unknown measure op {op!r}")
