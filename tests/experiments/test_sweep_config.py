@@ -568,7 +568,7 @@ def test_json_errors_name_file_and_line(tmp_path):
         load_sweep(path)
     assert (info.value.file, info.value.key) == (str(path), "line 3")
     path = write(tmp_path / "dup.json", '{"kind": "supportive", "runs": 3, "runs": 4}')
-    with pytest.raises(SweepConfigError, match=r"dup\.json: runs: given twice"):
+    with pytest.raises(SweepConfigError, match=r"dup\.json: <document>: key .runs. is given twice"):
         load_sweep(path)
 
 

@@ -1,7 +1,8 @@
 """Reading config files: YAML/JSON documents and the checks that name file and key.
 
-:func:`read_document` parses a ``.json`` / ``.yaml`` / ``.yml`` file (PyYAML's safe loader,
-refusing duplicate keys); a :class:`Reader` checks each value's type and range and loads the
+:func:`read_document` parses a ``.json`` / ``.yaml`` / ``.yml`` file with the strict reading
+of :mod:`hrcjax.io.documents` (no duplicate keys, anchors or aliases, finite numbers, a nesting
+limit); a :class:`Reader` checks each value's type and range and loads the
 task and preference files a config names. Every problem raises :class:`SweepConfigError`, whose
 message reads ``<file>: <key>: <problem>`` with the key as a dotted path
 (``evaluations[1].label_counts``, ``algorithms[0].alpha``, ``em.iters``).
@@ -10,17 +11,14 @@ message reads ``<file>: <key>: <problem>`` with the key as a dotted path
 from __future__ import annotations
 
 import difflib
-import json
 import os
 import re
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any, NoReturn
 
-import yaml
-
 from hrcjax.experiments.configuration import CoerceError, ConfigError, coerce, show_value
-from hrcjax.io.documents import StrictLoader
+from hrcjax.io.documents import DocumentError, parse_json, parse_yaml
 from hrcjax.tasks import PREFERENCE_NAMES, TASK_NAMES, get_preferences, get_task
 
 __all__ = ["NAME_RE", "SUFFIXES", "Reader", "SweepConfigError", "join_key", "read_document",
@@ -46,36 +44,6 @@ class SweepConfigError(ConfigError):
 
 
 
-class _Loader(StrictLoader):
-    """The strict loader of user files (:class:`hrcjax.io.documents.StrictLoader`): PyYAML's
-    safe loader refusing anchors, aliases and duplicate keys, with a nesting limit, and
-    reading ``1e-3`` as a number (YAML 1.2; YAML 1.1 reads an exponent without a dot as a
-    string)."""
-
-
-def _no_constant(name: str) -> Any:
-    raise _Constant(name)
-
-
-class _Constant(ValueError):
-    pass
-
-
-class _DuplicateKey(ValueError):
-    def __init__(self, key: str) -> None:
-        super().__init__(key)
-        self.key = key
-
-
-def _json_pairs(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    for k, v in pairs:
-        if k in out:
-            raise _DuplicateKey(k)
-        out[k] = v
-    return out
-
-
 def read_document(path: Path, source: str) -> Any:
     """The parsed document of a .json/.yaml/.yml config file, or :class:`SweepConfigError`
     naming ``source`` (and the line of a syntax error)."""
@@ -89,33 +57,10 @@ def read_document(path: Path, source: str) -> Any:
         raise SweepConfigError(source, "<document>", "no such file") from None
     except (OSError, UnicodeDecodeError) as e:
         raise SweepConfigError(source, "<document>", f"cannot be read ({e})") from None
-    if suffix == ".json":
-        try:
-            return json.loads(text, object_pairs_hook=_json_pairs, parse_constant=_no_constant)
-        except json.JSONDecodeError as e:
-            raise SweepConfigError(source, f"line {e.lineno}",
-                                   f"not valid JSON: {e.msg} (column {e.colno})") from None
-        except _DuplicateKey as e:
-            raise SweepConfigError(source, e.key, "given twice") from None
-        except _Constant as e:
-            raise SweepConfigError(source, "<document>", f"{e} is not a JSON number (numbers "
-                                   "must be finite)") from None
-        except RecursionError:
-            raise SweepConfigError(source, "<document>", "nested too deeply to parse") from None
     try:
-        return yaml.load(text, Loader=_Loader)  # a SafeLoader subclass: no arbitrary objects
-    except yaml.MarkedYAMLError as e:
-        mark = e.problem_mark or e.context_mark
-        problem = e.problem or e.context or str(e)
-        if mark is None:
-            raise SweepConfigError(source, "<document>", f"not valid YAML: {problem}") from None
-        raise SweepConfigError(source, f"line {mark.line + 1}",
-                               f"not valid YAML: {problem} (column {mark.column + 1})") from None
-    except yaml.YAMLError as e:
-        raise SweepConfigError(source, "<document>", f"not valid YAML: {e}") from None
-    except RecursionError:
-        raise SweepConfigError(source, "<document>", "nested too deeply to parse") from None
-
+        return parse_json(text, source) if suffix == ".json" else parse_yaml(text, source)
+    except DocumentError as e:  # io.documents' strict reading: the file's line, or the document
+        raise SweepConfigError(source, e.where or "<document>", e.problem) from None
 
 
 class Reader:
