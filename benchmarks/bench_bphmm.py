@@ -23,24 +23,29 @@ Quick smoke run (the ``--quick`` size of ``hrcjax reproduce ch3``: 40 trials of 
     python benchmarks/bench_bphmm.py --quick
 
 Options: ``--group RH|LH|Obj``, ``--sweeps S``, ``--primitives L``, ``--chains C``,
-``--flips M``, ``--profile thesis|previous`` (the hyperparameters of
-:data:`hrcjax.experiments.ch3.BP_PROFILES`; default thesis, NPBayesHMM's defaults), ``--single``
-(one call only: its sweeps per second include the compilation), ``--max-active A [A ...]``
+``--flips M``, ``--profile thesis|truncated|previous`` (the prior and resampled
+hyperparameters of :data:`hrcjax.experiments.ch3.BP_PROFILES`; default thesis, NPBayesHMM's
+defaults), ``--sampler MOVES:EMISSION [...]`` (move sets and emission models timed side by
+side: ``truncated:diag``, the default, ``toolbox:diag``, ``toolbox:full``), ``--max-candidates
+C`` (the toolbox's shared flips per trial and sweep, at most; 64), ``--single`` (one call
+only: its sweeps per second include the compilation), ``--max-active A [A ...]``
 (compact forward passes over at most A primitives per trial, ``none`` = over all L; several
 values are timed one after another in the same process, with the ratio to the first; a value
-``A:B`` adds ``length_buckets=B``), ``--out FILE.json``.
+``A:B`` adds ``length_buckets=B``), ``--primitives L [L ...]`` (several sizes, each with every
+``--max-active`` value), ``--out FILE.json`` (the shape of ``benchmarks/bench_json.py``: cost
+per sweep against L, one method per sampler configuration).
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import platform
 import time
 
 import jax
 import numpy as np
+from bench_json import machine, row, workload, write
 
 from hrcjax.experiments import ch3
 from hrcjax.hmm import bphmm
@@ -78,49 +83,97 @@ def stable_sweep(num_active: np.ndarray) -> int:
     return 0 if bad.size == 0 else int(bad[-1] + 1)
 
 
+def variants(max_active: list[str], samplers: list[str] | None = None
+             ) -> list[tuple[str, dict]]:
+    """(method name, :func:`bphmm.fit` keyword arguments) of every sampler configuration timed
+    at each size, in order (the first is the baseline of the ratios): the product of the
+    ``--sampler`` values (``MOVES:EMISSION``, e.g. ``truncated:diag``, ``toolbox:full``) and the
+    ``--max-active`` values (``none``, ``A`` or ``A:B`` = ``max_active=A, length_buckets=B``)."""
+    out = []
+    for sampler in samplers or ["truncated:diag"]:
+        moves, _, emission = sampler.partition(":")
+        for spec in max_active:
+            cap, buckets = None, 1
+            if spec.lower() != "none":
+                a, _, b = spec.partition(":")
+                cap, buckets = int(a), int(b or 1)
+            name = "hrcjax" if samplers is None else f"hrcjax {moves}, {emission or 'diag'}"
+            if cap is not None:
+                name += f" max_active={cap}"
+            if buckets > 1:
+                name += f", {buckets} length buckets"
+            out.append((name, {"max_active": cap, "length_buckets": buckets, "moves": moves,
+                               "emission": emission or "diag"}))
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--group", default="RH", choices=("RH", "LH", "Obj"))
     ap.add_argument("--sweeps", type=int, default=None)
-    ap.add_argument("--primitives", type=int, default=80)
+    ap.add_argument("--primitives", type=int, nargs="+", default=[80],
+                    help="L; several values are timed one after another (the sizes)")
     ap.add_argument("--chains", type=int, default=1)
     ap.add_argument("--flips", type=int, default=8)
     ap.add_argument("--profile", default="thesis", choices=tuple(ch3.BP_PROFILES))
     ap.add_argument("--single", action="store_true")
     ap.add_argument("--max-active", nargs="+", default=["none"])
+    ap.add_argument("--max-candidates", type=int, default=64,
+                    help="toolbox moves: shared flips proposed per trial and sweep, at most")
+    ap.add_argument("--sampler", nargs="+", default=None,
+                    help="MOVES:EMISSION configurations (truncated:diag, toolbox:diag, "
+                         "toolbox:full); default truncated:diag")
     ap.add_argument("--out", default=None)
     args = ap.parse_args()
-    prior, resample = ch3.BP_PROFILES[args.profile]
+    info0 = machine()
+    prior, resample = (ch3.BP_PROFILES[args.profile][k] for k in ("prior", "resample"))
     sweeps = args.sweeps or (60 if args.quick else 100)
     x, m, info = training_group(args.quick, args.group)
     print(f"{info['trials']} training trials, {info['group']} ({info['channels']} channels) at "
           f"{info['rate_hz']:g} Hz: {info['mean_steps']:.0f} steps mean, {info['max_steps']} "
-          f"max; L = {args.primitives}, {args.chains} chain(s), {sweeps} sweeps")
-    caps = [None if a.lower() == "none" else a for a in args.max_active]
-    runs = [run_one(args, x, m, info, sweeps, prior, resample, cap) for cap in caps]
-    for r in runs[1:]:
-        r["speedup_vs_first"] = runs[0]["steady_s"] / r["steady_s"]
-        print(f"max_active {r['max_active']}, {r['length_buckets']} bucket(s): "
-              f"{r['speedup_vs_first']:.2f}x the sweeps/s of max_active "
-              f"{runs[0]['max_active']}, {runs[0]['length_buckets']} bucket(s)")
+          f"max; L = {', '.join(map(str, args.primitives))}, {args.chains} chain(s), {sweeps} "
+          "sweeps")
+    configs = variants(args.max_active, args.sampler)
+    runs, rows = [], []
+    for L in args.primitives:
+        at = [run_one(args, x, m, info, sweeps, prior, resample, L, kw) for _, kw in configs]
+        for r in at[1:]:
+            r["speedup_vs_first"] = at[0]["steady_s"] / r["steady_s"]
+            print(f"{r['moves']}, {r['emission']}, max_active {r['max_active']}, "
+                  f"{r['length_buckets']} bucket(s): {r['speedup_vs_first']:.2f}x the sweeps/s "
+                  f"of the first configuration")
+        runs += at
+        rows += [row("bphmm", {"L": L}, name, r["steady_s"] / sweeps,
+                     first_call_s=r["first_call_s"], final_num_active=r["final_num_active"],
+                     mean_features_per_trial=r["mean_features_per_trial"])
+                 for (name, _), r in zip(configs, at, strict=True)]
     if args.out:
-        with open(args.out, "w") as fh:
-            json.dump(runs[0] if len(runs) == 1 else runs, fh, indent=1)
+        about = (f"`bphmm.fit` on {info['trials']} simulated training trials ({info['group']}, "
+                 f"{info['channels']} channels, {info['rate_hz']:g} Hz, {info['mean_steps']:.0f}"
+                 f" steps mean), the prior of profile `{args.profile}`, {args.chains} chain(s), "
+                 f"{sweeps} sweeps (truncated: {args.flips} flips + 1 birth round; toolbox: "
+                 "every shared flip + 1 reversible-jump round); "
+                 + ("one call, compilation included" if args.single else
+                    "the second call (another key) timed, the first compiles"))
+        wl = workload("bphmm", "Beta-process HMM: one Gibbs sweep", ["L"], "ms per sweep",
+                      1e3, baseline=configs[0][0],
+                      fixed={"trials": info["trials"], "sweeps": sweeps}, about=about)
+        write(args.out, "benchmarks/bench_bphmm.py", {**info0, "runs": runs}, [wl], rows)
 
 
 def run_one(args: argparse.Namespace, x: np.ndarray, m: np.ndarray, info: dict, sweeps: int,
-            prior: bphmm.BPHMMPrior, resample: tuple[str, ...], spec: str | None) -> dict:
-    """One benchmark configuration (``spec`` = ``"A"`` or ``"A:B"``: ``max_active = A``,
-    ``length_buckets = B``; None: full passes); prints and returns its figures."""
-    cap, buckets = None, 1
-    if spec is not None:
-        cap, _, b = spec.partition(":")
-        cap, buckets = int(cap), int(b or 1)
-    kw = dict(num_primitives=args.primitives, num_sweeps=sweeps, num_chains=args.chains,
-              num_flip_moves=args.flips, prior=prior, resample=resample, max_active=cap,
-              length_buckets=buckets)
-    print(f"-- max_active {cap}, length_buckets {buckets}")
+            prior: bphmm.BPHMMPrior, resample: tuple[str, ...], num_primitives: int,
+            options: dict) -> dict:
+    """One benchmark configuration (``options``: sampler keyword arguments of
+    :func:`variants`) at ``num_primitives`` = L; prints and returns its figures."""
+    cap, buckets = options["max_active"], options["length_buckets"]
+    kw = dict(num_primitives=num_primitives, num_sweeps=sweeps, num_chains=args.chains,
+              num_flip_moves=args.flips, prior=prior, resample=resample, **options)
+    if options["moves"] == "toolbox":
+        kw["max_candidates"] = args.max_candidates
+    print(f"-- L {num_primitives}, {options['moves']} moves, {options['emission']} emissions, "
+          f"max_active {cap}, length_buckets {buckets}")
     t0 = time.perf_counter()
     res = jax.block_until_ready(bphmm.fit(jax.random.key(0), x, m, **kw))
     first = time.perf_counter() - t0
@@ -135,7 +188,7 @@ def run_one(args: argparse.Namespace, x: np.ndarray, m: np.ndarray, info: dict, 
     stable_pt = [stable_sweep(a) for a in per_trial]
     per_sweep = steady / sweeps
     out = {
-        **info, "num_primitives_L": args.primitives, "chains": args.chains, "sweeps": sweeps,
+        **info, "num_primitives_L": num_primitives, "chains": args.chains, "sweeps": sweeps,
         "flip_moves": args.flips, "profile": args.profile, "single_call": args.single,
         "first_call_s": first, "steady_s": steady,
         "compile_s_approx": None if args.single else first - steady,
@@ -152,7 +205,8 @@ def run_one(args: argparse.Namespace, x: np.ndarray, m: np.ndarray, info: dict, 
                              float(np.asarray(res.last.kappa)[0])],
         "births": int(np.asarray(res.trace.births).sum()),
         "deaths": int(np.asarray(res.trace.deaths).sum()),
-        "max_active": cap, "length_buckets": buckets,
+        "max_active": cap, "length_buckets": buckets, "moves": options["moves"],
+        "emission": options["emission"],
         "max_features_per_trial": int(np.asarray(res.trace.feature_counts).max()),
         "overflowed_passes": int(np.asarray(res.trace.overflows).sum()),
         "num_active_trace": active[0][:: max(sweeps // 20, 1)].tolist(),

@@ -19,6 +19,8 @@ the runs vmapped and with them mapped one after another (``lax.map``), interleav
 ``sweep(..., fit_runs=)``, :data:`hrcjax.experiments.ch4.FIT_RUNS`).
 
 No persistent XLA cache is enabled here (only ``hrcjax reproduce`` turns it on).
+``--out FILE.json`` writes the figures in the shape of ``benchmarks/bench_json.py`` (cost:
+seconds per K of the sweep, or of the fit stage with ``--fit-runs``).
 """
 
 from __future__ import annotations
@@ -33,6 +35,7 @@ import time
 
 import jax
 import numpy as np
+from bench_json import machine, row, workload, write
 
 from hrcjax.experiments import ch4
 from hrcjax.experiments.ch4 import EXPERIMENTS, engine, padded_size, sweep_states
@@ -51,6 +54,7 @@ print(f"{{time.perf_counter() - t0:.1f}} {{time.process_time() - c0:.1f}}")
 
 
 def _fresh_sweep(figure: str, runs: int, iters: int, buckets: tuple[int, ...] | None) -> str:
+    """The printed line of one whole sweep in a fresh process (wall and CPU seconds)."""
     env = {k: v for k, v in os.environ.items() if k != "JAX_COMPILATION_CACHE_DIR"}
     env["HRCJAX_CACHE"] = "off"
     code = _SWEEP.format(figure=figure, runs=runs, iters=iters, buckets=buckets)
@@ -69,12 +73,13 @@ def _cpu_timed(fn, *args, **kwargs) -> tuple[float, float, object]:
 
 
 def fit_runs_table(cfg: ch4.Ch4Config, buckets: tuple[int, ...] | None, repeats: int,
-                   devices: int = 1) -> None:
+                   devices: int = 1) -> list[dict]:
     """The fit stage per K, runs vmapped against runs mapped (``lax.map``), same inputs; with
     ``devices > 1`` the runs are sharded over that many CPU devices as ``hrcjax reproduce``
-    shards them (:func:`hrcjax.sharding.shard_runs`)."""
+    shards them (:func:`hrcjax.sharding.shard_runs`). Returns the ``bench_json`` rows."""
     from hrcjax.sharding import shard_runs
 
+    rows = []
     print(f"# fit stage on {len(jax.devices()[:devices])} device(s)")
     print(f"{'K':>5} {'padded':>6} {'vmap s':>8} {'map s':>8} {'vmap cpu s':>11} "
           f"{'map cpu s':>10} {'vmap/map':>9} {'same bits':>10}")
@@ -102,7 +107,11 @@ def fit_runs_table(cfg: ch4.Ch4Config, buckets: tuple[int, ...] | None, repeats:
         v, m = best[False], best[True]
         print(f"{k:>5} {kp:>6} {v[0]:>8.2f} {m[0]:>8.2f} {v[1]:>11.2f} {m[1]:>10.2f} "
               f"{v[0] / m[0]:>9.2f} {str(same):>10}", flush=True)
+        rows += [row("ch4_fit_runs", {"K": k}, "hrcjax", v[0], padded=kp, cpu_s=v[1]),
+                 row("ch4_fit_runs", {"K": k}, "hrcjax, runs mapped (`lax.map`)", m[0],
+                     padded=kp, cpu_s=m[1], same_bits=same)]
     print(f"# load {os.getloadavg()[0]:.2f}")
+    return rows
 
 
 def main() -> None:
@@ -122,7 +131,9 @@ def main() -> None:
                     help="CPU devices to shard the runs over (--fit-runs; 2 as hrcjax reproduce)")
     ap.add_argument("--profile", choices=sorted(ch4.PROFILES), default=None,
                     help="apply a reading profile (--fit-runs; default: the config's fields)")
+    ap.add_argument("--out", default=None, help="write the figures as JSON here")
     args = ap.parse_args()
+    info = machine()
     if args.devices > 1:
         from hrcjax.sharding import use_cpu_cores
 
@@ -140,17 +151,27 @@ def main() -> None:
         if args.profile:
             cfg = ch4.apply_profile(cfg, args.profile)
             print(f"# profile {args.profile}: init {cfg.init}, labelled {cfg.labelled}")
-        fit_runs_table(cfg, buckets, args.repeats, args.devices)
+        rows = fit_runs_table(cfg, buckets, args.repeats, args.devices)
+        if args.out:
+            wl = workload("ch4_fit_runs", f"Chapter 4 fit stage ({cfg.name}), runs vmapped or "
+                          "mapped", ["K"], "s per fit stage", fixed={"runs": cfg.runs},
+                          about=f"EM of every run ({cfg.em_iters} iterations), best of "
+                          f"{args.repeats} steady calls, {args.devices} device(s); hrcjax "
+                          "vmaps the runs by default")
+            write(args.out, "benchmarks/bench_ch4.py", info, [wl], rows)
         return
+    whole = ""
     if not args.no_sweep:
         if args.states:
             print("# (the fresh-process sweep runs the figure's own K list)")
-        print(_fresh_sweep(args.figure, args.runs, args.iters, buckets), flush=True)
+        whole = _fresh_sweep(args.figure, args.runs, args.iters, buckets)
+        print(whole, flush=True)
     if args.no_table:
         return
     print(f"{'K':>5} {'padded':>6} {'first call s':>13} {'steady s':>9} {'first cpu s':>12} "
           f"{'steady cpu s':>13}")
     tot = [0.0, 0.0, 0.0, 0.0]
+    rows = []
     master = jax.random.key(0)
     for k in cfg.states:
         first = _cpu_timed(sweep_states, cfg, k,
@@ -159,12 +180,24 @@ def main() -> None:
         steady = _cpu_timed(sweep_states, cfg, k,
                             jax.random.split(jax.random.fold_in(master, k + 1), cfg.runs),
                             buckets=buckets)
-        row = (first[0], steady[0], first[1], steady[1])
-        tot = [a + b for a, b in zip(tot, row, strict=True)]
-        print(f"{k:>5} {padded_size(k, buckets):>6} {row[0]:>13.2f} {row[1]:>9.2f} "
-              f"{row[2]:>12.2f} {row[3]:>13.2f}", flush=True)
+        times = (first[0], steady[0], first[1], steady[1])
+        tot = [a + b for a, b in zip(tot, times, strict=True)]
+        print(f"{k:>5} {padded_size(k, buckets):>6} {times[0]:>13.2f} {times[1]:>9.2f} "
+              f"{times[2]:>12.2f} {times[3]:>13.2f}", flush=True)
+        size, kp = {"K": k}, padded_size(k, buckets)
+        rows += [row("ch4_sweep", size, "hrcjax", times[1], padded=kp, cpu_s=times[3]),
+                 row("ch4_sweep", size, "hrcjax first call (compile + run)", times[0],
+                     padded=kp, cpu_s=times[2])]
     print(f"total: {tot[0]:.1f} s with compilation, {tot[1]:.1f} s steady state (CPU {tot[2]:.1f}"
           f" / {tot[3]:.1f} s); load {os.getloadavg()[0]:.2f}")
+    if args.out:
+        about = (f"`ch4.sweep_states` of every K ({cfg.num_train} training trajectories, "
+                 f"{cfg.runs} runs, labels {cfg.label_counts}, {cfg.em_iters} EM iterations): "
+                 "a first call (compiles where its padded K is new) and a steady call with new "
+                 "keys" + (f"; {whole}" if whole else ""))
+        wl = workload("ch4_sweep", f"Chapter 4 sweep ({cfg.name}) per number of states",
+                      ["K"], "s per K", fixed={"runs": cfg.runs}, about=about)
+        write(args.out, "benchmarks/bench_ch4.py", info, [wl], rows)
 
 
 if __name__ == "__main__":

@@ -37,7 +37,10 @@ the ``cache hits`` column).
 
 Usage::
 
-    python benchmarks/bench_compile.py [--only hmm,ch4,rl,dtw,appa] [--cache DIR]
+    python benchmarks/bench_compile.py [--only hmm,ch4,rl,dtw,appa] [--cache DIR] [--out FILE.json]
+
+``--out`` writes the figures in the shape of ``benchmarks/bench_json.py`` (one row per entry
+point; the cost is its XLA compile seconds).
 """
 
 from __future__ import annotations
@@ -52,6 +55,7 @@ from pathlib import Path
 
 import jax
 import numpy as np
+from bench_json import machine, row, workload, write
 
 _EVENTS: dict[str, list[float]] = defaultdict(list)
 _COMPILE = "/jax/core/compile/backend_compile_duration"
@@ -85,6 +89,7 @@ def _measure(call: Callable[[], object]) -> dict[str, float]:
 
 
 ROWS: list[str] = []
+RESULTS: list[dict] = []
 
 
 def bench(name: str, first: Callable[[], object], second: Callable[[], object]) -> None:
@@ -93,12 +98,13 @@ def bench(name: str, first: Callable[[], object], second: Callable[[], object]) 
     b = _measure(second)
     if b["compiles"]:
         print(f"# WARNING: {name}: the second call compiled again ({b['compiles']} compilations)")
-    row = (
+    line = (
         f"| {name} | {a['compile']:.2f} | {a['trace']:.2f} | {a['compiles']} | {a['hits']} "
         f"| {a['wall']:.2f} | {a['cpu']:.2f} | {b['wall']:.3f} | {b['cpu']:.3f} |"
     )
-    ROWS.append(row)
-    print(row, flush=True)
+    ROWS.append(line)
+    print(line, flush=True)
+    RESULTS.append({"name": name, "first": a, "second": b})
 
 
 def bench_hmm(n: int) -> None:
@@ -205,7 +211,9 @@ def main(argv: list[str] | None = None) -> None:
         help="enable JAX's persistent compilation cache in DIR ('hrcjax': ~/.cache/hrcjax/xla, "
         "as `hrcjax reproduce`)",
     )
+    ap.add_argument("--out", default=None, help="write the figures as JSON here")
     args = ap.parse_args(argv)
+    info = machine()
     if args.cache:
         where = Path.home() / ".cache" / "hrcjax" / "xla" if args.cache == "hrcjax" else args.cache
         jax.config.update("jax_compilation_cache_dir", str(where))
@@ -230,6 +238,20 @@ def main(argv: list[str] | None = None) -> None:
         f"# total {time.perf_counter() - t0:.1f} s wall, {time.process_time() - c0:.1f} CPU s; "
         f"load avg at end {os.getloadavg()}"
     )
+    if args.out:
+        rows = [row("compile", {"entry point": r["name"]}, "hrcjax", r["first"]["compile"],
+                    compiles=r["first"]["compiles"], trace_s=r["first"]["trace"],
+                    first_call_s=r["first"]["wall"], run_s=r["second"]["wall"],
+                    cache_hits=r["first"]["hits"]) for r in RESULTS]
+        cache = jax.config.jax_compilation_cache_dir or "off"
+        wl = workload("compile", "Compile time of the reproductions' entry points",
+                      ["entry point"], "XLA compile s", about="first call (trace + lower + XLA "
+                      "compile + run) and a second call of the same shapes with new keys; XLA "
+                      "compile seconds from `jax.monitoring`; persistent compilation cache "
+                      f"{cache}", columns={"compilations": "compiles", "trace + lower s":
+                      "trace_s", "first call s": "first_call_s", "run s (2nd call)": "run_s"})
+        write(args.out, "benchmarks/bench_compile.py", info, [wl], rows, argv=(
+            None if argv is None else ["benchmarks/bench_compile.py", *argv]))
 
 
 if __name__ == "__main__":

@@ -13,9 +13,12 @@ wall time) and the cells each method visits:
 dtaidistance is run with ``parallel=True`` (OpenMP threads) and ``parallel=False``; the
 speed-up is quoted against its best. tslearn runs on a subset of pairs (it is slow).
 
-Run (separate venv with the peers, see docs/benchmarks.md, "DTW distance matrices")::
+Run (in an environment with the ``bench`` extra, see docs/benchmarks.md)::
 
-    PYTHONPATH=. /work/dtw-bench-venv/bin/python benchmarks/bench_dtw.py [--quick]
+    python benchmarks/bench_dtw.py [--quick] [--lengths 400 1200] [--out FILE.json]
+
+``--out`` writes the figures in the shape of ``benchmarks/bench_json.py`` (cost: seconds per
+pair; one workload without a band, one with the 10% band).
 """
 
 from __future__ import annotations
@@ -30,6 +33,7 @@ import time
 import jax
 import jax.numpy as jnp
 import numpy as np
+from bench_json import machine, row, workload, write
 
 from hrcjax.primitives.dtw import dtw_cells, dtw_distance_matrix, dtw_visited_cells
 
@@ -181,6 +185,31 @@ def fmt_table(rows: list[dict]) -> str:
     return "\n".join(out)
 
 
+#: Method names of the JSON rows (the first is the baseline of the ratios).
+METHODS = {"hrcjax f64": "hrcjax", "hrcjax f32": "hrcjax float32",
+           "dtaidistance parallel=True": "dtaidistance (OpenMP)",
+           "dtaidistance parallel=False": "dtaidistance (1 thread)",
+           "tslearn n_jobs=None": "tslearn", "tslearn n_jobs=-1": "tslearn (n_jobs=-1)"}
+
+
+def json_rows(rows: list[dict]) -> tuple[list[dict], list[dict]]:
+    """(workloads, rows) in the shape of ``bench_json``: seconds per (test, train) pair."""
+    about = ("test x train DTW distance matrices of z-normalised random walks, float64, "
+             "`cost=\"squared\"`; hrcjax `dtw_distance_matrix`, dtaidistance "
+             "`dtw.distance_matrix_fast`, tslearn `metrics.cdist_dtw` (on a subset of pairs); "
+             "the three agree to rtol 1e-9 before any time is taken")
+    wls = [workload("dtw", "DTW distance matrix, no band", ["L"], "ms per pair", 1e3,
+                    about=about),
+           workload("dtw_band", "DTW distance matrix, 10% Sakoe-Chiba band", ["L"],
+                    "ms per pair", 1e3, about=about + "; radius r = round(0.1 L) (dtaidistance "
+                    "`window=r + 1`, tslearn `sakoe_chiba_radius=r`)")]
+    out = [row("dtw" if r["band"] is None else "dtw_band", {"L": r["L"]},
+               METHODS.get(r["method"], r["method"]), r["seconds"] / r["pairs"],
+               pairs=r["pairs"], radius=r["radius"], mcells_per_s=r["mcells_per_s"],
+               visited_per_pair=r["visited_per_pair"], note=r["note"]) for r in rows]
+    return wls, out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true", help="small pair counts (seconds)")
@@ -192,6 +221,7 @@ def main() -> None:
     args = ap.parse_args()
 
     wall0, cpu0 = time.perf_counter(), time.process_time()
+    common = machine(tuple(args.peers))
     info = dict(
         date_utc=time.strftime("%Y-%m-%d %H:%M:%S", time.gmtime()),
         loadavg_before=loadavg(),
@@ -246,8 +276,10 @@ def main() -> None:
                 "fewer hrcjax cells than no band"
             )
     if args.out:
-        with open(args.out, "w") as fh:
-            json.dump(dict(info=info, rows=rows), fh, indent=1)
+        wls, out = json_rows(rows)
+        extra = {k: info[k] for k in ("dtaidistance_c", "dtaidistance_openmp") if k in info}
+        write(args.out, "benchmarks/bench_dtw.py", {**common, **extra, "wall_s": info["wall_s"]},
+              wls, out)
 
 
 if __name__ == "__main__":

@@ -14,7 +14,11 @@ in its cost).
 The machine is shared: ``/proc/loadavg`` is printed before and after, and only ratios measured
 in one run should be compared.
 
-    .venv/bin/python benchmarks/bench_fit_sgd.py [--quick]
+    .venv/bin/python benchmarks/bench_fit_sgd.py [--quick] [--out FILE.json]
+
+``--out`` writes the figures in the shape of ``benchmarks/bench_json.py`` (one workload per data
+set, cost: seconds to within 0.02 nats per step of the best final value, the baseline
+``hrcjax EM``; one for the padding choice, cost: run seconds).
 """
 
 from __future__ import annotations
@@ -24,6 +28,7 @@ import time
 
 import jax
 import numpy as np
+from bench_json import machine, row, workload, write
 
 from hrcjax import hmm
 from hrcjax.tasks import get_preferences, get_task
@@ -64,9 +69,10 @@ def _best_curve(objective: np.ndarray, steps: float) -> np.ndarray:
 
 
 def compare(name, obs, mask, k, em_iters, epochs, sgd_configs, restarts,
-            true_params=None) -> None:
+            true_params=None, key: str = "fit") -> list[dict]:
     """EM and SGD (``sgd_configs``: (batch size, learning rate) pairs) from the same R random
-    starts (vmapped restarts); the curves are the best restart's value at each iteration."""
+    starts (vmapped restarts); the curves are the best restart's value at each iteration.
+    Returns the ``bench_json`` rows (workload ``key``, size N)."""
     steps = float(np.sum(mask)) if mask is not None else float(np.prod(np.shape(obs)[:2]))
     init = hmm.random_params(jax.random.key(1), k, np.shape(obs)[-1], restarts)
     em, em_c, em_run = _twice(lambda: hmm.fit_em(
@@ -91,14 +97,22 @@ def compare(name, obs, mask, k, em_iters, epochs, sgd_configs, restarts,
     head = " | ".join(f"to best-{g}" for g in GAPS)
     print(f"| method | compile s | run s | iters/epochs | final nats/step | {head} |")
     print("|---|---|---|---|---|" + "---|" * len(GAPS))
+    out = []
     for label, c, run, curve, per, count in rows:
         hits = " | ".join(f"{_time_to(curve, per, ref - g):.3f} s" for g in GAPS)
         print(f"| {label} | {c:.1f} | {run:.3f} | {count} | {curve[-1]:.4f} | {hits} |",
               flush=True)
+        to = {f"to_best_{g}": _time_to(curve, per, ref - g) for g in GAPS}
+        out.append(row(key, {"N": int(np.shape(obs)[0])}, f"hrcjax {label}",
+                       to["to_best_0.02"], compile_s=c, run_s=run, iterations=count,
+                       final=float(curve[-1]), **to))
+    return out
 
 
-def selection_padding(obs, mask, candidates, iters) -> None:
-    """select_states' compiled-size choice: every K alone, the default buckets, all padded."""
+def selection_padding(obs, mask, candidates, iters) -> list[dict]:
+    """select_states' compiled-size choice: every K alone, the default buckets, all padded.
+    Returns the ``bench_json`` rows."""
+    out = []
     print(f"\nselect_states padding, candidates {candidates}, 5 folds, {iters} EM iterations")
     print("| buckets | compile s | run s | choice |")
     print("|---|---|---|---|")
@@ -107,27 +121,53 @@ def selection_padding(obs, mask, candidates, iters) -> None:
         res, c, run = _twice(lambda b=buckets: hmm.select_states(
             jax.random.key(3), obs, mask, candidates, num_iters=iters, tol=None, buckets=b))
         print(f"| {label} | {c:.1f} | {run:.2f} | {res.choice} |", flush=True)
+        out.append(row("select_states_padding", {"buckets": label}, "hrcjax", run,
+                       compile_s=c, choice=int(res.choice)))
+    return out
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="small sizes (smoke run)")
     ap.add_argument("--restarts", type=int, default=4, help="random starts, shared by all")
+    ap.add_argument("--out", default=None, help="write the figures as JSON here")
     args = ap.parse_args()
+    info = machine()
     q = args.quick
     print(f"loadavg before: {_load()}; jax {jax.__version__}, devices {jax.devices()}")
     n, t = (200, 20) if q else (2000, 30)
     true = _planted(5, 8, 10)
     obs, _ = hmm.sample(jax.random.key(5), true, n, t)
-    compare("planted 8-state model", obs, None, 8, 30 if q else 100, 10 if q else 30,
-            ((32, 0.05), (256, 0.05), (256, 0.2)), args.restarts, true)
+    rows = compare("planted 8-state model", obs, None, 8, 30 if q else 100, 10 if q else 30,
+                   ((32, 0.05), (256, 0.05), (256, 0.2)), args.restarts, true, "fit_planted")
     task = get_task("chair")
     ds = make_dataset(jax.random.key(0), task, "objects", 350, get_preferences("SB"))
     obs_c, mask_c = np.asarray(ds.obs), np.asarray(ds.mask)
-    compare("Fig 4.12 chair data", obs_c, mask_c, 16 if q else 64, 20 if q else 50,
-            10 if q else 100, ((32, 0.05), (32, 0.2), (350, 0.2)), args.restarts)
-    selection_padding(obs_c, mask_c, (4, 8) if q else (8, 16, 32, 64), 5 if q else 20)
+    rows += compare("Fig 4.12 chair data", obs_c, mask_c, 16 if q else 64, 20 if q else 50,
+                    10 if q else 100, ((32, 0.05), (32, 0.2), (350, 0.2)), args.restarts,
+                    key="fit_chair")
+    cands = (4, 8) if q else (8, 16, 32, 64)
+    rows += selection_padding(obs_c, mask_c, cands, 5 if q else 20)
     print(f"\nloadavg after: {_load()}")
+    if args.out:
+        cols = {"compile s": "compile_s", "run s": "run_s", "iterations / epochs": "iterations",
+                "final nats/step": "final", "to best - 0.05 s": "to_best_0.05",
+                "to best - 0.01 s": "to_best_0.01"}
+        about = (f"`hmm.fit_em` (EM) and `hmm.fit_sgd` (SGD, optax Adam) from the same "
+                 f"{args.restarts} random starts (vmapped), each fit called twice (second call "
+                 "= run time); the time at which the best start first comes within 0.05 / 0.02 "
+                 "/ 0.01 nats per step of the best final value of any method (-: not reached)")
+        wls = [workload(n, t, ["N"], "s to within 0.02 nats/step of the best", fixed=f,
+                        baseline="hrcjax EM", about=about, columns=cols) for n, t, f in (
+                   ("fit_planted", "EM against minibatch SGD: planted 8-state model",
+                    {"T": t, "D": 10, "K": 8}),
+                   ("fit_chair", "EM against minibatch SGD: Fig 4.12 chair data",
+                    {"D": int(obs_c.shape[-1]), "K": 16 if q else 64}))]
+        wls.append(workload("select_states_padding", "`select_states` padding choice",
+                            ["buckets"], "run s (second call)", columns={"compile s": "compile_s",
+                                                           "choice": "choice"},
+                            about=f"candidates {cands}, 5 folds, {5 if q else 20} EM iterations"))
+        write(args.out, "benchmarks/bench_fit_sgd.py", info, wls, rows)
 
 
 if __name__ == "__main__":

@@ -29,6 +29,8 @@ Quick smoke run::
     python benchmarks/bench_hmm.py --quick
 
 Needs the ``bench`` extra (dynamax, hmmlearn); a peer that is not installed is skipped.
+``--out FILE.json`` also writes the figures in the shape of ``benchmarks/bench_json.py``
+(``docs/benchmarks.md`` is generated from such files).
 
 Where an iteration spends its time::
 
@@ -51,6 +53,7 @@ from collections.abc import Callable
 import jax
 import jax.numpy as jnp
 import numpy as np
+from bench_json import machine, row, workload, write
 
 from hrcjax import hmm
 
@@ -236,6 +239,7 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument(
         "--quick", action="store_true", help="small smoke run: K=4,16, N=50, 5 iterations, 1 repeat"
     )
+    ap.add_argument("--out", default=None, help="write the figures as JSON here")
     ap.add_argument(
         "--profile",
         type=int,
@@ -255,6 +259,8 @@ def main(argv: list[str] | None = None) -> None:
         for a, b in (kv.split(":") for kv in filter(None, args.hmmlearn_iters.split(",")))
     }
 
+    info = machine(("dynamax", "hmmlearn"))
+    rows: list[dict] = []
     print(
         f"# machine: {platform.machine()} {platform.processor() or ''} "
         f"{os.cpu_count()} cpus, load avg {os.getloadavg()}"
@@ -326,9 +332,27 @@ def main(argv: list[str] | None = None) -> None:
         if hl:
             lls.append(f"hmmlearn {hl['ll']:.3f} ({hl['iters']} it)")
         print(f"#   K={k} final log-likelihood per sequence: " + ", ".join(lls), flush=True)
+        for name, r in (("hrcjax", ours), ("dynamax", dx), ("hmmlearn", hl)):
+            if r:
+                rows.append(row("hmm_em", {"K": k}, name, r["ms"] * 1e-3,
+                                compile_s=r["compile_s"], loglik_per_sequence=r["ll"],
+                                **({"gflops": gf, "matmul_gflops_window": mm_k}
+                                   if name == "hrcjax" else {})))
     print(
         f"# best matmul rate seen in the run: {mm:.1f} GFLOP/s; load avg at end {os.getloadavg()}"
     )
+    if args.out:
+        info["matmul_gflops"] = round(mm, 1)
+        hl_its = "".join(f", {b} at K = {a}" for a, b in hl_iters.items())
+        about = (f"{args.iters} EM iterations of a fit (hmmlearn: {args.iters}{hl_its}; its "
+                 f"cost per iteration is constant), best of {args.repeats} steady-state "
+                 "calls interleaved with the peers; hrcjax `hmm.fit_em` (one jitted "
+                 "`lax.while_loop`), dynamax `BernoulliHMM.fit_em` inside `jax.jit`, hmmlearn "
+                 f"`CategoricalHMM` over the 2^{args.d} joint symbols (one fit)")
+        wl = workload("hmm_em", "Bernoulli HMM: one Baum-Welch iteration", ["K"],
+                      "ms per EM iteration", 1e3, fixed={"N": args.n, "T": args.t, "D": args.d},
+                      about=about)
+        write(args.out, "benchmarks/bench_hmm.py", info, [wl], rows)
 
 
 if __name__ == "__main__":

@@ -31,6 +31,10 @@ unless XLA_FLAGS is already set, so the numbers are for one CPU core. The load a
 
     python benchmarks/bench_online.py            # the issue's table
     python benchmarks/bench_online.py --quick    # smoke run
+
+``--out FILE.json`` also writes the figures in the shape of ``benchmarks/bench_json.py`` (cost:
+seconds per step, the best round; the baseline ``hrcjax`` is update + predict + decide on the
+prepared model).
 """
 
 from __future__ import annotations
@@ -52,6 +56,7 @@ if __name__ == "__main__" and "--all-cores" not in sys.argv:
 import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
+from bench_json import machine, row, workload, write  # noqa: E402
 
 import hrcjax  # noqa: E402
 from hrcjax import hmm  # noqa: E402
@@ -185,7 +190,9 @@ def main() -> None:
     ap.add_argument("--pad", type=int, default=1000)
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--all-cores", action="store_true", help="do not pin to one core")
+    ap.add_argument("--out", default=None, help="write the figures as JSON here")
     args = ap.parse_args()
+    info = machine()
     if args.quick:
         args.steps, args.repeats, args.prefix_steps, args.pad = 200, 2, 3, 100
     states = [int(k) for k in args.states.split(",")]
@@ -236,6 +243,28 @@ def main() -> None:
     print("\nSpeed-up of update+predict+decide over the growing prefix: " + ", ".join(
         f"K={r['K']}: {r['growing prefix'][0] / r['update+predict+decide'][0]:,.0f}x"
         for r in rows))
+    if args.out:
+        json_out(args, info, rows, cores)
+
+
+def json_out(args: argparse.Namespace, info: dict, rows: list[dict], cores: object) -> None:
+    """Write ``rows`` (per K: variant -> (best, median) seconds per step) as JSON."""
+    names = {"update+predict+decide": "hrcjax", "same, unprepared model":
+             "hrcjax, plain SupportModel", "step (fused)": "hrcjax `step` (one fused call)",
+             "lax.scan in jit": "hrcjax `lax.scan` of the step in `jax.jit`",
+             "3 empty jit calls": "3 empty jit calls (dispatch floor)",
+             f"padded prefix (T={args.pad})": f"`filter` on the prefix padded to T = {args.pad}",
+             "growing prefix": "`filter` on the growing prefix (recompiles every step)"}
+    out = [row("online_step", {"K": r["K"]}, names.get(n, n), v[0], median_s=v[1])
+           for r in rows for n, v in r.items() if n != "K"]
+    wl = workload("online_step", "Online prediction: one robot-loop step", ["K"],
+                  "us per step", 1e6, fixed={"D": D, "B": B},
+                  about="`hrcjax.support.online` update + predict + decide (Eqs 4.2-4.4, "
+                  "threshold rule, `dt = 1`) after compilation, best of "
+                  f"{args.repeats} interleaved rounds of {args.steps} steps, pinned to CPU(s) "
+                  f"{cores}, `XLA_FLAGS={os.environ.get('XLA_FLAGS')}`; against re-filtering "
+                  "the recording at every step")
+    write(args.out, "benchmarks/bench_online.py", info, [wl], out)
 
 
 if __name__ == "__main__":

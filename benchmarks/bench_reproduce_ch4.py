@@ -1,14 +1,17 @@
 """Wall and CPU time of ``hrcjax reproduce ch4`` (``--runs 100`` under 15 minutes on
 2 cores), optionally of an older source tree in the same run, for a before/after table.
 
-    python benchmarks/bench_reproduce_ch4.py [--runs 100] [--quick]
-                                             [--src DIR ...] [--label NAME ...]
+    python benchmarks/bench_reproduce_ch4.py [--runs 100 [N ...]] [--quick]
+                                             [--src DIR ...] [--label NAME ...] [--out FILE]
 
 Each ``--src`` (default: this checkout) is run in a fresh Python process with
 ``PYTHONPATH=<src>``, no persistent XLA cache (``HRCJAX_CACHE=off``) and an empty output
 folder, so compilation is included. Printed per source: wall seconds, CPU seconds of the child
 (user + system), and the 1-minute load average before and after. Sources run one after the
-other, never at the same time.
+other, never at the same time; several ``--runs`` values run one after another, each with
+every source. ``--out FILE.json`` writes the figures in the shape of
+``benchmarks/bench_json.py`` (cost: wall seconds of the whole reproduction against the runs;
+the first source is the baseline ``hrcjax``).
 """
 
 from __future__ import annotations
@@ -22,6 +25,8 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+
+from bench_json import machine, row, workload, write
 
 _ROOT = Path(__file__).resolve().parent.parent
 
@@ -47,21 +52,36 @@ def _run(src: Path, runs: int | None, quick: bool) -> tuple[float, float, float,
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--runs", type=int, default=None, help="--runs of every figure")
+    p.add_argument("--runs", type=int, nargs="+", default=[None],
+                   help="--runs of every figure (several: one reproduction each)")
     p.add_argument("--quick", action="store_true")
     p.add_argument("--src", type=Path, nargs="*", default=[_ROOT],
                    help="source trees to time (each holds an hrcjax/ package)")
     p.add_argument("--label", nargs="*", default=None, help="a name per --src")
+    p.add_argument("--out", default=None, help="write the figures as JSON here")
     a = p.parse_args()
+    info = machine()
     labels = a.label or [str(s) for s in a.src]
+    names = ["hrcjax", *labels[1:]] if a.label is None else labels
     print(f"# {time.strftime('%Y-%m-%d %H:%M')}, {platform.processor() or platform.machine()}, "
-          f"{os.cpu_count()} CPUs; reproduce ch4 --runs {a.runs}" + (" --quick" * a.quick))
+          f"{os.cpu_count()} CPUs; reproduce ch4 --runs {' '.join(map(str, a.runs))}"
+          + (" --quick" * a.quick))
     print("| source | wall (s) | wall (min) | CPU (s) | load before | load after | rc |")
     print("|---|---|---|---|---|---|---|")
-    for src, label in zip(a.src, labels, strict=True):
-        wall, cpu, l0, l1, rc = _run(src.resolve(), a.runs, a.quick)
-        print(f"| {label} | {wall:.0f} | {wall / 60:.1f} | {cpu:.0f} | {l0:.2f} | {l1:.2f} "
-              f"| {rc} |", flush=True)
+    rows = []
+    for runs in a.runs:
+        for src, label, name in zip(a.src, labels, names, strict=True):
+            wall, cpu, l0, l1, rc = _run(src.resolve(), runs, a.quick)
+            print(f"| {label} | {wall:.0f} | {wall / 60:.1f} | {cpu:.0f} | {l0:.2f} | {l1:.2f} "
+                  f"| {rc} |", flush=True)
+            rows.append(row("reproduce_ch4", {"runs": runs}, name, wall if rc == 0 else None,
+                            cpu_s=cpu, rc=rc))
+    if a.out:
+        wl = workload("reproduce_ch4", "`hrcjax reproduce ch4`" + (" --quick" * a.quick),
+                      ["runs"], "s wall", baseline=names[0], columns={"CPU s": "cpu_s"},
+                      about="a fresh process, no persistent XLA cache (`HRCJAX_CACHE=off`), "
+                      "compilation included")
+        write(a.out, "benchmarks/bench_reproduce_ch4.py", info, [wl], rows)
 
 
 if __name__ == "__main__":

@@ -19,18 +19,22 @@ Usage::
 
     python benchmarks/bench_rl.py [--quick] [--steps-only] [--seeds 1,16,256] [--repeats 3]
         [--algorithms human_watch,hmab] [--devices 2] [--out results.json]
+
+``--out`` writes the figures in the shape of ``benchmarks/bench_json.py`` (cost: seconds per
+environment step; the baseline ``hrcjax`` is Human Watch under the ``previous`` profile, whose
+episodes start at the start state as the plain loop's do).
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import platform
 import time
 
 import jax
 import numpy as np
+from bench_json import machine, row, workload, write
 
 from hrcjax.rl import PROFILES, algorithm_config, make_env, train_curves
 
@@ -133,6 +137,7 @@ def main() -> None:
 
         use_cpu_cores(args.devices)  # before JAX starts its backends
     sharded = {f"{len(jax.devices())}dev": jax.devices()} if args.devices > 1 else {}
+    info = machine()
     out: dict = {"machine": {"platform": platform.platform(), "cpus": os.cpu_count(),
                              "jax": jax.__version__, "devices": str(jax.devices()),
                              "loadavg_start": os.getloadavg()}}
@@ -170,7 +175,7 @@ def main() -> None:
         rows.append(row)
     out["steps_per_second"] = rows
     if args.steps_only:
-        _finish(out, args)
+        _finish(out, args, info)
         return
     comp = {}
     for name in ("single", "single_pref", "human_watch", "robot_watch", "communicative",
@@ -191,16 +196,64 @@ def main() -> None:
         total = time.perf_counter() - t0
         out["fig51_sweep_seconds"] = {"total": total, **per}
         print(f"fig5.1 100-seed sweep: {total:.1f} s", flush=True)
-    _finish(out, args)
+    _finish(out, args, info)
 
 
-def _finish(out: dict, args: argparse.Namespace) -> None:
+def _method(key: str) -> str | None:
+    """The JSON method name of a ``hrcjax_..._steps_per_s`` key of a steps/s row."""
+    parts = key.removeprefix("hrcjax_").removesuffix("_steps_per_s").split("_")
+    profile_at = next(i for i, p in enumerate(parts) if p in PROFILES)
+    name, profile, devs = "_".join(parts[:profile_at]), parts[profile_at], parts[profile_at + 1:]
+    if not name and profile == "previous" and not devs:
+        return "hrcjax"
+    label = [name.replace("_", " ")] if name else []
+    return "hrcjax " + ", ".join([*label, f"`{profile}` profile", *devs])
+
+
+def json_rows(out: dict, args: argparse.Namespace) -> tuple[list[dict], list[dict]]:
+    """(workloads, rows) in the shape of ``bench_json``."""
+    n_ep = 100 if args.quick else 400
+    wls = [workload("rl_steps", "Chapter 5 learner: environment steps", ["seeds"],
+                    "us per environment step", 1e6,
+                    fixed={"task": "chair", "episodes": n_ep},
+                    about="MAB-RL Human Watch (Alg 2, Table 5.2): hrcjax `rl.train_curves` "
+                    f"(one jitted loop vmapped over seeds, {n_ep} episodes, best of "
+                    f"{args.repeats} calls, compile excluded) against the same algorithm as a "
+                    "plain Python / NumPy loop over seeds, episodes and steps; `hrcjax` runs the "
+                    "`previous` profile, whose episodes start at the start state as the loop's "
+                    "do, the `thesis` profile starts them at random HTM states (shorter "
+                    "episodes)")]
+    rows = []
+    for r in out["steps_per_second"]:
+        size = {"seeds": r["seeds"]}
+        rows.append(row("rl_steps", size, "NumPy loop", 1 / r["numpy_steps_per_s"]))
+        for key, rate in r.items():
+            if key.startswith("hrcjax_") and key.endswith("_steps_per_s"):
+                comp = r.get(key.replace("_steps_per_s", "_compile_s"))
+                rows.append(row("rl_steps", size, _method(key), 1 / rate, compile_s=comp))
+    if "compile_seconds" in out:
+        wls.append(workload("rl_compile", "Chapter 5 learners: compile time", ["algorithm"],
+                            "s to compile", about="first call minus a second identical call, "
+                            "8 seeds, budgets (4, 8, 12)"))
+        rows += [row("rl_compile", {"algorithm": n}, "hrcjax", c)
+                 for n, c in out["compile_seconds"].items()]
+    if "fig51_sweep_seconds" in out:
+        wls.append(workload("rl_fig51", "Fig 5.1 sweep, 100 seeds", ["algorithm"],
+                            "s wall, compilation included", about="`train_curves` of each Fig "
+                            f"5.1 algorithm, 100 seeds, budgets {BUDGETS}, `thesis` profile"))
+        rows += [row("rl_fig51", {"algorithm": n}, "hrcjax", c)
+                 for n, c in out["fig51_sweep_seconds"].items()]
+    return wls, rows
+
+
+def _finish(out: dict, args: argparse.Namespace, info: dict) -> None:
     out["machine"]["loadavg_end"] = os.getloadavg()
     print(f"load average start {out['machine']['loadavg_start']}, end "
           f"{out['machine']['loadavg_end']}")
     if args.out:
-        with open(args.out, "w") as f:
-            json.dump(out, f, indent=2)
+        wls, rows = json_rows(out, args)
+        write(args.out, "benchmarks/bench_rl.py", {**info, "jax_devices": len(jax.devices())},
+              wls, rows)
 
 
 if __name__ == "__main__":

@@ -71,12 +71,26 @@ THESIS_TABLE_3_2: dict[str, dict[str, list[float | None]]] = {
 THESIS_PARTICIPANTS = (21, 28)
 #: Thesis Sec 3.5.1: BP-HMM primitives per signal group.
 THESIS_NUM_PRIMITIVES = {"RH": 55, "LH": 51, "Obj": 86}
-#: BP-HMM hyperparameters by profile: (prior, resampled hyperparameters). "thesis": the
-#: defaults of NPBayesHMM, the implementation the thesis used (Sec 3.4.2); "previous": the
-#: prior of hrcjax before (a tight variance prior, InvGamma(2, 0.05), gamma alone resampled).
-BP_PROFILES: dict[str, tuple[bphmm.BPHMMPrior, tuple[str, ...]]] = {
-    "thesis": (bphmm.NPBAYESHMM_PRIOR, bphmm.NPBAYESHMM_RESAMPLE),
-    "previous": (bphmm.BPHMMPrior(), ("gamma",)),
+#: The BP-HMM's readings, by profile: :func:`hrcjax.hmm.bphmm.fit` settings (config values).
+#: "thesis": the implementation the thesis used (Sec 3.4.2, NPBayesHMM) with its defaults --
+#: its prior and resampled hyperparameters, its moves on the untruncated beta process, full
+#: covariances under its Normal-Inverse-Wishart prior and its ``Niter = 50`` sweeps; L = 150
+#: is only the capacity and ``max_active`` a speed setting (a trial has about 15 primitives);
+#: ``max_candidates``: at most 64 of the features other trials use are proposed per trial and
+#: sweep (every one of them in a group with up to 64). "truncated": the same prior with the
+#: truncated beta process, diagonal emissions and 150 sweeps. "previous": hrcjax's own
+#: tighter prior (InvGamma(2, 0.05) variances, gamma alone resampled) on the truncated model.
+BP_PROFILES: dict[str, dict[str, Any]] = {
+    "thesis": {"prior": bphmm.NPBAYESHMM_PRIOR, "resample": bphmm.NPBAYESHMM_RESAMPLE,
+               "moves": "toolbox", "emission": "full", "num_sweeps": 50,
+               "num_primitives": 150, "window_lengths": (15, 100), "max_active": 24,
+               "max_candidates": 64},
+    "truncated": {"prior": bphmm.NPBAYESHMM_PRIOR, "resample": bphmm.NPBAYESHMM_RESAMPLE,
+                  "moves": "truncated", "emission": "diag", "num_sweeps": 150,
+                  "num_primitives": 100, "max_active": 48},
+    "previous": {"prior": bphmm.BPHMMPrior(), "resample": ("gamma",), "moves": "truncated",
+                 "emission": "diag", "num_sweeps": 150, "num_primitives": 100,
+                 "max_active": 48},
 }
 
 
@@ -90,20 +104,23 @@ class Ch3Config:
         primitives: primitive learner, ``"gaussian"`` (finite HMM, EM) or ``"bphmm"``
             (beta-process HMM, Gibbs sampler).
         num_states: Gaussian-HMM primitives per group. em_iters, em_restarts: EM budget.
-        bp_truncation: BP-HMM candidate primitives L per group. bp_sweeps: Gibbs sweeps.
+        bp_truncation: BP-HMM candidate primitives L per group (the toolbox moves: the
+            capacity; None: the profile's). bp_sweeps: Gibbs sweeps (None: the profile's).
         bp_flip_moves: feature-flip proposals per trial and sweep. bp_max_active: the
             sampler's compact forward passes, over at most this many primitives per trial
             (``max_active`` of :func:`hrcjax.hmm.bphmm.fit`; a speed setting: a pass with a
-            trial above it runs at the next size of the sampler's ladder; None: every pass
-            over all L).
+            trial above it runs at the next size of the sampler's ladder; None: the profile's;
+            ``>= bp_truncation``: every pass over all L).
             bp_length_buckets: those passes over this many groups of trials of similar length,
             each scanning only its longest trial's steps (``length_buckets`` of
             :func:`hrcjax.hmm.bphmm.fit`; the same values, less padding).
-            profile: the BP-HMM's
-            hyperparameters (``BP_PROFILES``): ``"thesis"`` -- the defaults of the
-            implementation the thesis used (:data:`hrcjax.hmm.bphmm.NPBAYESHMM_PRIOR`, Sec 3.4.2
-            "We used the implementation made available online by [94]") -- or ``"previous"``
-            (:class:`hrcjax.hmm.bphmm.BPHMMPrior`'s defaults, gamma alone resampled).
+            profile: the BP-HMM's reading (``BP_PROFILES``): ``"thesis"`` -- the
+            implementation the thesis used with its defaults (Sec 3.4.2 "We used the
+            implementation made available online by [94]"), ``"truncated"`` -- its prior on
+            the truncated model, or ``"previous"`` (:class:`hrcjax.hmm.bphmm.BPHMMPrior`'s
+            defaults, gamma alone resampled).
+            bp_emission: ``"diag"`` or ``"full"`` (``emission`` of :func:`hrcjax.hmm.bphmm.fit`;
+            None: the profile's; ``"full"`` needs the toolbox moves of the thesis profile).
             bp_var_shape, bp_var_scale: override the profile's Inverse-Gamma prior ``(a0,
             b0)`` of the primitives' variances (z-normalised units; None: the profile's).
         stride: HMM fitting / decoding stride (steps).
@@ -125,10 +142,11 @@ class Ch3Config:
     time_scale: float = 1.25
     primitives: str = "gaussian"
     num_states: int = 20
-    bp_truncation: int = 100
-    bp_sweeps: int = 150
+    bp_truncation: int | None = None
+    bp_sweeps: int | None = None
     bp_flip_moves: int = 8
-    bp_max_active: int | None = 48
+    bp_max_active: int | None = None
+    bp_emission: str | None = None
     bp_length_buckets: int = 4
     profile: str = "thesis"
     bp_var_shape: float | None = None
@@ -163,14 +181,21 @@ class Ch3Config:
         check(self.primitives in ("gaussian", "bphmm"), "primitives",
               "must be 'gaussian' or 'bphmm'")
         for name in ("bp_truncation", "bp_sweeps"):
-            check(getattr(self, name) >= 1, name, "must be >= 1")
-        check(0 <= self.bp_flip_moves <= self.bp_truncation, "bp_flip_moves",
+            check(getattr(self, name) is None or getattr(self, name) >= 1, name,
+                  "must be None or >= 1")
+        check(self.profile in BP_PROFILES, "profile",
+              f"must be one of {', '.join(BP_PROFILES)}")
+        trunc = self.bp_truncation or BP_PROFILES[self.profile]["num_primitives"]
+        check(0 <= self.bp_flip_moves <= trunc, "bp_flip_moves",
               "must lie in 0..bp_truncation")
         check(self.bp_max_active is None or self.bp_max_active >= 1, "bp_max_active",
               "must be None or >= 1")
         check(self.bp_length_buckets >= 1, "bp_length_buckets", "must be >= 1")
-        check(self.profile in BP_PROFILES, "profile",
-              f"must be one of {', '.join(BP_PROFILES)}")
+        check(self.bp_emission in (None, "diag", "full"), "bp_emission",
+              "must be None, 'diag' or 'full'")
+        check(not (self.bp_emission == "full"
+                   and BP_PROFILES[self.profile]["moves"] != "toolbox"), "bp_emission",
+              "'full' needs the toolbox moves (profile thesis)")
         for name in ("bp_var_shape", "bp_var_scale"):
             check(getattr(self, name) is None or getattr(self, name) > 0, name,
                   "must be None or > 0")
@@ -186,17 +211,24 @@ class Ch3Config:
 
 
 def bp_options(cfg: Ch3Config) -> dict[str, Any]:
-    """The ``prior`` and ``resample`` arguments of :func:`hrcjax.hmm.bphmm.fit` for ``cfg``."""
-    prior, resample = BP_PROFILES[cfg.profile]
+    """The :func:`hrcjax.hmm.bphmm.fit` settings of ``cfg``: its profile's
+    (:data:`BP_PROFILES`) with the config's overrides (``bp_truncation``, ``bp_sweeps``,
+    ``bp_max_active``, ``bp_emission``, ``bp_var_shape``, ``bp_var_scale``)."""
+    opts = dict(BP_PROFILES[cfg.profile])
     over = {k: v for k, v in (("a0", cfg.bp_var_shape), ("b0", cfg.bp_var_scale))
             if v is not None}
-    return {"prior": prior._replace(**over), "resample": resample}
+    opts["prior"] = opts["prior"]._replace(**over)
+    for key, value in (("num_primitives", cfg.bp_truncation), ("num_sweeps", cfg.bp_sweeps),
+                       ("max_active", cfg.bp_max_active), ("emission", cfg.bp_emission)):
+        if value is not None:
+            opts[key] = value
+    return opts
 
 
 def quick_config() -> Ch3Config:
     """CI size: 8 participants x 5 trials of about 25 s."""
     return Ch3Config(num_participants=8, total_trials=40, time_scale=0.25, em_iters=15,
-                     num_boot=500, bp_sweeps=60, quick=True)
+                     num_boot=500, quick=True)
 
 
 def default_config(quick: bool = False) -> Ch3Config:
@@ -220,9 +252,7 @@ def pipeline(cfg: Ch3Config, seed: int = 0, store: UnitStore | None = None) -> d
         f"{test.size} test, {timings['simulate']:.1f} s")
 
     t = time.perf_counter()
-    bp_opts = {"num_primitives": cfg.bp_truncation, "num_sweeps": cfg.bp_sweeps,
-               "num_flip_moves": cfg.bp_flip_moves, "max_active": cfg.bp_max_active,
-               "length_buckets": cfg.bp_length_buckets,
+    bp_opts = {"num_flip_moves": cfg.bp_flip_moves, "length_buckets": cfg.bp_length_buckets,
                **bp_options(cfg)}
     model = gr.learn_primitives(k_hmm, data, train, num_states=cfg.num_states,
                                 num_iters=cfg.em_iters, num_restarts=cfg.em_restarts,
@@ -392,7 +422,7 @@ def run_config(out_dir: Path, cfg: Ch3Config, seed: int = 0) -> dict:
                                                                   strict=True)},
         "thesis_num_primitives": THESIS_NUM_PRIMITIVES,
         # BP-HMM: a group that uses every one of the L candidates is bound by the truncation
-        "at_truncation": ({g: int(v) >= cfg.bp_truncation for g, v in zip(
+        "at_truncation": ({g: int(v) >= bp_options(cfg)["num_primitives"] for g, v in zip(
             gr.GROUPS, model.num_primitives, strict=True)} if cfg.primitives == "bphmm" else None),
         "features_per_trial": ({g: {"mean": float(f.mean()), "max": int(f.max())} for g, f in zip(
             gr.GROUPS, model.features_per_trial, strict=True)}

@@ -58,7 +58,8 @@ CLI_OPTIONS: dict[str, str] = {
     "seeds": "seeds of the checkpointed (one long run per seed) protocol",
     "primitives": "primitive learner: gaussian (finite Gaussian HMM) or bphmm (beta-process HMM)",
     "profile": "the readings of the thesis: thesis (argued from the text, default), data-start "
-               "(ch4: hrcjax's own EM starts) or previous (the earlier readings)",
+               "(ch4: hrcjax's own EM starts), truncated (ch3: the BP-HMM truncated) or "
+               "previous (the earlier readings)",
     "fresh": "discard the unit cache (--out/.units) of a run with other options instead of "
              "refusing it",
 }
@@ -67,7 +68,8 @@ CLI_OPTIONS: dict[str, str] = {
 CLI_TYPES: dict[str, type] = {"runs": int, "seeds": int, "primitives": str, "profile": str,
                               "fresh": bool}
 CLI_CHOICES: dict[str, tuple[str, ...]] = {"primitives": ("gaussian", "bphmm"),
-                                           "profile": ("thesis", "data-start", "previous")}
+                                           "profile": ("thesis", "data-start", "truncated",
+                                                       "previous")}
 
 
 class OptionError(ConfigError):
@@ -133,9 +135,10 @@ EXPERIMENTS: dict[str, Experiment] = {
         "hrcjax.experiments.ch3", "Ch3Config",
         cli={"primitives": ("primitives", "gaussian: K-state Gaussian HMMs by EM (default); "
                                           "bphmm: the thesis's beta-process HMM (Sec 3.4.2)"),
-             "profile": ("profile", "BP-HMM hyperparameters: the defaults of NPBayesHMM, the "
-                                    "implementation the thesis used (thesis, default), or the "
-                                    "previous prior"),
+             "profile": ("profile", "the BP-HMM as NPBayesHMM, the implementation the thesis "
+                                    "used, runs it by default (thesis: its moves, full "
+                                    "covariances, 50 sweeps), its prior on the truncated "
+                                    "model (truncated), or the previous prior"),
              "fresh": ("fresh", "discard BP-HMM group fits cached by a run with other "
                                 "options")},
         refuses={"runs": "one simulated data set and one evaluation, no repeated runs",

@@ -106,7 +106,7 @@ class PrimitiveModel:
     Attributes:
         params: :class:`hrcjax.hmm.gaussian.GaussianHMMParams` with a leading G = 3 axis,
             channels padded to D = max channel count (unused ones switched off by
-            ``feature_mask``).
+            ``feature_mask``; a BP-HMM with full covariances keeps their diagonals).
         feature_mask: (G, D) bool.
         mean, std: (G, D) z-normalisation statistics of the training trials.
         stride: decoding stride (see the module docstring).
@@ -253,7 +253,9 @@ def _learn_bphmm(key: jax.Array, zs: np.ndarray, mask_s: np.ndarray, fmask: np.n
                  store: UnitStore | None = None) -> PrimitiveModel:
     """BP-HMM branch of :func:`learn_primitives` (one sampler run per signal group)."""
     opts = {**BPHMM_DEFAULTS, **(options or {})}
-    unknown = set(opts) - set(BPHMM_DEFAULTS) - {"prior", "resample", "hyper_steps"}
+    unknown = set(opts) - set(BPHMM_DEFAULTS) - {"prior", "resample", "hyper_steps", "moves",
+                                                 "emission", "window_lengths",
+                                                 "max_candidates"}
     if unknown:
         raise ValueError(f"bphmm_options has unknown keys {sorted(unknown)}")
     g = zs.shape[0]
@@ -284,8 +286,11 @@ def _learn_bphmm(key: jax.Array, zs: np.ndarray, mask_s: np.ndarray, fmask: np.n
         states_s.append(np.asarray(bphmm.decode(st, zs[i], mask_s, method="features",
                                                 feature_mask=fmask[i])))
         in_use, init, trans = bphmm.population_markov(st)
+        var = np.asarray(st.variances)
+        if var.ndim == 3:  # full covariances: the table keeps their diagonals
+            var = np.diagonal(var, axis1=-2, axis2=-1)
         params.append(ghmm.GaussianHMMParams(np.asarray(init), np.asarray(trans),
-                                             np.asarray(st.means), np.asarray(st.variances)))
+                                             np.asarray(st.means), var))
         objs.append(arr["trace_log_joint"])
         active.append(arr["trace_num_active"])
         per_trial.append(arr["features"].sum(-1))

@@ -24,6 +24,20 @@ def test_thesis_profile_is_npbayeshmm_defaults():
     assert (pr.gamma, pr.beta, pr.alpha, pr.kappa) == (5.0, 1.0, 1.0, 25.0)
     assert (pr.gamma_shape, pr.gamma_rate, pr.beta_shape, pr.kappa_rate) == (0.01,) * 4
     assert sorted(opts["resample"]) == ["beta", "gamma", "kappa"]
+    # and its move set, emission model and run length (defaultMCMCParams_BPHMM.m: Niter = 50,
+    # RJ windows of 15-100 steps)
+    assert (opts["moves"], opts["emission"], opts["num_sweeps"]) == ("toolbox", "full", 50)
+    assert opts["window_lengths"] == (15, 100)
+    # the truncated reading keeps the same prior on the truncated, diagonal model
+    tr = ch3.bp_options(dataclasses.replace(cfg, profile="truncated"))
+    assert tr["prior"] == pr and (tr["moves"], tr["emission"]) == ("truncated", "diag")
+    # bp_truncation / bp_sweeps override the profile's
+    own = ch3.bp_options(dataclasses.replace(cfg, bp_truncation=30, bp_sweeps=7))
+    assert (own["num_primitives"], own["num_sweeps"]) == (30, 7)
+    assert ch3.bp_options(dataclasses.replace(cfg, bp_emission="diag"))["emission"] == "diag"
+    bad = dataclasses.replace(cfg, profile="truncated", bp_emission="full")
+    with pytest.raises(runner.InvalidField, match="needs the toolbox moves"):
+        bad.validate()
 
 
 def test_previous_profile_and_overrides():
@@ -39,7 +53,9 @@ def test_previous_profile_and_overrides():
 
 
 @pytest.mark.parametrize("field, value, problem", [
-    ("profile", "npb", "must be one of thesis, previous"),
+    ("profile", "npb", "must be one of thesis, truncated, previous"),
+    ("bp_sweeps", 0, "must be None or >= 1"),
+    ("bp_emission", "ar1", "must be None, 'diag' or 'full'"),
     ("bp_var_shape", 0.0, "must be None or > 0"),
     ("bp_var_scale", -1.0, "must be None or > 0"),
     ("bp_max_active", 0, "must be None or >= 1"),

@@ -90,7 +90,7 @@ def test_values_file_is_package_data_and_well_formed():
     assert VALUES_FILE.is_file()
     ops = {"point", "min", "pooled", "diff", "first_at_or_below", "json", "json_diff",
            "json_product", "appa"}
-    assert {f.chapter for f in figures} == set(build.CHAPTERS)
+    assert {f.chapter for f in figures} == set(build.CHAPTERS) - set(build.ALSO)
     for f in figures:
         assert f.values, f.id
         for v in f.values:
@@ -197,7 +197,16 @@ def test_chapter_folders_are_found_beside_other_names(tmp_path):
     (tmp_path / "other").mkdir()
     dirs = chapter_dirs(tmp_path)
     assert dirs["ch4"] == tmp_path / "ch4_hmmlearn"
-    assert dirs["ch5"] is None and dirs["ch3"] is None
+    assert dirs["ch5"] is None and dirs["ch3"] is None and dirs["ch3_bphmm"] is None
+    assert "with the BP-HMM" not in build_report(tmp_path)  # an optional section
+    # a second Chapter 3 run is read from its own folder only, and not as the first's
+    (tmp_path / "ch3_bphmm").mkdir()
+    (tmp_path / "ch3_bphmm" / "table3_2.json").write_text("{}", encoding="utf-8")
+    dirs = chapter_dirs(tmp_path)
+    assert dirs["ch3_bphmm"] == tmp_path / "ch3_bphmm" and dirs["ch3"] is None
+    text = build_report(tmp_path)
+    part = text.split("## " + build.CHAPTERS["ch3_bphmm"])[1].split("\n## ")[0]
+    assert "### Table 3.2" in part and "Sec 3.5.1" in part
 
 
 def test_cli_report_rebuilds_the_file(ch4_out, capsys):

@@ -97,12 +97,30 @@ Modules
 * :mod:`~hrcjax.hmm.bphmm.ffbs` -- forward passes and FFBS (step 1), full and compact
   (``max_active``, length buckets).
 * :mod:`~hrcjax.hmm.bphmm.moves` -- flips, births and deaths (steps 5-6).
+* :mod:`~hrcjax.hmm.bphmm.toolbox` -- NPBayesHMM's moves on the untruncated beta process
+  (``fit(moves="toolbox")``): shared-feature flips with the collapsed odds, unique features
+  by reversible jump, the collapsed IBP probability of F.
+* :mod:`~hrcjax.hmm.bphmm.emissions`, :mod:`~hrcjax.hmm.bphmm.niw` -- the diagonal and
+  full-covariance (Normal-Inverse-Wishart) emission families (``fit(emission=)``).
+* :mod:`~hrcjax.hmm.bphmm.planted` -- recordings with known primitives, for checks.
 * :mod:`~hrcjax.hmm.bphmm.hyper` -- hyperparameter moves (step 7) and the joint.
 * :mod:`~hrcjax.hmm.bphmm.sampler` -- the sweep, the chains and :func:`fit`.
 * :mod:`~hrcjax.hmm.bphmm.queries` -- :func:`select`, the diagnostic kernels and the decoders.
 """
 
-from hrcjax.hmm.bphmm import conjugate, ffbs, hyper, model, moves, queries, sampler
+from hrcjax.hmm.bphmm import (
+    conjugate,
+    emissions,
+    ffbs,
+    hyper,
+    model,
+    moves,
+    niw,
+    planted,
+    queries,
+    sampler,
+    toolbox,
+)
 from hrcjax.hmm.bphmm.conjugate import (
     betaln,
     emission_posterior,
@@ -167,4 +185,8 @@ __all__ = [
     "moves",
     "queries",
     "sampler",
+    "emissions",
+    "niw",
+    "planted",
+    "toolbox",
 ]

@@ -11,6 +11,7 @@ ladder of slot counts (:func:`cap_ladder`) and optionally grouped by recording l
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from functools import partial
 from typing import Any, NamedTuple
 
@@ -20,6 +21,7 @@ import numpy as np
 from jax import lax
 
 from hrcjax.hmm import core
+from hrcjax.hmm.bphmm import niw
 from hrcjax.hmm.bphmm.conjugate import cdf_index, uniforms
 from hrcjax.hmm.bphmm.model import Array, ArrayLike, BPHMMState, SamplerData
 from hrcjax.hmm.gaussian import emission_log_likelihoods
@@ -37,6 +39,8 @@ __all__ = [
     "cap_ladder",
     "batch_logliks",
     "batch_ffbs",
+    "active_slots",
+    "switch_caps",
 ]
 
 def recording_markov(features: Array, eta: Array) -> tuple[Array, Array]:
@@ -117,9 +121,12 @@ def ffbs_one(key: Array, ll: Array, mask: Array, features: Array, eta: Array,
 
 
 def emission_logliks(means: Array, variances: Array, x: Array, fmask: Array) -> Array:
-    """Diagonal-Gaussian log-likelihoods of ``x`` (..., T, D) under the emission table
-    ``means, variances`` (L, D) over the channels of ``fmask`` (D,): (..., T, L)
-    (:func:`hrcjax.hmm.gaussian.emission_log_likelihoods`)."""
+    """Gaussian log-likelihoods of ``x`` (..., T, D) under the emission table ``means`` (L, D)
+    over the channels of ``fmask`` (D,): (..., T, L). ``variances`` (L, D) is a diagonal table
+    (:func:`hrcjax.hmm.gaussian.emission_log_likelihoods`), (L, D, D) a table of full
+    covariances (:func:`hrcjax.hmm.bphmm.niw.emission_logliks`)."""
+    if variances.ndim == means.ndim + 1:
+        return niw.emission_logliks(means, variances, x, fmask)
     return emission_log_likelihoods(means, variances, x, fmask)
 
 
@@ -267,3 +274,21 @@ def batch_ffbs(keys: Array, data: SamplerData, st: BPHMMState, plan: Passes
         return _over_buckets(plan, run, n, t)
 
     return _switch_caps(compact, st.features, plan)
+
+
+# --------------------------------------------------------------------------------------------
+# public forms of the compact-pass helpers (used by :mod:`hrcjax.hmm.bphmm.toolbox`)
+
+
+def active_slots(features: Array, cap: int) -> tuple[Array, Array]:
+    """The first ``cap`` active slots of one recording's features (L,), ascending: ``(idx
+    (cap,), ok (cap,))``, padding entries ``idx = 0`` with ``ok = False``."""
+    return _active_slots(features, cap)
+
+
+def switch_caps(compact: Callable[[int, None], Any], features: Array, plan: Passes
+                ) -> tuple[Any, Array]:
+    """``compact(cap, None)`` for the smallest size of :func:`cap_ladder` that holds every row
+    of ``features`` (..., L) in every chain (a ``lax.switch`` whose index is the maximum over
+    :data:`CHAIN_AXIS`, so it runs inside that ``vmap``) and whether it is not the first."""
+    return _switch_caps(compact, features, plan)

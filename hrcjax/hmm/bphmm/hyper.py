@@ -13,9 +13,11 @@ import jax.numpy as jnp
 from jax import lax
 from jax.scipy.special import gammaln, ndtri
 
-from hrcjax.hmm.bphmm.conjugate import betaln, log_prior_theta, uniforms
+from hrcjax.hmm.bphmm.conjugate import betaln, uniforms
+from hrcjax.hmm.bphmm.emissions import family as emission_family
 from hrcjax.hmm.bphmm.ffbs import recording_markov
 from hrcjax.hmm.bphmm.model import Array, BPHMMPrior, BPHMMState
+from hrcjax.hmm.bphmm.toolbox import ibp_log_prob
 
 __all__ = ["hyper_step", "log_joint_from_likelihoods"]
 
@@ -51,20 +53,26 @@ def _mh_log_scale(key: Array, x: Array, target, steps: int) -> Array:
 
 
 def hyper_step(key: Array, st: BPHMMState, prior: BPHMMPrior, resample: tuple[str, ...],
-               steps: int) -> BPHMMState:
+               steps: int, moves: str = "truncated") -> BPHMMState:
     """Gibbs step 7: ``steps`` random-walk MH steps on the log of each hyperparameter named in
-    ``resample`` (gamma, beta: target ``Gamma prior x p(b | gamma, beta)``; kappa: ``Gamma
-    prior x p(eta | alpha, kappa)``); the others are left as they are."""
+    ``resample`` (gamma, beta: target ``Gamma prior x p(b | gamma, beta)`` for the truncated
+    move set, ``Gamma prior x p(F | gamma, beta)`` with ``b`` integrated out
+    (:func:`hrcjax.hmm.bphmm.toolbox.ibp_log_prob`) for the toolbox's; kappa: ``Gamma prior x
+    p(eta | alpha, kappa)``); the others are left as they are."""
     kg, kb, kk = jax.random.split(key, 3)
+    if moves == "toolbox":
+        def p_bp(g, b):
+            return ibp_log_prob(st.features, g, b)
+    else:
+        def p_bp(g, b):
+            return _log_p_b(st.log_b, st.log1m_b, g, b)
     if "gamma" in resample:
         g = _mh_log_scale(kg, st.gamma, lambda g: _log_gamma_prior(
-            g, prior.gamma_shape, prior.gamma_rate) + _log_p_b(st.log_b, st.log1m_b, g,
-                                                               st.beta), steps)
+            g, prior.gamma_shape, prior.gamma_rate) + p_bp(g, st.beta), steps)
         st = st._replace(gamma=g)
     if "beta" in resample:
         b = _mh_log_scale(kb, st.beta, lambda b: _log_gamma_prior(
-            b, prior.beta_shape, prior.beta_rate) + _log_p_b(st.log_b, st.log1m_b, st.gamma,
-                                                             b), steps)
+            b, prior.beta_shape, prior.beta_rate) + p_bp(st.gamma, b), steps)
         st = st._replace(beta=b)
     if "kappa" in resample:
         k = _mh_log_scale(kk, st.kappa, lambda k: _log_gamma_prior(
@@ -75,19 +83,26 @@ def hyper_step(key: Array, st: BPHMMState, prior: BPHMMPrior, resample: tuple[st
 
 
 def log_joint_from_likelihoods(st: BPHMMState, lik: Array, prior: BPHMMPrior, fmask: Array,
-                               resample: tuple[str, ...]) -> Array:
+                               resample: tuple[str, ...], moves: str = "truncated") -> Array:
     """The joint log-probability of ``st`` (:func:`hrcjax.hmm.bphmm.log_joint`) given its
-    recordings' marginal log-likelihoods ``lik`` (N,): scalar."""
+    recordings' marginal log-likelihoods ``lik`` (N,): scalar. ``moves``: the model of the
+    move set -- the truncated beta process, or the untruncated one of the toolbox's moves."""
     f = st.features
     used = f.any(0)
     lj = lik.sum()
     # log p(F | gamma, beta) with b integrated out (the sampled b_k of unused slots are tiny
     # and their Beta densities would swamp the trace)
-    n = f.shape[0]
-    m = f.sum(0).astype(lik.dtype)
-    a = st.gamma * st.beta / f.shape[-1]
-    lj += jnp.sum(betaln(a + m, st.beta + n - m) - betaln(a, st.beta))
-    lj += jnp.sum(jnp.where(used, log_prior_theta(st.means, st.variances, prior, fmask), 0.0))
+    n, el = f.shape
+    if moves == "toolbox":
+        lj += ibp_log_prob(f, st.gamma, st.beta)
+    else:
+        m = f.sum(0).astype(lik.dtype)
+        a = st.gamma * st.beta / el
+        lj += jnp.sum(betaln(a + m, st.beta + n - m) - betaln(a, st.beta))
+    fam = emission_family("full" if st.variances.ndim == 3 else "diag")
+    d = st.means.shape[-1]
+    lp = fam.log_density(st.means, st.variances, fam.prior_params(prior, (el,), d, fmask), fmask)
+    lj += jnp.sum(jnp.where(used, lp, 0.0))
     # Dirichlet densities of the active transition rows
     el = f.shape[-1]
     _, trans = jax.vmap(recording_markov)(f, st.eta)

@@ -30,6 +30,7 @@ __all__ = [
     "BPHMMTrace",
     "BPHMMFit",
     "NIGPosterior",
+    "EmissionStats",
     "SamplerData",
     "check_prior",
     "check_fmask",
@@ -102,7 +103,8 @@ class BPHMMState(NamedTuple):
     Attributes:
         features: (N, L) bool, ``f_ik``.
         log_b, log1m_b: (L,) ``log b_k`` and ``log(1 - b_k)``.
-        means, variances: (L, D) emission table.
+        means: (L, D) emission means. variances: (L, D) diagonal variances, or (L, D, D)
+            covariances (``fit(emission="full")``).
         eta: (N, L, L) unnormalised transition weights (:func:`recording_markov`).
         gamma, beta, kappa: scalar hyperparameters (resampled or fixed).
     """
@@ -137,6 +139,9 @@ class BPHMMTrace(NamedTuple):
             than ``max_active`` slots (the next size of the ladder,
             :func:`~hrcjax.hmm.bphmm.fit`) because some recording had more primitives (always 0
             when :func:`~hrcjax.hmm.bphmm.fit` runs without ``max_active``).
+        no_slot: (C, S) int32, births of the toolbox move set rejected because every slot
+            of the capacity L was in use (always 0 with the truncated move set; raise L if
+            not 0).
     """
 
     log_joint: Array
@@ -147,6 +152,7 @@ class BPHMMTrace(NamedTuple):
     births: Array
     deaths: Array
     overflows: Array
+    no_slot: Array
 
 
 class BPHMMFit(NamedTuple):
@@ -175,6 +181,16 @@ class NIGPosterior(NamedTuple):
     k: Array
     a: Array
     b: Array
+
+
+class EmissionStats(NamedTuple):
+    """Sufficient statistics of Gaussian emissions, batch shape (...): ``count`` (...),
+    ``total`` (..., D) (sum of x) and ``second`` (..., D) (sum of x^2, diagonal family) or
+    (..., D, D) (sum of x x^T, full family)."""
+
+    count: Array
+    total: Array
+    second: Array
 
 
 class SamplerData(NamedTuple):
@@ -224,14 +240,16 @@ def check_fmask(feature_mask: ArrayLike | None, d: int) -> Array:
 
 
 def check_state(state: BPHMMState, n: int | None, d: int) -> BPHMMState:
-    """``state`` after checking it is a :class:`BPHMMState` with (L, D) emission tables and,
+    """``state`` after checking it is a :class:`BPHMMState` with (L, D) emission means,
+    (L, D) or (L, D, D) variances and,
     unless ``n`` is None, (N, L) features and (N, L, L) transition weights."""
     if not isinstance(state, BPHMMState):
         raise ValueError("state must be a BPHMMState (use select() on a BPHMMFit)")
     el = state.log_b.shape[-1]
-    if state.means.shape != (el, d) or state.variances.shape != (el, d):
-        raise ValueError(f"state emission tables must have shape (L, D) = ({el}, {d}), got "
-                         f"{state.means.shape}")
+    if state.means.shape != (el, d) or state.variances.shape not in ((el, d), (el, d, d)):
+        raise ValueError(f"state emission tables must have shape (L, D) = ({el}, {d}) (and "
+                         f"variances (L, D) or (L, D, D)), got means {state.means.shape}, "
+                         f"variances {state.variances.shape}")
     if n is not None and (state.features.shape != (n, el) or state.eta.shape != (n, el, el)):
         raise ValueError(f"state must describe N = {n} recordings and L = {el} primitives, "
                          f"got features {state.features.shape}, eta {state.eta.shape}")

@@ -184,12 +184,16 @@ def birth_death_log_ratios(state: BPHMMState, obs: ArrayLike, mask: ArrayLike | 
 
 def log_joint(state: BPHMMState, obs: ArrayLike, mask: ArrayLike | None = None,
               prior: BPHMMPrior | None = None, resample: tuple[str, ...] = ("gamma",),
-              feature_mask: ArrayLike | None = None) -> Array:
-    """The joint log-probability that :func:`fit` traces (:mod:`hrcjax.hmm.bphmm`), scalar."""
+              feature_mask: ArrayLike | None = None, moves: str = "truncated") -> Array:
+    """The joint log-probability that :func:`fit` traces (:mod:`hrcjax.hmm.bphmm`), scalar;
+    ``moves``: the move set's model (``fit(moves=)``), truncated or the toolbox's untruncated
+    beta process."""
+    if moves not in ("truncated", "toolbox"):
+        raise ValueError(f"moves must be 'truncated' or 'toolbox', got {moves!r}")
     st, o, m, fm = _prep(state, obs, mask, feature_mask, True)
     pr = check_prior(BPHMMPrior() if prior is None else prior)
     lik = _marginal_jit(st, o, m, fm)
-    return log_joint_from_likelihoods(st, lik, pr, fm, tuple(sorted(set(resample))))
+    return log_joint_from_likelihoods(st, lik, pr, fm, tuple(sorted(set(resample))), moves)
 
 
 def _viterbi_one(ll: Array, mask: Array, init: Array, trans: Array, active: Array) -> Array:

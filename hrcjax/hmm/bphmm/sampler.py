@@ -15,17 +15,18 @@ import numpy as np
 from jax import lax
 
 from hrcjax.hmm import checks
+from hrcjax.hmm.bphmm import toolbox
 from hrcjax.hmm.bphmm.conjugate import (
     cdf_index,
     gamma_draw,
     nig_sample,
-    primitive_stats,
     prior_nig,
-    sample_emissions,
     sample_log_beta,
     sample_transitions,
     uniforms,
 )
+from hrcjax.hmm.bphmm.emissions import EmissionFamily
+from hrcjax.hmm.bphmm.emissions import family as emission_family
 from hrcjax.hmm.bphmm.ffbs import (
     CHAIN_AXIS,
     Passes,
@@ -62,7 +63,9 @@ _float = checks.float_dtype
 
 def _sweep(key: Array, st: BPHMMState, data: SamplerData, prior: BPHMMPrior, *,
            num_flip_moves: int, num_birth_moves: int, resample: tuple[str, ...],
-           hyper_steps: int, passes: Passes) -> tuple[BPHMMState, Array, tuple[Array, ...]]:
+           hyper_steps: int, passes: Passes, moves: str, family: EmissionFamily,
+           window_lengths: tuple[int, int], max_candidates: int
+           ) -> tuple[BPHMMState, Array, tuple[Array, ...]]:
     n, el = st.features.shape
     compact = passes.cap < el
     ks = jax.random.split(key, 8)
@@ -74,20 +77,25 @@ def _sweep(key: Array, st: BPHMMState, data: SamplerData, prior: BPHMMPrior, *,
         lik, z = jax.vmap(ffbs_one)(jax.random.split(ks[0], n), ll, data.mask, st.features,
                                     st.eta)
         n_over = jnp.int32(0)
-    lj = log_joint_from_likelihoods(st, lik, prior, data.fmask, resample)
+    lj = log_joint_from_likelihoods(st, lik, prior, data.fmask, resample, moves)
     # emissions, transitions, b
-    cnt, s, ss = primitive_stats(data.x, z, el)
-    means, variances = sample_emissions(ks[1], cnt, s, ss, prior)
+    stats = family.stats_by_label(data.x, z, el)
+    means, variances = family.sample(ks[1], family.posterior(stats, prior, data.fmask))
     pair = jnp.where((z[:, :-1] >= 0) & (z[:, 1:] >= 0), z[:, :-1] * el + z[:, 1:], el * el)
     tc = jax.vmap(lambda p: jax.ops.segment_sum(jnp.ones(p.shape, data.x.dtype), p,
                                                 el * el + 1)[:-1].reshape(el, el))(pair)
     eta = jax.vmap(sample_transitions, in_axes=(0, 0, 0, None, None))(
         jax.random.split(ks[2], n), tc, st.features, prior.alpha, st.kappa)
     m = st.features.sum(0).astype(data.x.dtype)
-    a = st.gamma * st.beta / el
-    log_b, log1m_b = sample_log_beta(ks[3], a + m, st.beta + n - m)
+    if moves == "toolbox":
+        # b integrated out; reported: the posterior Beta(m_k, N - m_k + c) of each used atom
+        log_b, log1m_b = sample_log_beta(ks[3], jnp.maximum(m, 1.0), st.beta + n - m)
+        log_b, log1m_b = jnp.where(m > 0, log_b, -jnp.inf), jnp.where(m > 0, log1m_b, 0.0)
+    else:
+        a = st.gamma * st.beta / el
+        log_b, log1m_b = sample_log_beta(ks[3], a + m, st.beta + n - m)
     st = st._replace(means=means, variances=variances, eta=eta, log_b=log_b, log1m_b=log1m_b)
-    st = hyper_step(ks[4], st, prior, resample, hyper_steps)
+    st = hyper_step(ks[4], st, prior, resample, hyper_steps, moves)
     # features (z marginalised)
     if compact:
         ll = None
@@ -96,6 +104,10 @@ def _sweep(key: Array, st: BPHMMState, data: SamplerData, prior: BPHMMPrior, *,
     else:
         ll = emission_logliks(st.means, st.variances, data.x, data.fmask)
         lik = loglik_all(ll, data.mask, st.features, st.eta)
+    if moves == "toolbox":
+        return _toolbox_features(ks, st, data, lik, prior, lj, n_over, family=family,
+                                 num_birth_moves=num_birth_moves, passes=passes,
+                                 window_lengths=window_lengths, max_candidates=max_candidates)
     f, lik, flip_acc, o_ = flip_moves(ks[5], st, ll, data, lik, num_flip_moves, passes)
     st = st._replace(features=f)
 
@@ -108,13 +120,37 @@ def _sweep(key: Array, st: BPHMMState, data: SamplerData, prior: BPHMMPrior, *,
     st, _, _, nb, nd, n_over = lax.fori_loop(
         0, num_birth_moves, birth_round,
         (st, ll, lik, jnp.int32(0), jnp.int32(0), n_over + o_))
-    return st, lj, (flip_acc, nb, nd, n_over)
+    return st, lj, (flip_acc, nb, nd, n_over, jnp.int32(0))
+
+
+def _toolbox_features(ks: Array, st: BPHMMState, data: SamplerData, lik: Array,
+                      prior: BPHMMPrior, lj: Array, n_over: Array, *, family: EmissionFamily,
+                      num_birth_moves: int, passes: Passes, window_lengths: tuple[int, int],
+                      max_candidates: int) -> tuple[BPHMMState, Array, tuple[Array, ...]]:
+    """NPBayesHMM's feature moves: shared-feature flips, then unique-feature reversible jumps
+    (:mod:`hrcjax.hmm.bphmm.toolbox`)."""
+    f, lik, flip_acc, o_ = toolbox.shared_flips(ks[5], st, data, lik, passes,
+                                                max_candidates=max_candidates)
+    st = st._replace(features=f)
+
+    def rj_round(i, carry):
+        s_, lik_, nb, nd, ns, no = carry
+        s_, lik_, b_, d_, ns_, o = toolbox.unique_rj(
+            jax.random.fold_in(ks[6], i), s_, data, lik_, prior, family,
+            window_lengths=window_lengths, plan=passes)
+        return s_, lik_, nb + b_, nd + d_, ns + ns_, no + o
+
+    zero = jnp.int32(0)
+    st, _, nb, nd, ns, n_over = lax.fori_loop(0, num_birth_moves, rj_round,
+                                              (st, lik, zero, zero, zero, n_over + o_))
+    return st, lj, (flip_acc, nb, nd, n_over, ns)
 
 
 def _init_state(key: Array, data: SamplerData, prior: BPHMMPrior, num_primitives: int,
-                init_features: int) -> BPHMMState:
+                init_features: int, full: bool) -> BPHMMState:
     """Slots ``< init_features`` from the NIG posteriors of random windows, used by every
-    recording; the other slots from the prior, unused."""
+    recording; the other slots from the prior, unused. ``full``: the covariances are the
+    diagonal matrices of those variances (any starting state is valid)."""
     n, _, d = data.x.shape
     el = num_primitives
     f = _float()
@@ -128,6 +164,8 @@ def _init_state(key: Array, data: SamplerData, prior: BPHMMPrior, num_primitives
     on = jnp.arange(el) < init_features
     means = jnp.where(on[:, None], mu_w, mu_p)
     variances = jnp.where(on[:, None], v_w, v_p)
+    if full:
+        variances = variances[:, :, None] * jnp.eye(d, dtype=f)
     features = jnp.broadcast_to(on[None], (n, el))
     gamma, beta, kappa = (jnp.asarray(v, f) for v in (prior.gamma, prior.beta, prior.kappa))
     m = features.sum(0).astype(f)
@@ -139,23 +177,26 @@ def _init_state(key: Array, data: SamplerData, prior: BPHMMPrior, num_primitives
 
 def _chain(key: Array, data: SamplerData, prior: BPHMMPrior, num_primitives: int,
            num_sweeps: int, init_features: int, num_flip_moves: int, num_birth_moves: int,
-           resample: tuple[str, ...], hyper_steps: int, passes: Passes
+           resample: tuple[str, ...], hyper_steps: int, passes: Passes, moves: str,
+           emission: str, window_lengths: tuple[int, int], max_candidates: int
            ) -> tuple[BPHMMState, BPHMMState, Array, BPHMMTrace]:
     k_init, k_run = jax.random.split(key)
-    st0 = _init_state(k_init, data, prior, num_primitives, init_features)
+    st0 = _init_state(k_init, data, prior, num_primitives, init_features, emission == "full")
     kw = dict(num_flip_moves=num_flip_moves, num_birth_moves=num_birth_moves,
-              resample=resample, hyper_steps=hyper_steps, passes=passes)
+              resample=resample, hyper_steps=hyper_steps, passes=passes, moves=moves,
+              family=emission_family(emission), window_lengths=window_lengths,
+              max_candidates=max_candidates)
     dtype = data.x.dtype
 
     def body(carry, k):
         st, best, best_lj = carry
-        new, lj, (fa, nb, nd, no) = _sweep(k, st, data, prior, **kw)
+        new, lj, (fa, nb, nd, no, ns) = _sweep(k, st, data, prior, **kw)
         better = lj > best_lj
         best = jax.tree_util.tree_map(lambda a, b: jnp.where(better, a, b), st, best)
         best_lj = jnp.where(better, lj, best_lj)
         used = st.features.any(0).sum().astype(jnp.int32)
         out = BPHMMTrace(lj, used, st.features.sum(-1).astype(jnp.int32), st.gamma, fa, nb, nd,
-                         no)
+                         no, ns)
         return (new, best, best_lj), out
 
     init = (st0, st0, jnp.asarray(-jnp.inf, dtype))
@@ -164,14 +205,12 @@ def _chain(key: Array, data: SamplerData, prior: BPHMMPrior, num_primitives: int
 
 
 _STATIC = ("num_primitives", "num_sweeps", "init_features", "num_flip_moves",
-           "num_birth_moves", "resample", "hyper_steps", "passes")
+           "num_birth_moves", "resample", "hyper_steps", "passes", "moves", "emission",
+           "window_lengths", "max_candidates")
 
 
-def _fit_core(keys: Array, data: SamplerData, prior: BPHMMPrior, num_primitives: int,
-              num_sweeps: int, init_features: int, num_flip_moves: int, num_birth_moves: int,
-              resample: tuple[str, ...], hyper_steps: int, passes: Passes) -> BPHMMFit:
-    one = lambda k: _chain(k, data, prior, num_primitives, num_sweeps, init_features,  # noqa
-                           num_flip_moves, num_birth_moves, resample, hyper_steps, passes)
+def _fit_core(keys: Array, data: SamplerData, prior: BPHMMPrior, **static) -> BPHMMFit:
+    one = lambda k: _chain(k, data, prior, **static)  # noqa: E731
     run = jax.vmap(one, axis_name=CHAIN_AXIS)
     last, best, best_lj, trace = run(keys)
     return BPHMMFit(last, best, best_lj, trace, jnp.argmax(best_lj).astype(jnp.int32))
@@ -224,11 +263,25 @@ def fit(
     feature_mask: ArrayLike | None = None,
     max_active: int | None = None,
     length_buckets: int = 1,
+    moves: str = "truncated",
+    emission: str = "diag",
+    window_lengths: tuple[int, int] = (15, 100),
+    max_candidates: int | None = None,
 ) -> BPHMMFit:
     """Runs ``num_chains`` blocked-Gibbs chains of the BP-HMM (:mod:`hrcjax.hmm.bphmm`), vmapped.
 
     One jitted call; static: L, the sweep and move counts, ``birth_window``, ``resample``,
-    ``hyper_steps``, ``max_active`` (and the shapes). The same key gives the same chains.
+    ``hyper_steps``, ``max_active``, ``moves``, ``emission``, ``window_lengths``,
+    ``max_candidates`` (and the shapes). The same key gives the same chains.
+
+    Two move sets for the features (``moves``): ``"truncated"`` -- the truncated beta process
+    of :mod:`hrcjax.hmm.bphmm` (explicit ``b_k``, flips of any slot, births and deaths on
+    one-length windows); ``"toolbox"`` -- NPBayesHMM's moves on the untruncated beta process
+    (``b`` integrated out; flips of the features other recordings use with the collapsed odds,
+    unique features born and killed by reversible jump under their Poisson prior, proposals
+    from windows of ``window_lengths`` steps mixed with the prior;
+    :mod:`hrcjax.hmm.bphmm.toolbox`), where L is only the capacity: a birth with no free slot
+    is rejected and counted in ``trace.no_slot``.
 
     ``max_active`` is a speed setting, not a model change: each forward pass (state sampling,
     flip and birth ratios) then runs over a recording's active primitives only, gathered into
@@ -259,6 +312,15 @@ def fit(
             recordings of similar length, each scanning only its longest recording's steps
             instead of all T (:func:`length_buckets_of`; the same values, less padding); needs a
             concrete ``mask``; 1: one group.
+        moves: ``"truncated"`` or ``"toolbox"`` (above); with ``"toolbox"``,
+            ``num_flip_moves`` and ``birth_window`` set only the initial windows and
+            ``num_birth_moves`` is the number of reversible-jump rounds per sweep.
+        emission: ``"diag"`` (Normal-Inverse-Gamma per channel; ``variances`` (L, D)) or
+            ``"full"`` (full covariances under the Normal-Inverse-Wishart prior,
+            :mod:`hrcjax.hmm.bphmm.niw`; ``variances`` (L, D, D); needs ``moves="toolbox"``).
+        window_lengths: (shortest, longest) window of the toolbox's birth proposal, steps.
+        max_candidates: toolbox shared flips proposed per recording and sweep, at most (None:
+            L, every feature another recording uses).
 
     Returns:
         :class:`BPHMMFit`.
@@ -284,6 +346,20 @@ def fit(
         if not checks.is_concrete(m):
             raise ValueError("length_buckets > 1 needs a concrete mask (not traced)")
         buckets = length_buckets_of(np.asarray(m).sum(1), nb)
+    if moves not in ("truncated", "toolbox"):
+        raise ValueError(f"moves must be 'truncated' or 'toolbox', got {moves!r}")
+    if emission not in ("diag", "full"):
+        raise ValueError(f"emission must be 'diag' or 'full', got {emission!r}")
+    if emission == "full" and moves != "toolbox":
+        raise ValueError("emission='full' needs moves='toolbox' (the truncated move set's "
+                         "birth proposal is per channel)")
+    wl = tuple(window_lengths) if isinstance(window_lengths, (tuple, list)) else ()
+    if len(wl) != 2:
+        raise ValueError(f"window_lengths must be (shortest, longest), got {window_lengths!r}")
+    lo = checks.check_int(wl[0], "window_lengths[0]", 1)
+    hi = checks.check_int(wl[1], "window_lengths[1]", lo)
+    mc = el if max_candidates is None else min(
+        checks.check_int(max_candidates, "max_candidates", 1), el)
     resample = tuple(sorted(set(resample)))
     bad = [r for r in resample if r not in RESAMPLABLE]
     if bad:
@@ -293,4 +369,6 @@ def fit(
     keys = jax.random.split(key, c)
     return _fit_jit(keys, o, m, fm, pr, birth_window=width, num_primitives=el, num_sweeps=s,
                     init_features=init, num_flip_moves=flips, num_birth_moves=births,
-                    resample=resample, hyper_steps=hs, passes=Passes(cap, buckets))
+                    resample=resample, hyper_steps=hs, passes=Passes(cap, buckets),
+                    moves=moves, emission=emission, window_lengths=(lo, hi),
+                    max_candidates=mc)
