@@ -33,17 +33,9 @@ import time
 import jax
 import jax.numpy as jnp
 import numpy as np
-from bench_json import machine, row, workload, write
+from bench_json import loadavg, machine, row, workload, write
 
 from hrcjax.primitives.dtw import dtw_cells, dtw_distance_matrix, dtw_visited_cells
-
-
-def loadavg() -> str:
-    try:
-        with open("/proc/loadavg") as fh:
-            return fh.read().strip()
-    except OSError:
-        return "n/a"
 
 
 def uptime() -> str:

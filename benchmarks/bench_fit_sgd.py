@@ -28,17 +28,13 @@ import time
 
 import jax
 import numpy as np
-from bench_json import machine, row, workload, write
+from bench_json import loadavg, machine, row, workload, write
 
 from hrcjax import hmm
 from hrcjax.tasks import get_preferences, get_task
 from hrcjax.tasks.datasets import make_dataset
 
 GAPS = (0.05, 0.02, 0.01)
-
-
-def _load() -> str:
-    return " ".join(open("/proc/loadavg").read().split()[:3])
 
 
 def _twice(fn):
@@ -134,7 +130,7 @@ def main() -> None:
     args = ap.parse_args()
     info = machine()
     q = args.quick
-    print(f"loadavg before: {_load()}; jax {jax.__version__}, devices {jax.devices()}")
+    print(f"loadavg before: {loadavg()}; jax {jax.__version__}, devices {jax.devices()}")
     n, t = (200, 20) if q else (2000, 30)
     true = _planted(5, 8, 10)
     obs, _ = hmm.sample(jax.random.key(5), true, n, t)
@@ -148,7 +144,7 @@ def main() -> None:
                     key="fit_chair")
     cands = (4, 8) if q else (8, 16, 32, 64)
     rows += selection_padding(obs_c, mask_c, cands, 5 if q else 20)
-    print(f"\nloadavg after: {_load()}")
+    print(f"\nloadavg after: {loadavg()}")
     if args.out:
         cols = {"compile s": "compile_s", "run s": "run_s", "iterations / epochs": "iterations",
                 "final nats/step": "final", "to best - 0.05 s": "to_best_0.05",

@@ -41,7 +41,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import platform
 import statistics
 import sys
 import time
@@ -56,7 +55,7 @@ if __name__ == "__main__" and "--all-cores" not in sys.argv:
 import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
-from bench_json import machine, row, workload, write  # noqa: E402
+from bench_json import cpu_model, loadavg, machine, row, workload, write  # noqa: E402
 
 import hrcjax  # noqa: E402
 from hrcjax import hmm  # noqa: E402
@@ -162,25 +161,6 @@ def loop_padded_prefix(model: SupportModel, obs: np.ndarray, pad: int, steps: in
     return (time.perf_counter() - t) / steps
 
 
-def loadavg() -> str:
-    try:
-        with open("/proc/loadavg") as f:
-            return " ".join(f.read().split()[:3])
-    except OSError:
-        return "n/a"
-
-
-def cpu_name() -> str:
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                if line.startswith("model name"):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown"
-
-
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--states", default="32,128,256")
@@ -197,7 +177,7 @@ def main() -> None:
         args.steps, args.repeats, args.prefix_steps, args.pad = 200, 2, 3, 100
     states = [int(k) for k in args.states.split(",")]
     cores = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else "n/a"
-    print(f"hrcjax {hrcjax.__version__}, jax {jax.__version__}, {cpu_name()}, "
+    print(f"hrcjax {hrcjax.__version__}, jax {jax.__version__}, {cpu_model()}, "
           f"{os.cpu_count()} CPUs, pinned to {cores}, XLA_FLAGS={os.environ.get('XLA_FLAGS')}")
     print(f"load average before: {loadavg()}")
     variants: dict[tuple[int, str], object] = {}
