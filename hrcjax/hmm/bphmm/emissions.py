@@ -30,7 +30,6 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any, NamedTuple
 
-import jax
 import jax.numpy as jnp
 
 from hrcjax.hmm.bphmm import niw
@@ -38,6 +37,7 @@ from hrcjax.hmm.bphmm.conjugate import (
     emission_posterior,
     nig_logpdf,
     nig_sample,
+    primitive_stats,
     prior_nig,
 )
 from hrcjax.hmm.bphmm.model import Array, BPHMMPrior, EmissionStats, NIGPosterior
@@ -62,12 +62,7 @@ class EmissionFamily(NamedTuple):
 
 
 def _diag_stats_by_label(x: Array, z: Array, num_primitives: int) -> EmissionStats:
-    d = x.shape[-1]
-    zf = z.reshape(-1)
-    idx = jnp.where(zf >= 0, zf, num_primitives)
-    xf = x.reshape(-1, d)
-    seg = lambda v: jax.ops.segment_sum(v, idx, num_primitives + 1)[:num_primitives]  # noqa
-    return EmissionStats(seg(jnp.ones_like(zf, x.dtype)), seg(xf), seg(xf * xf))
+    return EmissionStats(*primitive_stats(x, z, num_primitives))
 
 
 def _diag_stats_weighted(x: Array, w: Array) -> EmissionStats:

@@ -172,7 +172,8 @@ def cap_ladder(cap: int, el: int) -> tuple[int, ...]:
     return tuple(caps) + (el,)
 
 
-def _switch_caps(compact, features: Array, plan: Passes) -> tuple[Any, Array]:
+def switch_caps(compact: Callable[[int, None], Any], features: Array, plan: Passes
+                ) -> tuple[Any, Array]:
     """``compact(c, None)`` for the smallest ``c`` of the ladder that holds every recording's
     primitives (in every chain; ``lax.switch``, so one branch runs) and whether it is not the
     first. The branch index is the maximum over the vmapped chains: batched, the switch would
@@ -203,7 +204,7 @@ def _over_buckets(plan: Passes, run, n: int, t: int) -> Any:
     return jax.tree_util.tree_map(place, *(res for _, res in parts))
 
 
-def _active_slots(features: Array, cap: int) -> tuple[Array, Array]:
+def active_slots(features: Array, cap: int) -> tuple[Array, Array]:
     """The first ``cap`` active slots of one recording, ascending: ``(idx (cap,), ok (cap,))``,
     padding entries ``idx = 0`` with ``ok = False``."""
     el = features.shape[-1]
@@ -218,7 +219,7 @@ def _compact_one(x: Array, features: Array, eta: Array, means: Array, variances:
     log-likelihoods (T, cap), the slot mask (cap,), transition weights (cap, cap) and the
     slots (cap,). With at most ``cap`` active primitives its Markov chain is the full one with
     the inactive states (which have zero probability) removed."""
-    idx, ok = _active_slots(features, cap)
+    idx, ok = active_slots(features, cap)
     ll = emission_logliks(means[idx], variances[idx], x, fmask)
     return ll, ok, eta[idx[:, None], idx[None, :]], idx
 
@@ -230,7 +231,7 @@ def batch_logliks(data: SamplerData, features: Array, eta: Array, means: Array,
     ``means, variances``: (L, D) shared, or (N, L, D) per recording (a proposed birth). The
     compact pass (per length bucket) runs over ``plan.cap`` slots when no recording has more
     primitives, else over the next size of the ladder that holds them (the same value;
-    ``_switch_caps``)."""
+    ``switch_caps``)."""
     per = means.ndim == 3
     m_ax = 0 if per else None
     n = data.mask.shape[0]
@@ -247,7 +248,7 @@ def batch_logliks(data: SamplerData, features: Array, eta: Array, means: Array,
 
         return _over_buckets(plan, run, n, data.mask.shape[1])
 
-    return _switch_caps(compact, features, plan)
+    return switch_caps(compact, features, plan)
 
 
 def batch_ffbs(keys: Array, data: SamplerData, st: BPHMMState, plan: Passes
@@ -273,22 +274,4 @@ def batch_ffbs(keys: Array, data: SamplerData, st: BPHMMState, plan: Passes
 
         return _over_buckets(plan, run, n, t)
 
-    return _switch_caps(compact, st.features, plan)
-
-
-# --------------------------------------------------------------------------------------------
-# public forms of the compact-pass helpers (used by :mod:`hrcjax.hmm.bphmm.toolbox`)
-
-
-def active_slots(features: Array, cap: int) -> tuple[Array, Array]:
-    """The first ``cap`` active slots of one recording's features (L,), ascending: ``(idx
-    (cap,), ok (cap,))``, padding entries ``idx = 0`` with ``ok = False``."""
-    return _active_slots(features, cap)
-
-
-def switch_caps(compact: Callable[[int, None], Any], features: Array, plan: Passes
-                ) -> tuple[Any, Array]:
-    """``compact(cap, None)`` for the smallest size of :func:`cap_ladder` that holds every row
-    of ``features`` (..., L) in every chain (a ``lax.switch`` whose index is the maximum over
-    :data:`CHAIN_AXIS`, so it runs inside that ``vmap``) and whether it is not the first."""
-    return _switch_caps(compact, features, plan)
+    return switch_caps(compact, st.features, plan)
