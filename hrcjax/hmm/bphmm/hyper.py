@@ -104,7 +104,6 @@ def log_joint_from_likelihoods(st: BPHMMState, lik: Array, prior: BPHMMPrior, fm
     lp = fam.log_density(st.means, st.variances, fam.prior_params(prior, (el,), d, fmask), fmask)
     lj += jnp.sum(jnp.where(used, lp, 0.0))
     # Dirichlet densities of the active transition rows
-    el = f.shape[-1]
     _, trans = jax.vmap(recording_markov)(f, st.eta)
     conc = prior.alpha + st.kappa * jnp.eye(el, dtype=trans.dtype)  # (L, L)
     act = f[:, None, :]  # (N, 1, L) columns
