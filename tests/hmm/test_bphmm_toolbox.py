@@ -300,6 +300,63 @@ def test_unique_rj_ratio_and_move_equal_brute_force():
     assert 0 < n_acc < 24
 
 
+@pytest.mark.parametrize("order", ["birth_first", "death_first"])
+def test_unique_rj_round_runs_the_recordings_in_order(monkeypatch, order):
+    # L = 4 slots all in use (slot 0 shared, slots 1-3 unique to recordings 0-2); every
+    # proposed move is accepted. In order, a birth finds no free slot and is refused unless
+    # an earlier recording's death freed one; the death is applied either way.
+    rng = np.random.default_rng(3)
+    n, el = 3, 4
+    feats = np.zeros((n, el), bool)
+    feats[:, 0] = True
+    feats[[0, 1, 2], [1, 2, 3]] = True
+    st = random_state(rng, n, el, 1, feats)
+    b, d = (0, 1) if order == "birth_first" else (1, 0)  # the birth's and the death's recording
+    birth = np.zeros(n, bool)
+    birth[[b, 2]] = True
+    death = np.zeros(n, bool)
+    death[d] = True
+    prop = toolbox.RJProposal(
+        birth=jnp.asarray(birth), death=jnp.asarray(death),
+        slot=jnp.asarray(np.where(death, [1, 2, 3], el), jnp.int32),
+        num_unique=jnp.ones(n, jnp.int32), means=jnp.asarray([[7.0], [8.0], [9.0]]),
+        variances=jnp.full((n, 1), 0.5), log_pq=jnp.zeros(n), eta_self=jnp.full(n, 4.0),
+        eta_out=jnp.full((n, el), 2.0), eta_in=jnp.full((n, el), 3.0),
+        prior_means=jnp.asarray([[-7.0], [-8.0], [-9.0]]), prior_variances=jnp.ones((n, 1)),
+        start=jnp.zeros(n, jnp.int32), length=jnp.ones(n, jnp.int32),
+        log_u=jnp.full(n, -1.0))
+    lik_new = jnp.asarray([-1.0, -2.0, -3.0])
+    monkeypatch.setattr(toolbox, "unique_rj_proposal", lambda *a: prop)
+    monkeypatch.setattr(toolbox, "unique_rj_log_ratios",
+                        lambda *a: (jnp.zeros(n), lik_new, jnp.asarray(False)))
+    x = np.zeros((n, 1, 1), np.float32)
+    data = _data(x, np.ones((n, 1), bool), check_prior(bphmm.BPHMMPrior()))
+    new, lik, births, deaths, refused, _ = toolbox.unique_rj(
+        jax.random.key(0), st, data, jnp.zeros(n), check_prior(bphmm.BPHMMPrior()), DIAG,
+        plan=Passes(el))
+    f = np.asarray(new.features)
+    freed = 1 + d  # the slot of recording d's unique feature
+    assert not f[d, freed] and int(deaths) == 1
+    np.testing.assert_allclose(np.asarray(new.eta)[d, freed, freed], 4.0)
+    if order == "birth_first":
+        # recording 0's birth finds no slot; recording 2's takes the one recording 1 freed
+        assert (int(births), int(refused)) == (1, 1)
+        np.testing.assert_array_equal(f[0], feats[0])
+        assert f[2, freed] and f[:, freed].sum() == 1
+        np.testing.assert_allclose(np.asarray(new.means)[freed], [9.0])
+        np.testing.assert_allclose(np.asarray(lik), [0.0, -2.0, -3.0])
+    else:
+        # recording 1's birth takes the slot recording 0 freed; recording 2's finds none
+        assert (int(births), int(refused)) == (1, 1)
+        assert f[1, freed] and f[:, freed].sum() == 1
+        np.testing.assert_array_equal(f[2], feats[2])
+        np.testing.assert_allclose(np.asarray(new.means)[freed], [8.0])
+        np.testing.assert_allclose(np.asarray(lik), [-1.0, -2.0, 0.0])
+    # every other slot keeps its parameters
+    keep = [k for k in range(el) if k != freed]
+    np.testing.assert_array_equal(np.asarray(new.means)[keep], np.asarray(st.means)[keep])
+
+
 # --------------------------------------------------------------------------------------------
 # unique features: the stationary law of a tiny model
 

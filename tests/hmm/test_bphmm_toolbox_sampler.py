@@ -64,6 +64,18 @@ def test_compact_passes_follow_the_full_chain(small, small_fit):
     np.testing.assert_allclose(got.trace.log_joint, small_fit.trace.log_joint, rtol=1e-4)
 
 
+@pytest.mark.integration
+def test_births_without_a_free_slot_are_counted(small):
+    # the planted recordings want more than three primitives: with a capacity of three the
+    # count stays at three and the refused births are counted
+    x, mask = small
+    res = bphmm.fit(jax.random.key(5), x, mask, **{**KW, "num_primitives": 3, "num_flip_moves": 3})
+    assert int(np.asarray(res.trace.num_active).max()) <= 3
+    assert int(np.asarray(res.trace.no_slot).sum()) > 0
+    assert int(np.asarray(res.trace.births).sum()) <= KW["num_chains"] + int(
+        np.asarray(res.trace.deaths).sum())  # two of three used at the start
+
+
 def test_toolbox_arguments_are_checked(small):
     x, _ = small
     with pytest.raises(ValueError, match="moves"):

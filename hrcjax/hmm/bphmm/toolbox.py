@@ -413,7 +413,8 @@ def unique_rj(key: Array, st: BPHMMState, data: SamplerData, lik: Array, prior: 
     (``m_k = 0``; the accepted births of the round take them in recording order) with ``f_ik
     = 1``, ``theta' `` and its prior transition weights; an accepted death sets ``f_ik = 0``
     and redraws the slot's ``theta`` and recording ``i``'s transition weights of it from the
-    prior. If more births are accepted than there are free slots the whole round is rejected
+    prior. The round is the recordings' moves one after the other in recording order: a
+    death always frees its slot, a birth is rejected when no slot is free at its turn
     (counted in ``no_slot``; raise L if this is not rare).
 
     Why these ratios leave the model's law invariant: given the features other recordings
@@ -425,10 +426,13 @@ def unique_rj(key: Array, st: BPHMMState, data: SamplerData, lik: Array, prior: 
     NPBayesHMM's ``sampleSingleFeatEntry_UniqueRJ.m`` multiplies this by a further
     move-choice factor ``1 / (u_i + 1)``, under which the count of unique features would be
     ``~ lambda^u / (u!)^2`` instead of Poisson (the brute-force tests check which). Because a
-    birth's likelihood uses fresh transition weights, it does not depend on the slot, the
-    recordings' moves are independent, and rejecting a round that needs more than the free
-    slots is the restriction of that product move to the capacity (symmetric in the two
-    directions), so a round is exact up to the capacity L too.
+    birth's likelihood uses fresh transition weights, it does not depend on the slot, and no
+    recording's proposal or ratio depends on another's unique features, so computing them
+    all at once and then applying them in order is the sequential chain of the recordings'
+    moves; rejecting a birth when no slot is free restricts each move to the capacity L, so
+    the round is exact up to it. (Rejecting every move of a round with more births than free
+    slots is exact too, but at the capacity it rejects nearly every round of a large data
+    set, deaths included, and the count stays at L.)
 
     Args:
         key: PRNG key. st, data: state and data. lik: (N,) current marginal
@@ -439,28 +443,40 @@ def unique_rj(key: Array, st: BPHMMState, data: SamplerData, lik: Array, prior: 
 
     Returns:
         ``(state, lik (N,), births, deaths, no_slot, overflowed)``: the accepted births and
-        deaths, the accepted births beyond the free slots in a rejected round (all int32)
-        and whether the compact pass overflowed (bool).
+        deaths and the accepted births refused for want of a free slot (all int32), and
+        whether the compact pass overflowed (bool).
     """
     n, el = st.features.shape
     prop = unique_rj_proposal(key, st, data, prior, family, window_lengths)
     ratio, lik_new, over = unique_rj_log_ratios(st, data, lik, prop, plan)
     acc = prop.log_u < ratio
+    acc_d = acc & prop.death
     free = st.features.sum(0) == 0
-    n_free = free.sum(dtype=jnp.int32)
-    n_birth = (acc & prop.birth).sum(dtype=jnp.int32)
-    void = n_birth > n_free
-    acc = acc & ~void
-    acc_b, acc_d = acc & prop.birth, acc & prop.death
-    free_idx = jnp.nonzero(free, size=el, fill_value=el)[0].astype(jnp.int32)
+
+    def turn(avail, move):  # free slots at recording i's turn
+        birth, death = move
+        ok = birth & (avail > 0)
+        return avail - ok + death, ok
+
+    _, acc_b = jax.lax.scan(turn, free.sum(dtype=jnp.int32), (acc & prop.birth, acc_d))
+    refused = (acc & prop.birth & ~acc_b).sum(dtype=jnp.int32)
+    acc = acc_b | acc_d
+    # births take the slots free at the start (in slot order), then those the deaths free;
+    # slots are exchangeable, so which free slot a birth takes does not matter
+    d_slot = jnp.where(acc_d, prop.slot, el)
+    died = jnp.zeros(el, bool).at[d_slot].set(True, mode="drop")
+    pool = jnp.argsort(jnp.where(free, 0, jnp.where(died, 1, 2)), stable=True).astype(jnp.int32)
     rank = jnp.clip(jnp.cumsum(acc_b) - 1, 0, el - 1)
-    tgt = jnp.where(acc_b, free_idx[rank], jnp.where(acc_d, prop.slot, el))  # el: no change
-    mu = jnp.where(_lead(acc_b, prop.means), prop.means, prop.prior_means)
-    var = jnp.where(_lead(acc_b, prop.variances), prop.variances, prop.prior_variances)
-    st = st._replace(
-        features=st.features.at[jnp.arange(n), tgt].set(acc_b, mode="drop"),
-        means=st.means.at[tgt].set(mu, mode="drop"),
-        variances=st.variances.at[tgt].set(var, mode="drop"),
+    b_slot = jnp.where(acc_b, pool[rank], el)
+    tgt = jnp.where(acc_b, b_slot, d_slot)  # el: no change
+    rows = jnp.arange(n)
+    st = st._replace(  # deaths first: a slot a death frees may be taken by a later birth
+        features=st.features.at[rows, d_slot].set(False, mode="drop")
+        .at[rows, b_slot].set(True, mode="drop"),
+        means=st.means.at[d_slot].set(prop.prior_means, mode="drop")
+        .at[b_slot].set(prop.means, mode="drop"),
+        variances=st.variances.at[d_slot].set(prop.prior_variances, mode="drop")
+        .at[b_slot].set(prop.variances, mode="drop"),
         eta=jax.vmap(_put_eta)(st.eta, tgt, prop.eta_self, prop.eta_out, prop.eta_in))
     return (st, jnp.where(acc, lik_new, lik), acc_b.sum(dtype=jnp.int32),
-            acc_d.sum(dtype=jnp.int32), jnp.where(void, n_birth - n_free, 0), over)
+            acc_d.sum(dtype=jnp.int32), refused, over)
