@@ -263,6 +263,12 @@ def pipeline(cfg: Ch3Config, seed: int = 0, store: UnitStore | None = None) -> d
                                                    strict=True))
     log("ch3", f"learned {cfg.primitives} primitives ({counts}), "
         f"{timings['primitives']:.1f} s")
+    refused = {} if model.move_counts is None else {
+        g: int(v) for g, v in zip(gr.GROUPS, model.move_counts["no_slot"], strict=True) if v}
+    if refused:
+        log("ch3", "births refused for want of a free slot ("
+            + ", ".join(f"{g} {v}" for g, v in refused.items())
+            + "): those counts are the capacity's; raise bp_truncation to see the model's")
 
     t = time.perf_counter()
     w_tr = gr.make_windows(model.states, data.lengths, train, cfg.window)
@@ -429,6 +435,9 @@ def run_config(out_dir: Path, cfg: Ch3Config, seed: int = 0) -> dict:
             if model.features_per_trial is not None else None),
         "overflowed_passes": ({g: int(v) for g, v in zip(gr.GROUPS, model.overflows, strict=True)}
                               if model.overflows is not None else None),
+        # accepted births / deaths, births refused for want of a slot (count = capacity)
+        "bp_moves": ({g: {k: int(v[i]) for k, v in model.move_counts.items()}
+                      for i, g in enumerate(gr.GROUPS)} if model.move_counts is not None else None),
         "chosen_level": search["chosen"],
         "positive_f1": res["scores"],
         "participants_correct": part["correct"],

@@ -121,6 +121,10 @@ class PrimitiveModel:
             the sample (None otherwise).
         overflows: BP-HMM only, (G,) compact forward passes that overflowed ``max_active``
             (:class:`hrcjax.hmm.bphmm.BPHMMTrace`; None otherwise).
+        move_counts: BP-HMM only, ``{"births", "deaths", "no_slot"}``, each (G,): accepted
+            births and deaths of the best chain over all sweeps, and births refused because
+            all L slots were in use (not 0: the count is the capacity's); None otherwise (or
+            for group fits stored without these traces).
     """
 
     params: ghmm.GaussianHMMParams
@@ -135,6 +139,7 @@ class PrimitiveModel:
     num_active_trace: np.ndarray | None = None
     features_per_trial: np.ndarray | None = None
     overflows: np.ndarray | None = None
+    move_counts: dict[str, np.ndarray] | None = None
 
 
 def zscore_stats(x: np.ndarray, mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -269,15 +274,14 @@ def _learn_bphmm(key: jax.Array, zs: np.ndarray, mask_s: np.ndarray, fmask: np.n
         c = int(res.best_chain)
         st = bphmm.select(res, "last")
         return {**{f: np.asarray(v) for f, v in st._asdict().items()},
-                "trace_log_joint": np.asarray(res.trace.log_joint)[c],
-                "trace_num_active": np.asarray(res.trace.num_active)[c],
-                "trace_overflows": np.asarray(res.trace.overflows)[c]}
+                **{f"trace_{f}": np.asarray(v)[c] for f, v in res.trace._asdict().items()}}
 
     if store is None:
         fits = {u: fit_group(u) for u in units}
     else:
         fits = run_units(units, fit_group, store, desc="BP-HMM groups")
     params, objs, states_s, used, active, per_trial, overflows = [], [], [], [], [], [], []
+    moves: dict[str, list[int]] = {"births": [], "deaths": [], "no_slot": []}
     for i, unit in enumerate(units):
         arr = fits[unit]
         st = bphmm.BPHMMState(*(jnp.asarray(arr[f]) for f in bphmm.BPHMMState._fields))
@@ -295,6 +299,8 @@ def _learn_bphmm(key: jax.Array, zs: np.ndarray, mask_s: np.ndarray, fmask: np.n
         active.append(arr["trace_num_active"])
         per_trial.append(arr["features"].sum(-1))
         overflows.append(int(arr["trace_overflows"].sum()))
+        for k, v in moves.items():
+            v.append(int(arr[f"trace_{k}"].sum()) if f"trace_{k}" in arr else -1)
         used.append(int(np.asarray(in_use).sum()))
     stacked = jax.tree_util.tree_map(lambda *a: np.stack(a), *params)
     states = np.repeat(np.stack(states_s), stride, axis=2)[:, :, :t]
@@ -303,7 +309,9 @@ def _learn_bphmm(key: jax.Array, zs: np.ndarray, mask_s: np.ndarray, fmask: np.n
                           method="bphmm", num_primitives=np.asarray(used),
                           num_active_trace=np.stack(active),
                           features_per_trial=np.stack(per_trial),
-                          overflows=np.asarray(overflows))
+                          overflows=np.asarray(overflows),
+                          move_counts=None if -1 in moves["births"] else
+                          {k: np.asarray(v) for k, v in moves.items()})
 
 
 # --------------------------------------------------------------------------------------------

@@ -26,6 +26,9 @@ def test_learn_primitives_with_the_bphmm():
     valid = model.states[:, data.mask]
     assert np.all((valid >= 0) & (valid < 10))
     assert model.objective.shape == (3, 15) and model.num_active_trace.shape == (3, 15)
+    # the truncated move set never runs out of slots
+    assert sorted(model.move_counts) == ["births", "deaths", "no_slot"]
+    np.testing.assert_array_equal(model.move_counts["no_slot"], np.zeros(3))
     # every decoded primitive is one the sample uses, and they number num_primitives
     for i in range(g):
         seen = np.unique(model.states[i, train][data.mask[train]])
@@ -55,3 +58,5 @@ def test_learn_primitives_resumes_from_kept_group_fits(tmp_path, monkeypatch):
     np.testing.assert_array_equal(resumed.objective, first.objective)
     np.testing.assert_array_equal(resumed.params.means, first.params.means)
     np.testing.assert_array_equal(resumed.num_primitives, first.num_primitives)
+    for k, v in first.move_counts.items():
+        np.testing.assert_array_equal(resumed.move_counts[k], v)
