@@ -281,7 +281,6 @@ def _learn_bphmm(key: jax.Array, zs: np.ndarray, mask_s: np.ndarray, fmask: np.n
     else:
         fits = run_units(units, fit_group, store, desc="BP-HMM groups")
     params, objs, states_s, used, active, per_trial, overflows = [], [], [], [], [], [], []
-    moves: dict[str, list[int]] = {"births": [], "deaths": [], "no_slot": []}
     for i, unit in enumerate(units):
         arr = fits[unit]
         st = bphmm.BPHMMState(*(jnp.asarray(arr[f]) for f in bphmm.BPHMMState._fields))
@@ -299,9 +298,11 @@ def _learn_bphmm(key: jax.Array, zs: np.ndarray, mask_s: np.ndarray, fmask: np.n
         active.append(arr["trace_num_active"])
         per_trial.append(arr["features"].sum(-1))
         overflows.append(int(arr["trace_overflows"].sum()))
-        for k, v in moves.items():
-            v.append(int(arr[f"trace_{k}"].sum()) if f"trace_{k}" in arr else -1)
         used.append(int(np.asarray(in_use).sum()))
+    moves = ("births", "deaths", "no_slot")
+    kept = all(f"trace_{k}" in fits[u] for u in units for k in moves)
+    move_counts = {k: np.array([int(fits[u][f"trace_{k}"].sum()) for u in units])
+                   for k in moves} if kept else None
     stacked = jax.tree_util.tree_map(lambda *a: np.stack(a), *params)
     states = np.repeat(np.stack(states_s), stride, axis=2)[:, :, :t]
     states = np.where(mask[None], states, -1).astype(np.int32)
@@ -310,8 +311,7 @@ def _learn_bphmm(key: jax.Array, zs: np.ndarray, mask_s: np.ndarray, fmask: np.n
                           num_active_trace=np.stack(active),
                           features_per_trial=np.stack(per_trial),
                           overflows=np.asarray(overflows),
-                          move_counts=None if -1 in moves["births"] else
-                          {k: np.asarray(v) for k, v in moves.items()})
+                          move_counts=move_counts)
 
 
 # --------------------------------------------------------------------------------------------

@@ -410,8 +410,8 @@ def unique_rj(key: Array, st: BPHMMState, data: SamplerData, lik: Array, prior: 
     Every recording proposes a birth or a death of a feature only it uses
     (:func:`unique_rj_proposal`), accepted with probability ``min(1, exp(ratio))``
     (:func:`unique_rj_log_ratios`), all recordings at once. An accepted birth takes a free slot
-    (``m_k = 0``; the accepted births of the round take them in recording order) with ``f_ik
-    = 1``, ``theta' `` and its prior transition weights; an accepted death sets ``f_ik = 0``
+    (``m_k = 0``, or freed by an earlier recording's death in the round) with ``f_ik = 1``,
+    ``theta' `` and its prior transition weights; an accepted death sets ``f_ik = 0``
     and redraws the slot's ``theta`` and recording ``i``'s transition weights of it from the
     prior. The round is the recordings' moves one after the other in recording order: a
     death always frees its slot, a birth is rejected when no slot is free at its turn
